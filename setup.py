@@ -43,7 +43,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "chatter-monitor = chatter_monitor.cli:main",
+            "chatter-monitor = chatter_monitor.cli.main:main",
             "monitor = chatter_monitor.ros.node:main",
         ],
     },

@@ -8,7 +8,7 @@ the high-speed region [0, 0.5 mm] under a lobe from 1 mm.
 
 import numpy as np
 
-from chatter_monitor.stability_map import StabilityMap
+from chatter_monitor.stability.stability_map import StabilityMap
 
 MM = 1e-3
 

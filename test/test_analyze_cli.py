@@ -59,8 +59,8 @@ def test_json_values_are_physical(ex2_json):
 
 
 def test_json_matches_the_library(ex2_json):
-    from chatter_monitor import config
-    from chatter_monitor.rotor import RotorModel
+    from chatter_monitor.model import config
+    from chatter_monitor.model.rotor import RotorModel
     m = RotorModel(config.load(EX2))
     assert ex2_json["natural_frequencies_hz"] == pytest.approx(
         list(m.natural_frequencies() / (2 * math.pi)), rel=1e-12)

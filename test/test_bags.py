@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import yaml
 
-from chatter_monitor.bagtools import rosbag2, scenarios
-from chatter_monitor.errors import BagError
-from chatter_monitor.stability_map import StabilityMap
+from chatter_monitor.bags import rosbag2, scenarios
+from chatter_monitor.core.errors import BagError
+from chatter_monitor.stability.stability_map import StabilityMap
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / "bags"
@@ -115,8 +115,8 @@ def test_bundled_bags_are_what_the_generator_makes(tmp_path, bag_map):
 
 def test_bundled_map_is_the_current_default_map(bag_map):
     """The bags were made from the map the monitor computes for the default preset."""
-    from chatter_monitor import config
-    from chatter_monitor.lobes import compute_map
+    from chatter_monitor.model import config
+    from chatter_monitor.stability.lobes import compute_map
 
     cfg = config.load(ROOT / "config" / "example2_sigma05.yaml")
     assert bag_map.config_hash == cfg.hash(), f"preset changed; recompute the map and {REGENERATE}"

@@ -79,7 +79,7 @@ def test_colcon_install_layout(workspace):
 
 
 def _tiny_map(path: Path) -> Path:
-    from chatter_monitor.stability_map import StabilityMap
+    from chatter_monitor.stability.stability_map import StabilityMap
     speeds = np.linspace(500.0, 5000.0, 10)
     StabilityMap(speeds=speeds, depth_max=1e-2, intervals=[[[2e-3, 1e-2]]] * 10,
                  system_threshold=4500.0).save(path)

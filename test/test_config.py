@@ -7,10 +7,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from chatter_monitor import config, yamlio
-from chatter_monitor.config import MaterialConfig
-from chatter_monitor.errors import ConfigError
-from chatter_monitor.rotor import RotorModel
+from chatter_monitor.model import config
+from chatter_monitor.core import yamlio
+from chatter_monitor.model.config import MaterialConfig
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.model.rotor import RotorModel
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = {"bar": {"length": 0.6, "tip_outer_radius": 0.0225, "taper_ratio": 0.75,

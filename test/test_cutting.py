@@ -4,8 +4,8 @@ time-varying matrix of eq. (16)."""
 import numpy as np
 import pytest
 
-from chatter_monitor.config import CuttingConfig
-from chatter_monitor.cutting import (alpha_for, directional_matrix, directional_matrix_numeric,
+from chatter_monitor.model.config import CuttingConfig
+from chatter_monitor.stability.cutting import (alpha_for, directional_matrix, directional_matrix_numeric,
                                      in_cut)
 
 

@@ -14,13 +14,13 @@ import math
 import numpy as np
 import pytest
 
-from chatter_monitor import mapcache
-from chatter_monitor.errors import ConfigError, MapFileError
-from chatter_monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
+from chatter_monitor.monitor import mapcache
+from chatter_monitor.core.errors import ConfigError, MapFileError
+from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
                                         NEAR_THRESHOLD, OK, STABLE, STALE, STALE_INPUT, WARN,
                                         Evaluation)
-from chatter_monitor.evaluator import Evaluator, check_settings
-from chatter_monitor.stability_map import StabilityMap
+from chatter_monitor.monitor.evaluator import Evaluator, check_settings
+from chatter_monitor.stability.stability_map import StabilityMap
 from synthetic_maps import make_map
 
 MM = 1e-3
@@ -320,7 +320,7 @@ def test_cache_nothing_given():
 
 
 def test_cache_computes_saves_and_reuses(tmp_path, cutter_config, fake_solver):
-    from chatter_monitor import config
+    from chatter_monitor.model import config
     path = tmp_path / "sub" / "map.json.gz"
     progress = []
     m = mapcache.load_or_compute(path, cutter_config, progress=lambda f, t: progress.append((f, t)))
@@ -338,7 +338,7 @@ def test_cache_recomputes_for_another_config(tmp_path, cutter_config, fake_solve
     m = mapcache.load_or_compute(path, cutter_config, log=notes.append)
     assert len(fake_solver) == 1
     assert any("another configuration" in n for n in notes)
-    from chatter_monitor.stability_map import StabilityMap as SM
+    from chatter_monitor.stability.stability_map import StabilityMap as SM
     assert SM.load(path).config_hash == m.config_hash != "test"
 
 
@@ -386,7 +386,7 @@ def test_cache_damaged_gzip_is_a_map_file_error(tmp_path):
 def test_not_cutting_outside_the_map_range_is_not_an_error():
     """A stopped spindle (or one spinning up out of the cut) with zero depth is not
     invalid input: without a cut only the free bar's threshold matters."""
-    from chatter_monitor.stability_map import StabilityMap
+    from chatter_monitor.stability.stability_map import StabilityMap
     smap = StabilityMap(speeds=[500.0, 1000.0, 1500.0], depth_max=0.01,
                         intervals=[[[0.001, 0.01]], [], [[0.002, 0.01]]], system_threshold=1800.0)
     ev = Evaluator(smap)

@@ -1,6 +1,6 @@
 """InputState: the staleness rule shared by the node and evaluate-bag."""
 
-from chatter_monitor.inputs import DEPTH, SPEED, InputState
+from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 
 
 def test_waiting_then_fresh_then_stale():

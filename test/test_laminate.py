@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from chatter_monitor import config
-from chatter_monitor.errors import ConfigError, LayupError
-from chatter_monitor.laminate import parse_layup
-from chatter_monitor.materials import damping_stiffness_11, qbar11
-from chatter_monitor.section import TaperedLaminatedBar
+from chatter_monitor.model import config
+from chatter_monitor.core.errors import ConfigError, LayupError
+from chatter_monitor.model.laminate import parse_layup
+from chatter_monitor.model.materials import damping_stiffness_11, qbar11
+from chatter_monitor.model.section import TaperedLaminatedBar
 
 
 @pytest.mark.parametrize("text, expected", [

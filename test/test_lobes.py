@@ -9,12 +9,12 @@ eigen-analysis (the high-speed region starts at the system threshold).
 import numpy as np
 import pytest
 
-from chatter_monitor import config
-from chatter_monitor.config import LumpedMode
-from chatter_monitor.lobes import (compute_map, count_unstable_roots, find_boundaries,
+from chatter_monitor.model import config
+from chatter_monitor.model.config import LumpedMode
+from chatter_monitor.stability.lobes import (compute_map, count_unstable_roots, find_boundaries,
                                    paper_iteration_point)
-from chatter_monitor.receptance import build_structure
-from chatter_monitor.rotor import RotorModel
+from chatter_monitor.stability.receptance import build_structure
+from chatter_monitor.model.rotor import RotorModel
 
 
 def classical_zero_order(modes_y, modes_z, teeth, kt, kr, entry, exit_):

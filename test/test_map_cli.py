@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chatter_monitor.errors import MapFileError
-from chatter_monitor.stability_map import StabilityMap
+from chatter_monitor.core.errors import MapFileError
+from chatter_monitor.stability.stability_map import StabilityMap
 
 ROOT = Path(__file__).parents[1]
 

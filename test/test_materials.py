@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from chatter_monitor import config
-from chatter_monitor.config import MaterialConfig, SpecificDampingCapacities
-from chatter_monitor.materials import (damping_stiffness_11, off_axis_damping,
+from chatter_monitor.model import config
+from chatter_monitor.model.config import MaterialConfig, SpecificDampingCapacities
+from chatter_monitor.model.materials import (damping_stiffness_11, off_axis_damping,
                                        off_axis_stiffness, qbar11, reduced_stiffness)
-from chatter_monitor.rotor import RotorModel
+from chatter_monitor.model.rotor import RotorModel
 
 T2 = MaterialConfig()  # Table 2 ply
 

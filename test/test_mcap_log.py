@@ -20,12 +20,12 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.exceptions import EndOfFile
 from mcap_ros2.decoder import DecoderFactory
 
-from chatter_monitor.errors import BagError, ConfigError
-from chatter_monitor.evaluation import CHATTER, ERROR, NEAR_LIMIT, STABLE, WARN, Evaluation
+from chatter_monitor.core.errors import BagError, ConfigError
+from chatter_monitor.monitor.evaluation import CHATTER, ERROR, NEAR_LIMIT, STABLE, WARN, Evaluation
 from chatter_monitor.recording import mcap_log, schemas
 from chatter_monitor.recording.mcap_log import McapRecorder, qos_profile_yaml
 from chatter_monitor.recording.mcap_read import read_messages, read_summary, write_rosbag2_metadata
-from chatter_monitor.stability_map import LobeCurve, StabilityMap
+from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
 
 ROOT = Path(__file__).resolve().parents[1]
 T0 = 1_750_000_000_123_456_789

@@ -29,7 +29,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
-from chatter_monitor.errors import ConfigError, MapFileError  # noqa: E402
+from chatter_monitor.core.errors import ConfigError, MapFileError  # noqa: E402
 
 from synthetic_maps import make_map  # noqa: E402
 
@@ -467,7 +467,7 @@ def test_bad_rerun_url_is_a_startup_error(context, map_file):
 
 
 def test_map_computed_from_cutter_config_and_cached(context, tmp_path, monkeypatch, config_dir):
-    from chatter_monitor import mapcache
+    from chatter_monitor.monitor import mapcache
     from chatter_monitor.ros.monitor_node import MonitorNode
     calls = []
 

@@ -30,7 +30,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float64, String  # noqa: E402
 
-from chatter_monitor.stability_map import StabilityMap  # noqa: E402
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 MM = 1e-3

@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from chatter_monitor import cli, offline
-from chatter_monitor.bagtools import rosbag2
-from chatter_monitor.evaluator import Evaluator
-from chatter_monitor.stability_map import StabilityMap
+from chatter_monitor import cli
+from chatter_monitor.bags import offline
+from chatter_monitor.bags import rosbag2
+from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.stability.stability_map import StabilityMap
 
 ROOT = Path(__file__).resolve().parents[1]
 BAGS = ROOT / "bags"

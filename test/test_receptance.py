@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from chatter_monitor import config
-from chatter_monitor.receptance import FrfStructure, LumpedStructure, build_structure
-from chatter_monitor.errors import ConfigError
+from chatter_monitor.model import config
+from chatter_monitor.stability.receptance import FrfStructure, LumpedStructure, build_structure
+from chatter_monitor.core.errors import ConfigError
 
 
 @pytest.mark.parametrize("reading", ["energy", "paper"])

@@ -11,11 +11,11 @@ from collections import defaultdict
 import numpy as np
 import pytest
 
-from chatter_monitor.errors import ConfigError
-from chatter_monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, OK, STABLE,
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, OK, STABLE,
                                         WARN, Evaluation)
 from chatter_monitor.recording.rerun_log import SERIES, RerunRecorder, _nice_ticks, normalise_mode
-from chatter_monitor.stability_map import LobeCurve, StabilityMap
+from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
 
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402

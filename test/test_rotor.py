@@ -45,10 +45,10 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # for ``python test/test_rotor.py``
     sys.path.insert(0, str(ROOT))
 
-from chatter_monitor import config  # noqa: E402
-from chatter_monitor.galerkin import cantilever_roots, mode_shapes  # noqa: E402
-from chatter_monitor.materials import qbar11  # noqa: E402
-from chatter_monitor.rotor import RotorModel  # noqa: E402
+from chatter_monitor.model import config  # noqa: E402
+from chatter_monitor.model.galerkin import cantilever_roots, mode_shapes  # noqa: E402
+from chatter_monitor.model.materials import qbar11  # noqa: E402
+from chatter_monitor.model.rotor import RotorModel  # noqa: E402
 
 CONFIG = ROOT / "config"
 EX2 = CONFIG / "example2_solid.yaml"

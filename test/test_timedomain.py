@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from chatter_monitor import config
-from chatter_monitor.lobes import compute_map
-from chatter_monitor.receptance import build_structure
-from chatter_monitor.rotor import RotorModel
-from chatter_monitor.timedomain import simulate
+from chatter_monitor.model import config
+from chatter_monitor.stability.lobes import compute_map
+from chatter_monitor.stability.receptance import build_structure
+from chatter_monitor.model.rotor import RotorModel
+from chatter_monitor.stability.timedomain import simulate
 
 CONFIG = Path(__file__).parents[1] / "config"
 

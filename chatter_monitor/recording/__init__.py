@@ -16,15 +16,15 @@ __all__ = ["McapRecorder", "read_messages", "RerunRecorder", "SCHEMAS"]
 
 def __getattr__(name: str):
     if name == "McapRecorder":
-        from .mcap_log import McapRecorder
+        from chatter_monitor.recording.mcap_log import McapRecorder
         return McapRecorder
     if name == "read_messages":
-        from .mcap_read import read_messages
+        from chatter_monitor.recording.mcap_read import read_messages
         return read_messages
     if name == "RerunRecorder":
-        from .rerun_log import RerunRecorder
+        from chatter_monitor.recording.rerun_log import RerunRecorder
         return RerunRecorder
     if name == "SCHEMAS":
-        from .schemas import SCHEMAS
+        from chatter_monitor.recording.schemas import SCHEMAS
         return SCHEMAS
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -40,9 +40,9 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from mcap_ros2._dynamic import serialize_dynamic  # the encoder behind mcap_ros2.writer.Writer
 
-from ..errors import ConfigError
-from .mcap_read import os_error_reason as _reason
-from .schemas import FAST_ENCODERS, SCHEMAS, TYPE_HASHES
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.recording.mcap_read import os_error_reason as _reason
+from chatter_monitor.recording.schemas import FAST_ENCODERS, SCHEMAS, TYPE_HASHES
 
 PROFILE = "ros2"
 MAP_ATTACHMENT = "stability_map.json"

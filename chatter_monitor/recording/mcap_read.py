@@ -19,7 +19,7 @@ from mcap.records import Attachment, Channel, Chunk, DataEnd, Footer, Message, M
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
 
-from ..errors import BagError
+from chatter_monitor.core.errors import BagError
 
 
 def os_error_reason(exc: OSError) -> str:

@@ -42,8 +42,8 @@ from urllib.parse import urlparse
 
 import numpy as np
 
-from ..errors import ConfigError
-from ..evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, NEAR_THRESHOLD, OK,
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, NEAR_THRESHOLD, OK,
                           STABLE, STALE, STALE_INPUT, WARN)
 
 MODES = ("off", "spawn", "connect", "save")

@@ -15,7 +15,7 @@ Diagnostic key-value formatting rule (one rule for every number):
 ``repr(float(x))`` for finite numbers (shortest text that reads back to the
 same float, e.g. ``'0.002'``, ``'1e-05'``), ``'nan'``/``'inf'``/``'-inf'`` for
 non-finite ones, and ``'none'`` for a field that does not apply
-(``None`` in the :class:`~chatter_monitor.evaluation.Evaluation`).  The
+(``None`` in the :class:`~chatter_monitor.monitor.evaluation.Evaluation`).  The
 ``verdict`` value is the verdict string itself.
 """
 

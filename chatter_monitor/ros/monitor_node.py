@@ -1,4 +1,4 @@
-"""The ``chatter_monitor`` node: an rclpy adapter over :class:`~chatter_monitor.evaluator.Evaluator`.
+"""The ``chatter_monitor`` node: an rclpy adapter over :class:`~chatter_monitor.monitor.evaluator.Evaluator`.
 
 Topics (relative names, remappable with ``--ros-args -r``)
 -----------------------------------------------------------
@@ -82,15 +82,15 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 
-from .. import mapcache
-from ..errors import ConfigError
-from ..evaluation import (ERROR, OK, STALE, WARN, Evaluation,
+from chatter_monitor.monitor import mapcache
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import (ERROR, OK, STALE, WARN, Evaluation,
                           stability_margin)
-from ..evaluator import Evaluator
-from ..inputs import DEPTH, SPEED, InputState
-from ..recording import schemas
-from . import params as P
-from .recorders import Recorders
+from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
+from chatter_monitor.recording import schemas
+from chatter_monitor.ros import params as P
+from chatter_monitor.ros.recorders import Recorders
 
 NODE_NAME = "chatter_monitor"
 STABILITY_STATUS = schemas.STATUS_NAME            # "chatter_monitor: cutting stability"
@@ -123,7 +123,7 @@ _NAN = float("nan")
 
 
 def _qos_yaml(profile: QoSProfile, depth: int | None = None) -> str:
-    from ..recording.mcap_log import qos_profile_yaml
+    from chatter_monitor.recording.mcap_log import qos_profile_yaml
     return qos_profile_yaml(
         reliability="reliable" if profile.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
         durability="transient_local" if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
@@ -138,8 +138,8 @@ class MonitorNode(Node):
 
     ``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``parameter_overrides``,
     ``context``, ``cli_args``).  Construction raises
-    :class:`~chatter_monitor.errors.ConfigError` for an invalid parameter and
-    :class:`~chatter_monitor.errors.MapFileError` when there is no usable map.
+    :class:`~chatter_monitor.core.errors.ConfigError` for an invalid parameter and
+    :class:`~chatter_monitor.core.errors.MapFileError` when there is no usable map.
     """
 
     def __init__(self, *, progress: Callable[[float, str], None] | None = None, **node_kwargs):

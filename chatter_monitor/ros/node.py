@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import ChatterMonitorError, ConfigError
+from chatter_monitor.core.errors import ChatterMonitorError, ConfigError
 
 PROG = "chatter-monitor node"
 
@@ -32,7 +32,7 @@ def add_arguments(parser) -> None:
 
 
 def usage() -> str:
-    from .params import PARAMETERS
+    from chatter_monitor.ros.params import PARAMETERS
     lines = [f"usage: {PROG} [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] "
              f"[-r FROM:=TO ...]]", "",
              "ROS 2 chatter monitor node 'chatter_monitor'.", "", "parameters:"]
@@ -79,7 +79,7 @@ def run_node(ros_argv: list[str]) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
-    from .monitor_node import MonitorNode
+    from chatter_monitor.ros.monitor_node import MonitorNode
 
     stopper = _Stopper()
     try:
@@ -197,7 +197,7 @@ def main(args: list[str] | None = None) -> int:
 
 def __getattr__(name):  # ``from chatter_monitor.ros.node import MonitorNode``
     if name == "MonitorNode":
-        from .monitor_node import MonitorNode
+        from chatter_monitor.ros.monitor_node import MonitorNode
         return MonitorNode
     raise AttributeError(name)
 

@@ -5,7 +5,7 @@ read-only flags), the start-up validation and the on-set-parameters callback,
 so a value is judged the same way whether it comes from ``--params-file``,
 ``-p name:=value`` or ``ros2 param set``.  Validation itself is plain Python
 (:func:`validate_value`, :func:`validate_all`) and raises
-:class:`~chatter_monitor.errors.ConfigError` with a message that names the
+:class:`~chatter_monitor.core.errors.ConfigError` with a message that names the
 parameter; only :func:`descriptor` touches ROS message types.
 
 ``rerun_mode`` and YAML booleans
@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ..errors import ConfigError
+from chatter_monitor.core.errors import ConfigError
 
 SPEED_UNITS = {"rad_s": 1.0, "rpm": 2.0 * math.pi / 60.0}   # -> rad/s
 DEPTH_UNITS = {"m": 1.0, "mm": 1e-3}                          # -> m

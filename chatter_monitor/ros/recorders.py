@@ -2,7 +2,7 @@
 
 No rclpy here: the node hands over plain dicts, evaluations and integer
 nanosecond times.  Start-up configuration errors (a ``rerun_url`` that is not
-a Rerun URL, ...) raise :class:`~chatter_monitor.errors.ConfigError`; every
+a Rerun URL, ...) raise :class:`~chatter_monitor.core.errors.ConfigError`; every
 later failure -- an unwritable directory, a full disk, an unreachable viewer,
 even a bug in a recorder -- disables that sink, is reported by
 :meth:`Recorders.status` (the node's ``chatter_monitor: recording``
@@ -14,8 +14,8 @@ from __future__ import annotations
 import json
 from typing import Any, Callable
 
-from ..errors import ConfigError
-from ..evaluation import ERROR, OK, WARN
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import ERROR, OK, WARN
 
 Say = Callable[[str, str], None]        # (text, level 'info' | 'warning' | 'error')
 
@@ -64,7 +64,7 @@ class Recorders:
         directory = settings["mcap_dir"]
         if directory:
             try:
-                from ..recording.mcap_log import McapRecorder
+                from chatter_monitor.recording.mcap_log import McapRecorder
                 self.mcap = McapRecorder(directory, stability_map=stability_map,
                                          chunk_size=chunk_size,
                                          config_text=config_text(settings["cutter_config"],
@@ -81,7 +81,7 @@ class Recorders:
         mode = settings["rerun_mode"]
         if mode != "off":
             try:
-                from ..recording.rerun_log import RerunRecorder
+                from chatter_monitor.recording.rerun_log import RerunRecorder
                 self.rerun = RerunRecorder(mode, url=settings["rerun_url"] or None,
                                            path=settings["rerun_path"] or None,
                                            stability_map=stability_map)

@@ -11,7 +11,7 @@ The bag must carry the monitor's inputs (``/spindle_speed`` and/or
 ``/depth_of_cut``, ``std_msgs/msg/Float64``) unless ``--topics`` names others.
 A truncated MCAP file replays up to its last complete chunk and a warning says
 where it stopped.  Bad input is a one-line error with exit status 2 (raised as
-:class:`~chatter_monitor.errors.BagError`).
+:class:`~chatter_monitor.core.errors.BagError`).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ import signal
 import sys
 import time
 
-from ..errors import BagError, ChatterMonitorError
+from chatter_monitor.core.errors import BagError, ChatterMonitorError
 
 MONITOR_TOPICS = {"/spindle_speed": "std_msgs/msg/Float64", "/depth_of_cut": "std_msgs/msg/Float64"}
 NODE_NAME = "chatter_monitor_replay"
@@ -96,7 +96,7 @@ class ReplayPlan:
 
     def __init__(self, bag: str, *, topics: list[str] | None = None,
                  remaps: dict[str, str] | None = None, start_offset_s: float = 0.0):
-        from ..bagtools.rosbag2 import BagReader, decode_float64, open_bag
+        from chatter_monitor.bags.rosbag2 import BagReader, decode_float64, open_bag
         self._decode_float64 = decode_float64
         self.info = open_bag(bag)
         remaps = dict(remaps or {})

@@ -32,9 +32,9 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from chatter_monitor import config  # noqa: E402
-from chatter_monitor.commands.analyze import analysis_summary  # noqa: E402
-from chatter_monitor.rotor import RotorModel  # noqa: E402
+from chatter_monitor.model import config  # noqa: E402
+from chatter_monitor.cli.analyze import analysis_summary  # noqa: E402
+from chatter_monitor.model.rotor import RotorModel  # noqa: E402
 
 
 def loop_campbell(model: RotorModel, speeds: np.ndarray):

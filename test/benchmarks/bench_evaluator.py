@@ -1,4 +1,4 @@
-"""Per-evaluation cost of :class:`chatter_monitor.evaluator.Evaluator` (printed numbers).
+"""Per-evaluation cost of :class:`chatter_monitor.monitor.evaluator.Evaluator` (printed numbers).
 
     python test/benchmarks/bench_evaluator.py [--map MAP] [-n N]
 
@@ -22,8 +22,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from chatter_monitor.evaluator import Evaluator  # noqa: E402
-from chatter_monitor.stability_map import StabilityMap  # noqa: E402
+from chatter_monitor.monitor.evaluator import Evaluator  # noqa: E402
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
 
 
 def small_map() -> StabilityMap:

@@ -2,7 +2,7 @@
 
 Run:  python test/benchmarks/bench_map.py [CONFIG] [--subset 20] [--modes 3]
 
-Prints the wall time of the full vectorised map (chatter_monitor.lobes.compute_map),
+Prints the wall time of the full vectorised map (chatter_monitor.stability.lobes.compute_map),
 the time per (speed, chatter-frequency) point of the vectorised boundary search,
 the same for a straightforward per-point loop (one 2N x 2N complex solve, one 2 x 2
 eigenvalue problem and a branch match per point) over a subset of speeds, the
@@ -21,10 +21,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from chatter_monitor import config  # noqa: E402
-from chatter_monitor.cutting import alpha_for  # noqa: E402
-from chatter_monitor.lobes import _frequency_grid, compute_map, find_boundaries  # noqa: E402
-from chatter_monitor.receptance import build_structure  # noqa: E402
+from chatter_monitor.model import config  # noqa: E402
+from chatter_monitor.stability.cutting import alpha_for  # noqa: E402
+from chatter_monitor.stability.lobes import _frequency_grid, compute_map, find_boundaries  # noqa: E402
+from chatter_monitor.stability.receptance import build_structure  # noqa: E402
 
 
 def loop_boundaries(structure, cutting, speed, omegas, depth_max):

@@ -286,7 +286,7 @@ def main(argv=None) -> int:
 
     import tempfile
 
-    from chatter_monitor.stability_map import StabilityMap
+    from chatter_monitor.stability.stability_map import StabilityMap
     tmp = Path(tempfile.mkdtemp(prefix="bench_latency_"))
     speeds = np.linspace(100.0, 2000.0, 400)
     stability_map = StabilityMap(speeds=speeds, depth_max=5e-3,

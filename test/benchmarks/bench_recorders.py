@@ -26,11 +26,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from chatter_monitor.evaluation import NEAR_LIMIT, STABLE, WARN, Evaluation  # noqa: E402
+from chatter_monitor.monitor.evaluation import NEAR_LIMIT, STABLE, WARN, Evaluation  # noqa: E402
 from chatter_monitor.recording import schemas  # noqa: E402
 from chatter_monitor.recording.mcap_log import McapRecorder  # noqa: E402
 from chatter_monitor.recording.rerun_log import RerunRecorder  # noqa: E402
-from chatter_monitor.stability_map import LobeCurve, StabilityMap  # noqa: E402
+from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap  # noqa: E402
 
 T0 = 1_750_000_000_000_000_000
 MS = 1_000_000

@@ -1,0 +1,383 @@
+"""``chatter-monitor demo``: the whole product in one command.
+
+1. Computes the default stability map (``config/example2_sigma05.yaml``) or
+   reuses the cached one (:func:`chatter_monitor.monitor.mapcache.load_or_compute`).
+2. Starts the monitor node as a subprocess, with MCAP recording and a Rerun
+   ``.rrd`` (``rerun_mode save``), on a ROS domain of its own with discovery
+   kept on this host.
+3. Replays the bundled scenario bags into it over DDS (``chatter-monitor
+   replay``) and prints the node's warnings (``/chatter_monitor/warning``) as
+   they arrive.
+4. Stops the node with SIGINT (recordings finalised) and leaves in ``out/``:
+   the node's MCAP (with a rosbag2 ``metadata.yaml``, so ``out/`` is a bag),
+   ``chatter_monitor.rrd``, ``node.log`` and ``summary.txt``.
+
+Ctrl-C at any point stops the node and the replay and still writes what it can.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from chatter_monitor.core.errors import ChatterMonitorError
+
+DEFAULT_CONFIG = "config/example2_sigma05.yaml"
+DEFAULT_BAGS = ("speed_sweep", "depth_step", "high_speed")
+STATUS_NAME = "chatter_monitor: cutting stability"
+PACKAGE = "chatter_monitor"
+
+
+# --------------------------------------------------------------------------- resources
+def find_resource(rel: str) -> Path | None:
+    """A file shipped with the package: working directory, source checkout, install prefix."""
+    here = Path(__file__).resolve().parent
+    candidates = [Path.cwd() / rel, here.parent / rel,
+                  Path(sys.prefix) / "share" / PACKAGE / rel]
+    try:  # colcon / ROS install
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory(PACKAGE)) / rel)
+    except Exception:
+        pass
+    for c in candidates:
+        if c.exists():
+            return c
+    return None
+
+
+def _bag_path(name: str) -> Path:
+    p = Path(name)
+    if p.exists():
+        return p
+    found = find_resource(f"bags/{name}")
+    if found is None:
+        raise ChatterMonitorError(f"bag {name!r}: not a path and not one of the bundled bags "
+                                  f"({', '.join(DEFAULT_BAGS)})")
+    return found
+
+
+def default_domain_id() -> int:
+    """A domain away from the usual 0 and from the test suites' ranges."""
+    return 80 + os.getpid() % 20
+
+
+# --------------------------------------------------------------------------- listener
+class Listener:
+    """In-process rclpy node: prints warnings, collects the stability verdicts."""
+
+    def __init__(self, out=sys.stdout):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from std_msgs.msg import String
+
+        self._rclpy = rclpy
+        rclpy.init(args=None, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("chatter_monitor_demo")
+        self.out = out
+        self.lock = threading.Lock()
+        self.warnings: list[tuple[float, str]] = []
+        self.diagnostics: list[tuple[float, str]] = []   # (receipt monotonic, verdict)
+        self.current_bag: str | None = None
+        self.t0 = time.monotonic()
+        self.node.create_subscription(
+            String, "/chatter_monitor/warning", self._on_warning,
+            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag,
+                                      QoSProfile(depth=100))
+        self.executor = SingleThreadedExecutor(context=self.node.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, name="demo-listener", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self._rclpy.ok():
+                self.executor.spin_once(timeout_sec=0.1)
+        except Exception:  # shutdown while spinning
+            pass
+
+    def _on_warning(self, msg) -> None:
+        t = time.monotonic() - self.t0
+        with self.lock:
+            self.warnings.append((t, msg.data))
+        bag = f"[{self.current_bag}] " if self.current_bag else ""
+        print(f"  {t:7.2f} s  {bag}WARNING: {msg.data}", file=self.out, flush=True)
+
+    def _on_diag(self, msg) -> None:
+        for status in msg.status:
+            if status.name != STATUS_NAME:
+                continue
+            verdict = next((kv.value for kv in status.values if kv.key == "verdict"), "")
+            with self.lock:
+                self.diagnostics.append((time.monotonic(), verdict))
+
+    def verdicts_between(self, t_from: float, t_to: float) -> list[str]:
+        with self.lock:
+            items = [v for t, v in self.diagnostics if t_from <= t <= t_to]
+        seq: list[str] = []
+        for v in items:
+            if not seq or seq[-1] != v:
+                seq.append(v)
+        while seq and seq[0] == "stale":
+            seq.pop(0)
+        while seq and seq[-1] == "stale":
+            seq.pop()
+        return seq
+
+    def wait_for_node(self, proc: subprocess.Popen, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self.lock:
+                if self.diagnostics:
+                    return
+            if proc.poll() is not None:
+                raise ChatterMonitorError(f"the node exited with status {proc.returncode} "
+                                          f"during start-up (see its log)")
+            time.sleep(0.1)
+        raise ChatterMonitorError(f"the node published no /diagnostics within {timeout_s:.0f} s")
+
+    def close(self) -> None:
+        try:
+            self.node.destroy_node()
+        finally:
+            if self._rclpy.ok():
+                self._rclpy.shutdown()
+        self._thread.join(2.0)
+
+
+# --------------------------------------------------------------------------- processes
+def stop_process(proc: subprocess.Popen | None, timeout_s: float = 15.0,
+                 signalled: bool = False) -> int | None:
+    """SIGINT, then SIGTERM, then SIGKILL; the exit status.
+
+    ``signalled``: a Ctrl-C already reached the process (same process group),
+    so give it time to finish on its own before signalling again.
+    """
+    if proc is None:
+        return None
+    if signalled:
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            pass
+    for sig, wait in ((signal.SIGINT, timeout_s), (signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+        if proc.poll() is not None:
+            break
+        try:
+            proc.send_signal(sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(wait)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.poll()
+
+
+# --------------------------------------------------------------------------- command line
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="out", metavar="DIR",
+                        help="output directory (default: out)")
+    parser.add_argument("--cutter-config", default=None, metavar="YAML",
+                        help=f"cutter configuration (default: {DEFAULT_CONFIG})")
+    parser.add_argument("--map", default=None, metavar="MAP",
+                        help="stability map cache (default: OUT/maps/<config name>.json.gz)")
+    parser.add_argument("--bag", action="append", metavar="BAG",
+                        help="bag to replay, a path or a bundled name; repeatable "
+                             f"(default: {', '.join(DEFAULT_BAGS)})")
+    parser.add_argument("--rate", type=float, default=1.0, metavar="R",
+                        help="replay rate (default 1.0)")
+    parser.add_argument("--domain-id", type=int, default=None, metavar="N",
+                        help="ROS_DOMAIN_ID for the demo (default: 80-99, from the process id)")
+
+
+def _say(text: str) -> None:
+    print(text, flush=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from chatter_monitor.monitor import mapcache
+
+    if not (args.rate > 0):
+        raise ChatterMonitorError(f"--rate: must be positive, got {args.rate}")
+    domain = default_domain_id() if args.domain_id is None else args.domain_id
+    if not 0 <= domain <= 101:
+        raise ChatterMonitorError(f"--domain-id: must be 0..101, got {domain}")
+    config_path = Path(args.cutter_config) if args.cutter_config else find_resource(DEFAULT_CONFIG)
+    if config_path is None or not config_path.is_file():
+        raise ChatterMonitorError(f"cutter configuration {args.cutter_config or DEFAULT_CONFIG}: "
+                                  f"not found")
+    bags = [_bag_path(b) for b in (args.bag or DEFAULT_BAGS)]
+    from chatter_monitor.bags.rosbag2 import open_bag
+    infos = [open_bag(b) for b in bags]   # bad bags fail now, before anything starts
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    map_path = Path(args.map) if args.map else out / "maps" / f"{config_path.stem}.json.gz"
+    for old in list(out.glob("chatter_monitor_*.mcap")) + [out / "metadata.yaml"]:
+        old.unlink(missing_ok=True)
+    rrd = out / "chatter_monitor.rrd"
+    node_log = out / "node.log"
+
+    # 1. the map
+    t_start = time.monotonic()
+    _say(f"[demo] stability map for {config_path} (cache {map_path})")
+    last = [-1.0]
+
+    def progress(fraction: float, text: str) -> None:
+        if fraction - last[0] >= 0.1 or fraction >= 1.0:
+            last[0] = fraction
+            _say(f"[demo]   {100 * fraction:3.0f}% {text}")
+
+    stability_map = mapcache.load_or_compute(map_path, config_path, progress, log=_say)
+    if not map_path.is_file():
+        mapcache.save_atomic(stability_map, map_path)
+    t_map = time.monotonic() - t_start
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    node_cmd = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
+                "-p", f"stability_map:={map_path}", "-p", f"cutter_config:={config_path}",
+                "-p", f"mcap_dir:={out}", "-p", "rerun_mode:=save", "-p", f"rerun_path:={rrd}"]
+    proc = replay = None
+    listener = None
+    results = []
+    interrupted = False
+    node_status = None
+    log_fh = node_log.open("w")
+    try:
+        # 2. the node
+        _say(f"[demo] starting the monitor node (ROS_DOMAIN_ID={domain}, log {node_log})")
+        proc = subprocess.Popen(node_cmd, env=env, stdout=log_fh, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL)
+        listener = Listener()
+        listener.wait_for_node(proc, timeout_s=120.0)
+        # 3. the bags
+        for bag, info in zip(bags, infos):
+            name = info.custom_data.get("chatter_monitor.scenario", bag.name)
+            expected = info.custom_data.get("chatter_monitor.expected_verdicts", "").split()
+            duration = info.duration_ns / 1e9 / args.rate
+            _say(f"[demo] replaying {bag} ({duration:.1f} s): "
+                 f"{info.custom_data.get('chatter_monitor.description', '')}")
+            listener.current_bag = name
+            t_from = time.monotonic()
+            replay = subprocess.Popen(
+                [sys.executable, "-m", "chatter_monitor.cli", "replay", str(bag), "--quiet",
+                 "--rate", repr(args.rate), "--wait-for-subscribers", "10"],
+                env=env, stdin=subprocess.DEVNULL)
+            status = replay.wait()
+            replay = None
+            if status != 0:
+                raise ChatterMonitorError(f"replay of {bag} failed with status {status}")
+            time.sleep(0.5)                       # the last diagnostics are on their way
+            seen = listener.verdicts_between(t_from, time.monotonic())
+            results.append({"bag": str(bag), "name": name, "seen": seen, "expected": expected,
+                            "duration_s": duration})
+            verdict_line = " -> ".join(seen) or "none"
+            match = "" if not expected else (" (as expected)" if seen == expected else
+                                             f" (expected {' -> '.join(expected)})")
+            _say(f"[demo]   verdicts: {verdict_line}{match}")
+            time.sleep(1.2)                       # let the node go stale between runs
+        listener.current_bag = None
+    except KeyboardInterrupt:
+        interrupted = True
+        _say("[demo] interrupted: stopping the node")
+    finally:
+        if replay is not None:
+            stop_process(replay, 5.0, signalled=interrupted)
+        node_status = stop_process(proc, signalled=interrupted)
+        if listener is not None:
+            listener.close()
+        log_fh.close()
+
+    # 4. results
+    mcaps = sorted(out.glob("chatter_monitor_*.mcap"))
+    mcap_info = _describe_mcap(mcaps[-1]) if mcaps else "none written"
+    if mcaps:
+        try:
+            from chatter_monitor.recording.mcap_read import write_rosbag2_metadata
+            write_rosbag2_metadata(out, mcaps[-1:])
+        except Exception as exc:   # a bag index is a convenience, not the result
+            _say(f"[demo] note: no metadata.yaml for {mcaps[-1]}: {exc}")
+    summary = _summary(config_path, map_path, stability_map, domain, results,
+                       listener.warnings if listener else [], mcaps, mcap_info, rrd, node_log,
+                       node_status, interrupted, t_map, time.monotonic() - t_start, args.rate)
+    (out / "summary.txt").write_text(summary, encoding="utf-8")
+    _say(f"[demo] wrote {out / 'summary.txt'}")
+    _say("")
+    _say(summary)
+    if interrupted:
+        return 130
+    if node_status not in (0, None):
+        raise ChatterMonitorError(f"the node exited with status {node_status} (see {node_log})")
+    return 0
+
+
+def _describe_mcap(path: Path) -> str:
+    try:
+        from chatter_monitor.recording.mcap_read import read_messages
+        stream = read_messages(path, decode=False)
+        counts: dict[str, int] = {}
+        for m in stream:
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+        stream.close()
+        state = "complete" if stream.complete else f"truncated ({stream.reason})"
+        return f"{sum(counts.values())} messages, {state}: " + ", ".join(
+            f"{t} {n}" for t, n in sorted(counts.items()))
+    except Exception as exc:
+        return f"unreadable: {exc}"
+
+
+def _summary(config_path, map_path, m, domain, results, warnings, mcaps, mcap_info, rrd,
+             node_log, node_status, interrupted, t_map, t_total, rate) -> str:
+    thr = m.system_threshold
+    lines = [
+        f"chatter_monitor demo, {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M:%S UTC')}",
+        "",
+        f"map      {map_path} for {config_path} ({m.config.get('name', '')}, config hash "
+        f"{m.config_hash[:12]}); {m.speeds.size} speeds "
+        f"{m.speed_range[0]:.0f}-{m.speed_range[1]:.0f} rad/s, system instability threshold "
+        + (f"{thr:.0f} rad/s" if thr else "none") + f"; ready in {t_map:.1f} s",
+        f"node     chatter-monitor node on ROS_DOMAIN_ID={domain}, exit status {node_status}"
+        + (" (interrupted)" if interrupted else ""),
+        "",
+        f"replayed at rate {rate:g}:",
+    ]
+    for r in results:
+        ok = ("matches evaluate-bag" if r["seen"] == r["expected"] else
+              f"differs from evaluate-bag: {' -> '.join(r['expected'])}") if r["expected"] else ""
+        lines.append(f"  {r['name']:<12} {' -> '.join(r['seen']) or 'no verdicts'}"
+                     + (f"  [{ok}]" if ok else ""))
+    lines += ["", f"warnings received on /chatter_monitor/warning: {len(warnings)}"]
+    for t, text in warnings:
+        lines.append(f"  {t:7.2f} s  {text}")
+    lines += [
+        "",
+        "outputs",
+        f"  MCAP    {mcaps[-1] if mcaps else 'none'}: {mcap_info}",
+        f"  Rerun   {rrd}" + ("" if rrd.exists() else " (not written)"),
+        f"  log     {node_log}",
+        "",
+        "open them",
+        f"  rerun {rrd}",
+        f"  Foxglove: open {mcaps[-1] if mcaps else 'the .mcap'} (or the bag directory "
+        f"{rrd.parent}/) and plot /diagnostics, /chatter_monitor/stability_margin",
+        f"  chatter-monitor replay {rrd.parent} --topics /spindle_speed /depth_of_cut"
+        f"   (replays the recorded inputs)",
+        "",
+        f"total {t_total:.1f} s",
+        "",
+    ]
+    return "\n".join(lines)

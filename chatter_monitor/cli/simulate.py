@@ -1,0 +1,54 @@
+"""``chatter-monitor simulate``: time-domain check of one operating point."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.progress import ProgressPrinter
+from chatter_monitor.stability.receptance import build_structure
+from chatter_monitor.stability.timedomain import simulate
+from chatter_monitor.cli.common import add_config_arguments, load_config, print_json
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_config_arguments(parser)
+    parser.add_argument("--speed", type=float, required=True, help="spindle speed, rad/s")
+    parser.add_argument("--depth", type=float, required=True, help="axial depth of cut, m")
+    parser.add_argument("--duration", type=float, default=0.5, help="simulated time, s (default 0.5)")
+    parser.add_argument("--csv", metavar="FILE", help="write the tip response (t, y, z in m)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--quiet", action="store_true", help="no progress display")
+
+
+def run(args: argparse.Namespace) -> int:
+    cfg = load_config(args)
+    res = simulate(build_structure(cfg), cfg.cutting, args.speed, [args.depth], duration=args.duration,
+                   progress=None if args.quiet else ProgressPrinter())
+    if args.csv:
+        path = Path(args.csv)
+        scale = np.exp(res.log_scale[:, 0])
+        try:
+            with path.open("w", newline="") as fh:
+                w = csv.writer(fh)
+                w.writerow(["time_s", "tip_y_m", "tip_z_m"])
+                for t, y, z, s in zip(res.times, res.tip[:, 0, 0], res.tip[:, 1, 0], scale):
+                    w.writerow([f"{t:.9g}", f"{y * s:.9g}", f"{z * s:.9g}"])
+        except OSError as exc:
+            raise ConfigError(f"--csv {path}: cannot write: {exc.strerror}") from None
+    rate = float(res.growth_rate_per_s[0])
+    out = {"stable": bool(res.stable[0]), "growth_rate_per_s": rate,
+           "speed_rad_s": args.speed, "depth_m": args.depth, "duration_s": args.duration,
+           "time_step_s": res.time_step_s}
+    if args.json:
+        print_json(out)
+        return 0
+    print(f"{'stable' if out['stable'] else 'UNSTABLE'}: tip response "
+          f"{'decays' if rate < 0 else 'grows'} at {rate:+.3g} 1/s "
+          f"({args.speed:.1f} rad/s, depth {args.depth * 1e3:.4g} mm, {res.times.size - 1} steps of "
+          f"{res.time_step_s:.3g} s)")
+    return 0

@@ -1,0 +1,356 @@
+"""Live evaluation of an operating point against a stability map (no ROS).
+
+:class:`Evaluator` turns one (spindle speed, depth of cut) pair into an
+:class:`~chatter_monitor.monitor.evaluation.Evaluation`: a verdict, its diagnostic
+level, a one-line message and the numbers behind it.  The ROS node and the
+offline bag tools share it, so a bag evaluated offline and the same bag
+replayed through the live node give the same verdicts.
+
+Everything here is SI: rad/s and m.  Unit conversion happens at the edges
+(the node's ``speed_unit`` / ``depth_unit`` parameters), never here.
+
+Verdicts, highest priority first
+--------------------------------
+``invalid_input``   ERROR  speed or depth NaN, infinite or negative, speed
+                           outside the map's speed range, depth above the
+                           map's ``depth_max``.
+``above_threshold`` ERROR  speed >= the system instability threshold, whatever
+                           the depth (model-notes section 7: out of the cut the
+                           bar whirls unstably).
+``chatter``         ERROR  depth inside an unstable interval at this speed.
+``near_threshold``  WARN   speed > ``threshold_warn_fraction`` x threshold.
+``near_limit``      WARN   stable, but ``depth_margin < warn_margin``.
+``stable``          OK     none of the above.
+
+Numbers
+-------
+``limit_depth_m``   where the current stable band ends: the lower edge of the
+                    next unstable interval above the depth, or the map's
+                    ``depth_max`` when there is none up to it (the map says
+                    nothing beyond ``depth_max``, so it is treated as a limit).
+                    Inside an unstable interval: its lower edge, i.e. the top
+                    of the stable band below.
+``depth_margin``    ``(limit - depth) / limit``: 1 at zero depth, 0 at the
+                    limit, negative inside a lobe (how far past the top of the
+                    stable band below).  An unstable interval that starts at
+                    zero depth (only above the threshold in this model) has no
+                    stable band below: the margin is reported as -1.
+``threshold_margin`` ``(threshold - speed) / threshold`` (None without a threshold).
+``recommended_spindle_speed_rad_s``  the grid speed nearest to the current
+                    speed where this depth is stable with the configured margin
+                    (``depth <= (1 - warn_margin - hysteresis) x`` the first
+                    unstable depth at that grid speed, i.e. stable from zero
+                    depth up) and clear of the threshold warning (``speed <=
+                    (threshold_warn_fraction - hysteresis) x threshold``); None
+                    if no grid speed qualifies or the depth itself is invalid.
+                    The hysteresis band is included so that moving to the
+                    recommended speed clears a latched warning; the "reduce
+                    depth below" advice uses the same fraction of the limit.
+
+Stability between grid speeds uses the union of both neighbours' unstable
+intervals (:meth:`StabilityMap.intervals_at`), so interpolation never invents
+stability.
+
+Hysteresis
+----------
+Each warning condition is a latch.  The depth latch sets when
+``depth_margin < warn_margin`` and clears only when ``depth_margin >=
+warn_margin + hysteresis``; the threshold latch sets when ``speed >
+threshold_warn_fraction x threshold`` and clears only when ``threshold_margin
+>= 1 - threshold_warn_fraction + hysteresis`` (speed at or below
+``(threshold_warn_fraction - hysteresis) x threshold``).  A latch can only
+turn an OK into a WARN -- so leaving a WARN (or an ERROR) for OK needs the
+band -- and never delays or masks an ERROR.  Invalid and stale inputs leave
+the latches as they were.
+
+Cost
+----
+All geometry is precomputed at construction (merged intervals for every grid
+speed and every gap between two grid speeds, the first unstable depth per
+grid speed, the safe depth per grid speed for the recommendation), so an
+evaluation is two bisections and one vectorised masked ``argmin``: a few
+microseconds (``test/benchmarks/bench_evaluator.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from bisect import bisect_left, bisect_right
+
+import numpy as np
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
+                         NEAR_THRESHOLD, OK, STABLE, STALE, STALE_INPUT, WARN, Evaluation)
+from chatter_monitor.stability.stability_map import StabilityMap, merge_intervals
+
+#: default hysteresis band (fraction, same units as the margins)
+DEFAULT_HYSTERESIS = 0.02
+
+
+def _mm(depth_m: float) -> str:
+    """Depth in mm with three significant digits (composite bars chatter at hundredths of a mm)."""
+    return f"{depth_m * 1e3:#.3g}".rstrip(".")
+
+
+def _rad_s(speed: float) -> str:
+    return f"{speed:.0f}"
+
+
+class Evaluator:
+    """Evaluate operating points against one :class:`StabilityMap` (SI units).
+
+    Stateful only through the two hysteresis latches; call :meth:`reset` to
+    forget them (e.g. between bag files).
+    """
+
+    def __init__(self, stability_map: StabilityMap, *, warn_margin: float = 0.2,
+                 threshold_warn_fraction: float = 0.9,
+                 hysteresis: float = DEFAULT_HYSTERESIS):
+        check_settings(warn_margin=warn_margin, threshold_warn_fraction=threshold_warn_fraction,
+                       hysteresis=hysteresis)
+        self.map = stability_map
+        self.warn_margin = float(warn_margin)
+        self.threshold_warn_fraction = float(threshold_warn_fraction)
+        self.hysteresis = float(hysteresis)
+
+        speeds = np.asarray(stability_map.speeds, dtype=float)
+        self._speeds_np = speeds
+        self._speeds = speeds.tolist()
+        self._n = len(self._speeds)
+        self._speed_lo, self._speed_hi = self._speeds[0], self._speeds[-1]
+        self._depth_max = float(stability_map.depth_max)
+        th = stability_map.system_threshold
+        self._threshold = None if th is None or not math.isfinite(th) or th <= 0 else float(th)
+
+        # Slots: 2*i is grid speed i, 2*i+1 the open gap between grid speeds i and i+1
+        # (union of both neighbours).  Each slot holds its merged intervals as
+        # (lows, highs) Python lists for bisection.
+        merged = [merge_intervals(iv) for iv in stability_map.intervals]
+        self._slots: list[tuple[list[float], list[float]]] = []
+        for i in range(self._n):
+            self._slots.append((merged[i][:, 0].tolist(), merged[i][:, 1].tolist()))
+            if i + 1 < self._n:
+                both = merge_intervals(np.vstack([merged[i], merged[i + 1]]))
+                self._slots.append((both[:, 0].tolist(), both[:, 1].tolist()))
+
+        # Recommendation: the deepest depth each grid speed accepts with the margin.
+        # The hysteresis band is included so that acting on a recommendation
+        # clears the warning rather than leaving it latched.
+        first = np.minimum(np.asarray(stability_map.first_unstable_depth, dtype=float),
+                           self._depth_max)
+        self._safe_fraction = 1.0 - self.warn_margin - self.hysteresis
+        safe = self._safe_fraction * first
+        self._speed_clear = None
+        if self._threshold is not None:
+            self._speed_clear = (self.threshold_warn_fraction - self.hysteresis) * self._threshold
+            safe = np.where(speeds <= self._speed_clear, safe, -1.0)
+        self._safe_depth = safe
+        self._speed_warn = (None if self._threshold is None
+                            else self.threshold_warn_fraction * self._threshold)
+        self.reset()
+
+    # ----------------------------------------------------------------- state
+    def reset(self) -> None:
+        """Forget the hysteresis latches."""
+        self._depth_latch = False
+        self._threshold_latch = False
+
+    @property
+    def threshold(self) -> float | None:
+        """System instability threshold of the map, rad/s (None if the map has none)."""
+        return self._threshold
+
+    # ------------------------------------------------------------ evaluation
+    def recommended_speed(self, speed_rad_s: float, depth_m: float) -> float | None:
+        """Nearest grid speed (rad/s) where ``depth_m`` is stable with the margin
+        and below the threshold warning fraction; None if there is none."""
+        if not (0.0 <= depth_m <= self._depth_max) or not math.isfinite(speed_rad_s):
+            return None  # (the comparison also rejects a NaN depth)
+        dist = np.where(self._safe_depth >= depth_m, np.abs(self._speeds_np - speed_rad_s), np.inf)
+        k = int(dist.argmin())
+        return self._speeds[k] if dist[k] != np.inf else None
+
+    def _invalid(self, speed, depth, stamp_ns, why: str) -> Evaluation:
+        ok_speed = speed is not None and math.isfinite(speed)
+        ok_depth = depth is not None and math.isfinite(depth)
+        th = self._threshold
+        rec = self.recommended_speed(speed, depth) if (ok_speed and ok_depth) else None
+        msg = f"invalid input: {why}"
+        if rec is not None:
+            msg += f"; a stable speed for this depth is {_rad_s(rec)} rad/s"
+        return Evaluation(
+            verdict=INVALID_INPUT, level=ERROR, message=msg,
+            spindle_speed_rad_s=float(speed) if ok_speed else None,
+            depth_of_cut_m=float(depth) if ok_depth else None,
+            limit_depth_m=None, depth_margin=None,
+            instability_threshold_rad_s=th,
+            threshold_margin=(th - speed) / th if (th is not None and ok_speed) else None,
+            recommended_spindle_speed_rad_s=rec, stamp_ns=int(stamp_ns))
+
+    def _check_input(self, speed: float, depth: float) -> str | None:
+        """Why the input is invalid, or None."""
+        if not math.isfinite(speed):
+            return f"spindle speed {speed} rad/s is not a finite number"
+        if not math.isfinite(depth):
+            return f"depth of cut {depth} m is not a finite number"
+        if speed < 0:
+            return f"spindle speed {_rad_s(speed)} rad/s is negative"
+        if depth < 0:
+            return f"depth of cut {_mm(depth)} mm is negative"
+        if not (self._speed_lo <= speed <= self._speed_hi):
+            return (f"spindle speed {_rad_s(speed)} rad/s is outside the map's range "
+                    f"{_rad_s(self._speed_lo)}-{_rad_s(self._speed_hi)} rad/s")
+        if depth > self._depth_max:
+            return (f"depth of cut {_mm(depth)} mm is beyond the map's maximum depth "
+                    f"{_mm(self._depth_max)} mm")
+        return None
+
+    def _update_threshold_latch(self, speed: float) -> None:
+        th = self._threshold
+        if th is None:
+            return
+        if speed > self._speed_warn:
+            self._threshold_latch = True
+        elif (th - speed) / th >= 1.0 - self.threshold_warn_fraction + self.hysteresis:
+            self._threshold_latch = False
+
+    def _not_cutting(self, speed: float, stamp_ns: int) -> Evaluation:
+        """Depth exactly 0 at a speed outside the map's range (spindle stopped or
+        spinning up out of the cut): no regenerative force, so only the free bar's
+        stability matters -- the instability threshold, not the lobes."""
+        th = self._threshold
+        self._update_threshold_latch(speed)
+        at = f"spindle at {_rad_s(speed)} rad/s, not cutting (depth 0)"
+        if th is not None and speed >= th:
+            verdict, level = ABOVE_THRESHOLD, ERROR
+            msg = (f"above threshold: {at}, at or above the instability threshold "
+                   f"{_rad_s(th)} rad/s, the bar whirls unstably; reduce speed below "
+                   f"{_rad_s(self._speed_clear)} rad/s")
+        elif th is not None and self._threshold_latch:
+            verdict, level = NEAR_THRESHOLD, WARN
+            msg = (f"near threshold: {at}, {100.0 * speed / th:.1f}% of the instability "
+                   f"threshold {_rad_s(th)} rad/s; keep below {_rad_s(self._speed_clear)} rad/s")
+        else:
+            verdict, level = STABLE, OK
+            msg = f"stable: {at}; outside the map's speed range, so do not start a cut here"
+        return Evaluation(verdict=verdict, level=level, message=msg, spindle_speed_rad_s=speed,
+                          depth_of_cut_m=0.0, limit_depth_m=None, depth_margin=None,
+                          instability_threshold_rad_s=th,
+                          threshold_margin=None if th is None else (th - speed) / th,
+                          recommended_spindle_speed_rad_s=None, stamp_ns=int(stamp_ns))
+
+    def evaluate(self, speed_rad_s: float, depth_m: float, stamp_ns: int = 0) -> Evaluation:
+        """Verdict for spindle speed ``speed_rad_s`` (rad/s) and depth ``depth_m`` (m)."""
+        try:
+            speed = float(speed_rad_s)
+            depth = float(depth_m)
+        except (TypeError, ValueError):
+            return self._invalid(None, None, stamp_ns,
+                                 f"not numbers: speed {speed_rad_s!r}, depth {depth_m!r}")
+        if (depth == 0.0 and math.isfinite(speed) and speed >= 0
+                and not (self._speed_lo <= speed <= self._speed_hi)):
+            return self._not_cutting(speed, stamp_ns)
+        why = self._check_input(speed, depth)
+        if why is not None:
+            return self._invalid(speed, depth, stamp_ns, why)
+
+        # --- map lookup: which slot, which interval
+        speeds = self._speeds
+        j = bisect_left(speeds, speed)
+        slot = 2 * j if (j < self._n and speeds[j] == speed) else 2 * j - 1
+        lows, highs = self._slots[slot]
+        m = bisect_right(lows, depth)  # intervals [0, m) start at or below the depth
+        inside = m > 0 and depth <= highs[m - 1]
+        if inside:
+            lo, hi = lows[m - 1], highs[m - 1]
+            limit = lo
+            margin = (lo - depth) / lo if lo > 0 else -1.0
+        else:
+            limit = lows[m] if m < len(lows) else self._depth_max
+            margin = (limit - depth) / limit if limit > 0 else 0.0
+
+        th = self._threshold
+        th_margin = None if th is None else (th - speed) / th
+        rec = self.recommended_speed(speed, depth)
+
+        # --- latches (hysteresis): set on entry, cleared only past the band
+        wm, h = self.warn_margin, self.hysteresis
+        if margin < wm:
+            self._depth_latch = True
+        elif margin >= wm + h:
+            self._depth_latch = False
+        self._update_threshold_latch(speed)
+
+        # --- verdict by priority
+        dmm = _mm(depth)
+        at = f"at {_rad_s(speed)} rad/s"
+        safe_depth = self._safe_fraction * limit
+        move = f" or move to {_rad_s(rec)} rad/s" if rec is not None else ""
+        if th is not None and speed >= th:
+            verdict, level = ABOVE_THRESHOLD, ERROR
+            msg = (f"above threshold: spindle speed {_rad_s(speed)} rad/s is at or above the "
+                   f"instability threshold {_rad_s(th)} rad/s, the bar whirls unstably at any "
+                   f"depth; ")
+            msg += (f"reduce speed to {_rad_s(rec)} rad/s" if rec is not None else
+                    f"reduce speed below {_rad_s(self._speed_clear)} rad/s")
+        elif inside:
+            verdict, level = CHATTER, ERROR
+            band = (f"{_mm(lo)}-{_mm(hi)} mm" if hi < self._depth_max else
+                    f"from {_mm(lo)} mm up (to the map's {_mm(self._depth_max)} mm)")
+            msg = f"chatter: depth {dmm} mm is inside the unstable band {band} {at}; "
+            if limit > 0:
+                msg += f"reduce depth below {_mm(safe_depth)} mm{move}"
+            else:
+                msg += (f"move to {_rad_s(rec)} rad/s" if rec is not None
+                        else "no stable speed on the map for this depth")
+        elif self._threshold_latch:
+            verdict, level = NEAR_THRESHOLD, WARN
+            msg = (f"near threshold: spindle speed {_rad_s(speed)} rad/s is "
+                   f"{100.0 * speed / th:.1f}% of the instability threshold {_rad_s(th)} rad/s; "
+                   f"keep below {_rad_s(self._speed_clear)} rad/s")
+            if rec is not None:
+                msg += f", e.g. {_rad_s(rec)} rad/s"
+        elif self._depth_latch:
+            verdict, level = NEAR_LIMIT, WARN
+            msg = (f"near limit: depth {dmm} mm is {100.0 * margin:.0f}% below the chatter "
+                   f"limit {_mm(limit)} mm {at} (warning under {100.0 * wm:.0f}%); "
+                   f"reduce depth below {_mm(safe_depth)} mm{move}")
+        else:
+            verdict, level = STABLE, OK
+            msg = f"stable: depth {dmm} mm {at}, {100.0 * margin:.0f}% below the limit {_mm(limit)} mm"
+        return Evaluation(verdict=verdict, level=level, message=msg,
+                          spindle_speed_rad_s=speed, depth_of_cut_m=depth,
+                          limit_depth_m=limit, depth_margin=margin,
+                          instability_threshold_rad_s=th, threshold_margin=th_margin,
+                          recommended_spindle_speed_rad_s=rec, stamp_ns=int(stamp_ns))
+
+    def stale(self, stamp_ns: int = 0, *, detail: str = "") -> Evaluation:
+        """The STALE record: no (recent) input.  ``detail`` says which and for how long,
+        e.g. ``"no depth_of_cut for 1.3 s (timeout 1.0 s)"``."""
+        return Evaluation(
+            verdict=STALE_INPUT, level=STALE,
+            message=f"stale: {detail or 'no recent input'}",
+            spindle_speed_rad_s=None, depth_of_cut_m=None, limit_depth_m=None,
+            depth_margin=None, instability_threshold_rad_s=self._threshold,
+            threshold_margin=None, recommended_spindle_speed_rad_s=None, stamp_ns=int(stamp_ns))
+
+
+def check_settings(*, warn_margin: float, threshold_warn_fraction: float,
+                   hysteresis: float) -> None:
+    """Raise ConfigError naming the first out-of-range evaluator setting."""
+    for name, value, lo, hi in (("warn_margin", warn_margin, 0.0, 0.95),
+                                ("threshold_warn_fraction", threshold_warn_fraction, 0.1, 1.0),
+                                ("hysteresis", hysteresis, 0.0, 0.5)):
+        if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                or not math.isfinite(value) or not (lo <= value <= hi):
+            raise ConfigError(f"{name}: must be a number in [{lo}, {hi}], got {value!r}")
+    if warn_margin + hysteresis >= 1.0:
+        raise ConfigError(f"hysteresis: warn_margin + hysteresis must be below 1, "
+                          f"got {warn_margin} + {hysteresis}")
+    if threshold_warn_fraction - hysteresis <= 0.0:
+        raise ConfigError(f"hysteresis: must be below threshold_warn_fraction "
+                          f"({threshold_warn_fraction}), got {hysteresis}")
+
+
+__all__ = ["Evaluator", "check_settings", "DEFAULT_HYSTERESIS", "OK", "WARN", "ERROR", "STALE"]

@@ -1,0 +1,171 @@
+"""Time-domain simulation of the regenerative cutting process (eq. 29).
+
+    M q'' + C(Omega) q' + K(Omega) q = Psi F(t),
+    F(t) = (b K_t / 2) A(t) [tip(t) - tip(t - tau)],   tip = Psi^T q,
+
+with the full time-varying directional matrix A(t) of eq. (16) (teeth entering
+and leaving the cut through g, eq. 17) and the delay tau = 2 pi / (S Omega)
+kept in a history buffer.  The step is dt = tau / m (m integer, so delayed
+samples fall on the grid); the linear structural part is integrated exactly
+(matrix exponential) and the cutting force with a first-order hold and a
+predictor-corrector step.  Several depths can be simulated at once (columns).
+
+This is the independent check of the frequency-domain map: it uses neither
+the zero-order averaging nor the receptance.  Units: SI, rad/s, s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from chatter_monitor.model.config import CuttingConfig
+from chatter_monitor.stability.cutting import directional_matrix
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.stability.receptance import FrfStructure, Structure
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Tip response and its growth rate.
+
+    times: s, shape (n,); tip: m, shape (n, 2, P) (y, z for P depths);
+    growth_rate_per_s: slope of the log envelope over the second part, (P,);
+    stable: growth_rate_per_s < 0, (P,).
+    """
+
+    speed_rad_s: float
+    depths_m: np.ndarray
+    times: np.ndarray
+    tip: np.ndarray
+    log_scale: np.ndarray
+    growth_rate_per_s: np.ndarray
+    stable: np.ndarray
+    time_step_s: float
+    steps_per_tooth: int
+
+
+def _discretise(a: np.ndarray, b: np.ndarray, dt: float):
+    """E = e^{A dt}, G0, G1 for x+ = E x + G0 u_k + G1 (u_{k+1} - u_k) (first-order hold)."""
+    n, m = a.shape[0], b.shape[1]
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n] = a * dt
+    big[:n, n:n + m] = b * dt
+    big[n:n + m, n + m:] = np.eye(m)
+    e = scipy.linalg.expm(big)
+    return e[:n, :n], e[:n, n:n + m], e[:n, n + m:]
+
+
+def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
+             duration: float = 0.3, *, steps_per_tooth: int | None = None,
+             max_step: float | None = None, initial_tip_displacement: float = 1e-6,
+             progress=None) -> SimulationResult:
+    """Integrate eq. (29) at spindle speed ``speed`` (rad/s) for each depth (m)."""
+    if isinstance(structure, FrfStructure):
+        raise ConfigError("simulate: a measured FRF has no time-domain model; use bar: or lumped:")
+    if not (np.isfinite(speed) and speed > 0):
+        raise ConfigError(f"--speed: must be a positive number of rad/s, got {speed}")
+    depths = np.atleast_1d(np.asarray(depths, dtype=float))
+    if np.any(~np.isfinite(depths)) or np.any(depths < 0):
+        raise ConfigError(f"--depth: must be non-negative numbers of m, got {depths.tolist()}")
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration: must be a positive number of s, got {duration}")
+    mass, damp, stiff, psi = structure.real_system(speed)
+    n = mass.shape[0]
+    minv = np.linalg.inv(mass)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ stiff, -minv @ damp]])
+    bmat = np.vstack([np.zeros((n, 2)), minv @ psi])
+    tau = 2 * np.pi / (cutting.teeth * speed)
+    w_max = float(np.max(np.abs(np.linalg.eigvals(a).imag)))
+    if max_step is None:
+        max_step = 2 * np.pi / max(w_max, 1.0) / 20.0
+    m = steps_per_tooth or max(16, int(np.ceil(tau / max_step)))
+    dt = tau / m
+    steps = int(np.ceil(duration / dt))
+    e, g0, g1 = _discretise(a, bmat, dt)
+    ctip = np.hstack([psi.T, np.zeros((2, n))])
+
+    # A(t) is tau-periodic (equally spaced teeth): tabulate one tooth period
+    table = directional_matrix(speed * dt * np.arange(m), cutting)           # (m, 2, 2)
+    gain = 0.5 * cutting.Kt * depths                                         # (P,)
+
+    p = depths.size
+    x = np.zeros((2 * n, p))
+    # initial condition: static tip deflection (same in y and z) of the given size
+    f0 = np.linalg.solve(stiff, psi @ np.ones(2))
+    tip0 = ctip[:, :n] @ f0
+    x[:n, :] = (f0 / max(np.max(np.abs(tip0)), 1e-30) * initial_tip_displacement)[:, None]
+    hist = np.zeros((m + 1, 2, p))           # ring buffer of tip displacements
+    tips = np.empty((steps + 1, 2, p))
+    tip = ctip @ x
+    tips[0] = tip
+    hist[0] = tip
+    delayed_zero = np.zeros((2, p))
+
+    def force(k, tip_now):
+        delayed = hist[(k - m) % (m + 1)] if k >= m else delayed_zero
+        return np.einsum("ab,bp->ap", table[k % m], tip_now - delayed) * gain
+
+    # the problem is linear: a growing solution is rescaled (per depth) and the
+    # scale kept in log_scale so that nothing overflows over long runs
+    log_scale = np.zeros((steps + 1, p))
+    current = np.zeros(p)
+    u = force(0, tip)
+    for k in range(steps):
+        x_pred = e @ x + g0 @ u
+        u_next = force(k + 1, ctip @ x_pred)
+        x = x_pred + g1 @ (u_next - u)
+        tip = ctip @ x
+        hist[(k + 1) % (m + 1)] = tip
+        tips[k + 1] = tip
+        u = force(k + 1, tip)
+        if progress is not None and k % 20000 == 0:
+            progress(k / steps, f"time-domain: {k}/{steps} steps")
+        if k % m == 0:
+            big = np.max(np.abs(x), axis=0)
+            over = big > 1e20
+            if np.any(over):
+                f = np.where(over, big, 1.0)
+                x /= f; hist /= f; u /= f; tip /= f
+                current = current + np.log(f)
+        log_scale[k + 1] = current
+    if progress is not None:
+        progress(1.0, f"time-domain: {steps}/{steps} steps")
+    times = dt * np.arange(steps + 1)
+    rate = growth_rate(times, tips, window=max(tau, 2 * np.pi / _lowest_frequency(a)),
+                       log_scale=log_scale)
+    return SimulationResult(speed_rad_s=float(speed), depths_m=depths, times=times, tip=tips,
+                            log_scale=log_scale, growth_rate_per_s=rate, stable=rate < 0, time_step_s=dt,
+                            steps_per_tooth=m)
+
+
+def _lowest_frequency(a: np.ndarray) -> float:
+    w = np.abs(np.linalg.eigvals(a).imag)
+    w = w[w > 1e-9]
+    return float(w.min()) if w.size else 1.0
+
+
+def growth_rate(times: np.ndarray, tips: np.ndarray, window: float, skip: float = 0.3,
+                log_scale: np.ndarray | None = None) -> np.ndarray:
+    """Slope (1/s) of log(max |tip| per window) over the last (1 - skip) of the run.
+
+    ``log_scale`` (n, P) is the log of the factor the stored tips were divided by.
+    """
+    with np.errstate(divide="ignore"):
+        r = np.log(np.maximum(np.sqrt(np.sum(tips ** 2, axis=1)), 1e-300))   # (n, P)
+    if log_scale is not None:
+        r = r + log_scale
+    per = max(1, int(round(window / (times[1] - times[0]))))
+    nwin = r.shape[0] // per
+    if nwin < 4:
+        raise ConfigError(f"--duration: too short for a growth rate (need several "
+                          f"{window:.3g} s windows)")
+    env = r[: nwin * per].reshape(nwin, per, -1).max(axis=1)     # (nwin, P)
+    tw = times[: nwin * per].reshape(nwin, per).mean(axis=1)
+    start = int(skip * nwin)
+    y = env[start:]
+    t = tw[start:]
+    t = t - t.mean()
+    return (t @ (y - y.mean(axis=0))) / (t @ t)
