@@ -1,36 +1,54 @@
-# Parameters of the chatter_monitor node:
+# Parameters of the chatter_monitor node (comments generated from
+# chatter_monitor/monitor/settings.py; test/test_settings.py checks them):
 #   chatter-monitor node --ros-args --params-file config/monitor.yaml
 #   ros2 run chatter_monitor monitor --ros-args --params-file config/monitor.yaml
-# Relative paths are relative to the working directory.  Start-up-only
-# parameters (maps, units, recording) need a restart; warn_margin,
-# threshold_warn_fraction, hysteresis, stale_timeout_s and hardware_id can
-# be changed while running (ros2 param set /chatter_monitor warn_margin 0.25).
+# "Start-up only" parameters need a restart; the others can be changed while
+# running (ros2 param set /chatter_monitor warn_margin 0.25).
 chatter_monitor:
   ros__parameters:
-    # Stability map file; computed from cutter_config and cached here when it
-    # is missing or was computed for another configuration.
+    # Stability map file (JSON, .json.gz); computed from cutter_config and
+    # cached here when missing or stale. Relative paths are relative to the
+    # working directory. Default: "". Start-up only.
     stability_map: out/maps/example2_sigma05.json.gz
-    # Cutter configuration the map belongs to ("" = use the map file as it is).
+    # Cutter configuration (YAML) the map must belong to; empty: use the map
+    # file as it is. Default: "". Start-up only.
     cutter_config: config/example2_sigma05.yaml
-    # Units of the input topics: speed rad_s | rpm, depth m | mm.
+    # Unit of the spindle_speed topic (converted to rad/s on receipt). One of:
+    # rad_s, rpm. Default: rad_s. Start-up only.
     speed_unit: rad_s
+    # Unit of the depth_of_cut topic (converted to m on receipt). One of: m,
+    # mm. Default: m. Start-up only.
     depth_unit: m
-    # QoS reliability of the two input subscriptions: reliable (default-QoS
-    # publishers, ros2 bag play, replay) or best_effort (SensorDataQoS drivers).
+    # QoS reliability of the spindle_speed and depth_of_cut subscriptions:
+    # reliable (matches default-QoS publishers, ros2 bag play and replay;
+    # nothing lost) or best_effort (also matches SensorDataQoS publishers).
+    # One of: reliable, best_effort. Default: reliable. Start-up only.
     input_reliability: reliable
-    # WARN near_limit below this depth margin (limit - depth) / limit.
+    # WARN (near_limit) when the depth margin (limit - depth) / limit falls
+    # below this fraction. Range: [0, 0.9]. Default: 0.2.
     warn_margin: 0.2
-    # WARN near_threshold above this fraction of the system instability threshold.
+    # WARN (near_threshold) when the spindle speed exceeds this fraction of
+    # the system instability threshold. Range: [0.1, 1]. Default: 0.9.
     threshold_warn_fraction: 0.9
-    # Band a margin must clear before a WARN returns to OK (never delays an ERROR).
+    # Band (fraction) a margin must clear before a WARN returns to OK; never
+    # delays an ERROR. Range: [0, 0.09]. Default: 0.02.
     hysteresis: 0.02
-    # STALE when an input has not been received for this long (s).
+    # STALE when spindle_speed or depth_of_cut has not been received for this
+    # long, s. Range: [0.01, 3600]. Default: 1.0.
     stale_timeout_s: 1.0
+    # hardware_id of the published diagnostic statuses. Default: cutter_bar.
     hardware_id: cutter_bar
-    # MCAP recording directory ("" = off): one rosbag2-compatible file per run.
+    # Directory for the MCAP recording of inputs and outputs (one
+    # rosbag2-compatible file per run); empty: no MCAP recording. Default: "".
+    # Start-up only.
     mcap_dir: ""
-    # Rerun: "off" | spawn | connect | save.  Quote "off": unquoted, YAML reads
-    # it as the boolean false (also accepted, and meaning off).
+    # Rerun logging: off, spawn (start a viewer), connect (stream to
+    # rerun_url) or save (write rerun_path). The YAML boolean false (unquoted
+    # off) also means off. One of: off, spawn, connect, save. Default: "off".
+    # Start-up only.
     rerun_mode: "off"
-    rerun_url: ""          # connect: "" = rerun+http://127.0.0.1:9876/proxy
-    rerun_path: ""         # save: the .rrd file to write
+    # Viewer URL for rerun_mode connect (empty: the Rerun default,
+    # rerun+http://127.0.0.1:9876/proxy). Default: "". Start-up only.
+    rerun_url: ""
+    # Output .rrd file for rerun_mode save. Default: "". Start-up only.
+    rerun_path: ""

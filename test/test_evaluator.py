@@ -253,11 +253,11 @@ def test_zero_hysteresis_flips_at_the_margin():
 
 # --------------------------------------------------------------------------- settings
 @pytest.mark.parametrize("kwargs,fragment", [
-    ({"warn_margin": -0.1}, "warn_margin: must be a number in [0.0, 0.95]"),
+    ({"warn_margin": -0.1}, "warn_margin: must be in [0, 0.9], got -0.1"),
     ({"warn_margin": math.nan}, "warn_margin"),
     ({"threshold_warn_fraction": 1.5}, "threshold_warn_fraction"),
     ({"hysteresis": "big"}, "hysteresis"),
-    ({"warn_margin": 0.95, "hysteresis": 0.1}, "warn_margin + hysteresis must be below 1"),
+    ({"warn_margin": 0.95, "hysteresis": 0.02}, "warn_margin: must be in [0, 0.9], got 0.95"),
 ])
 def test_bad_settings(kwargs, fragment):
     with pytest.raises(ConfigError) as info:

@@ -129,7 +129,7 @@ def bag_inputs(bag_path: str | Path, *, speed_topic: str = SPEED_TOPIC,
 
 # --------------------------------------------------------------------------- command line
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from chatter_monitor.ros.params import BY_NAME, DEPTH_UNITS, SPEED_UNITS  # plain Python, no rclpy
+    from chatter_monitor.monitor.settings import BY_NAME, DEPTH_UNITS, SPEED_UNITS
     parser.add_argument("bag", metavar="BAG", help="rosbag2 bag directory (metadata.yaml + .mcap)")
     parser.add_argument("--map", required=True, metavar="MAP", help="stability map file")
     parser.add_argument("--mcap", metavar="OUT.mcap",
@@ -156,12 +156,11 @@ def _fmt(value, scale=1.0, spec=".1f") -> str:
 
 def run(args: argparse.Namespace) -> int:
     from chatter_monitor.monitor.evaluator import Evaluator
-    from chatter_monitor.ros.params import DEPTH_UNITS, SPEED_UNITS, check_evaluator, validate_value
+    from chatter_monitor.monitor.settings import DEPTH_UNITS, SPEED_UNITS, validate_value
     from chatter_monitor.stability.stability_map import StabilityMap
 
     for name in ("warn_margin", "threshold_warn_fraction", "hysteresis", "stale_timeout_s"):
         setattr(args, name, validate_value(name, getattr(args, name)))
-    check_evaluator(vars(args))
     info, reader, inputs = bag_inputs(args.bag, speed_topic=args.speed_topic,
                                       depth_topic=args.depth_topic)
     stability_map = StabilityMap.load(args.map)

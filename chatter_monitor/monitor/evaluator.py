@@ -79,13 +79,13 @@ from bisect import bisect_left, bisect_right
 
 import numpy as np
 
-from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
                          NEAR_THRESHOLD, OK, STABLE, STALE, STALE_INPUT, WARN, Evaluation)
+from chatter_monitor.monitor.settings import DEFAULTS, check_evaluator
 from chatter_monitor.stability.stability_map import StabilityMap, merge_intervals
 
 #: default hysteresis band (fraction, same units as the margins)
-DEFAULT_HYSTERESIS = 0.02
+DEFAULT_HYSTERESIS = DEFAULTS["hysteresis"]
 
 
 def _mm(depth_m: float) -> str:
@@ -104,8 +104,8 @@ class Evaluator:
     forget them (e.g. between bag files).
     """
 
-    def __init__(self, stability_map: StabilityMap, *, warn_margin: float = 0.2,
-                 threshold_warn_fraction: float = 0.9,
+    def __init__(self, stability_map: StabilityMap, *, warn_margin: float = DEFAULTS["warn_margin"],
+                 threshold_warn_fraction: float = DEFAULTS["threshold_warn_fraction"],
                  hysteresis: float = DEFAULT_HYSTERESIS):
         check_settings(warn_margin=warn_margin, threshold_warn_fraction=threshold_warn_fraction,
                        hysteresis=hysteresis)
@@ -338,19 +338,10 @@ class Evaluator:
 
 def check_settings(*, warn_margin: float, threshold_warn_fraction: float,
                    hysteresis: float) -> None:
-    """Raise ConfigError naming the first out-of-range evaluator setting."""
-    for name, value, lo, hi in (("warn_margin", warn_margin, 0.0, 0.95),
-                                ("threshold_warn_fraction", threshold_warn_fraction, 0.1, 1.0),
-                                ("hysteresis", hysteresis, 0.0, 0.5)):
-        if not isinstance(value, (int, float)) or isinstance(value, bool) \
-                or not math.isfinite(value) or not (lo <= value <= hi):
-            raise ConfigError(f"{name}: must be a number in [{lo}, {hi}], got {value!r}")
-    if warn_margin + hysteresis >= 1.0:
-        raise ConfigError(f"hysteresis: warn_margin + hysteresis must be below 1, "
-                          f"got {warn_margin} + {hysteresis}")
-    if threshold_warn_fraction - hysteresis <= 0.0:
-        raise ConfigError(f"hysteresis: must be below threshold_warn_fraction "
-                          f"({threshold_warn_fraction}), got {hysteresis}")
+    """Raise ConfigError naming the first out-of-range evaluator setting
+    (the ranges of :mod:`chatter_monitor.monitor.settings`)."""
+    check_evaluator(warn_margin=warn_margin, threshold_warn_fraction=threshold_warn_fraction,
+                    hysteresis=hysteresis)
 
 
 __all__ = ["Evaluator", "check_settings", "DEFAULT_HYSTERESIS", "OK", "WARN", "ERROR", "STALE"]

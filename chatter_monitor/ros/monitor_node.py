@@ -290,7 +290,6 @@ class MonitorNode(Node):
                 if p.name not in P.BY_NAME:
                     continue          # use_sim_time etc.: rclpy's business
                 new[p.name] = P.validate_value(p.name, p.value)
-            P.check_evaluator(new)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         except Exception as exc:  # never let a bad value crash the parameter service

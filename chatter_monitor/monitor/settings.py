@@ -1,0 +1,215 @@
+"""The monitor's settings: one definition (name, type, range, default, description) each.
+
+:data:`SETTINGS` is the only place a setting of the monitor is defined.  From it come
+
+- the node's ``ParameterDescriptor``\\ s (:mod:`chatter_monitor.ros.params`, a thin adapter),
+- the validation of every value, whether from ``--params-file``, ``-p name:=value``,
+  ``ros2 param set``, ``evaluate-bag --warn-margin`` or ``Evaluator(...)``
+  (:func:`validate_value`, :func:`validate_all`, :func:`check_evaluator`),
+- the comments of ``config/monitor.yaml`` (:func:`params_yaml`) and the README's
+  parameter table (:func:`markdown_table`); ``test/test_settings.py`` fails when
+  either file drifts from this module.
+
+No ROS import here: the offline tools use it without rclpy.
+
+Ranges are chosen so that the rules between the evaluator's settings always
+hold: ``warn_margin + hysteresis <= 0.9 + 0.09 < 1`` (a recommended depth
+stays above zero) and ``threshold_warn_fraction - hysteresis >= 0.1 - 0.09 > 0``
+(the threshold latch can clear).  So every combination of in-range values is
+valid and a run-time change of one value can never clash with another.
+
+``rerun_mode`` and YAML booleans
+    ROS parses parameter values as YAML 1.1, so ``-p rerun_mode:=off`` (and
+    ``rerun_mode: off`` in a params file) arrives as the boolean ``false``.
+    The parameter is dynamically typed and ``false`` means ``off``.  ``true``
+    (``on``, ``yes``) is rejected with a reason: it does not say whether to
+    spawn a viewer, connect to one or save a file.
+
+Integers for floating-point settings
+    ``stale_timeout_s: 2`` is an integer in YAML; for a floating-point setting
+    it is taken as 2.0 instead of failing on the type as plain rclpy would.
+"""
+
+from __future__ import annotations
+
+import math
+import textwrap
+from dataclasses import dataclass
+from typing import Any
+
+from chatter_monitor.core.errors import ConfigError
+
+SPEED_UNITS = {"rad_s": 1.0, "rpm": 2.0 * math.pi / 60.0}   # topic unit -> rad/s
+DEPTH_UNITS = {"m": 1.0, "mm": 1e-3}                          # topic unit -> m
+RERUN_MODES = ("off", "spawn", "connect", "save")
+RELIABILITIES = ("reliable", "best_effort")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting: name, default, kind ('string' | 'double'), description, limits."""
+
+    name: str
+    default: Any
+    kind: str
+    description: str
+    lo: float | None = None          # inclusive range (doubles)
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False          # start-up only (changing it needs a restart)
+    dynamic: bool = False            # dynamically typed (rerun_mode: also the boolean false)
+
+    def range_text(self) -> str:
+        """'[lo, hi]', 'a, b, c' or '' (for the README and the YAML comments)."""
+        if self.kind == "double":
+            return f"[{self.lo:g}, {self.hi:g}]"
+        return ", ".join(self.choices)
+
+
+SETTINGS: tuple[Setting, ...] = (
+    Setting("stability_map", "", "string",
+            "Stability map file (JSON, .json.gz); computed from cutter_config and cached "
+            "here when missing or stale. Relative paths are relative to the working "
+            "directory.", read_only=True),
+    Setting("cutter_config", "", "string",
+            "Cutter configuration (YAML) the map must belong to; empty: use the map file "
+            "as it is.", read_only=True),
+    Setting("speed_unit", "rad_s", "string",
+            "Unit of the spindle_speed topic (converted to rad/s on receipt).",
+            choices=tuple(SPEED_UNITS), read_only=True),
+    Setting("depth_unit", "m", "string",
+            "Unit of the depth_of_cut topic (converted to m on receipt).",
+            choices=tuple(DEPTH_UNITS), read_only=True),
+    Setting("input_reliability", "reliable", "string",
+            "QoS reliability of the spindle_speed and depth_of_cut subscriptions: reliable "
+            "(matches default-QoS publishers, ros2 bag play and replay; nothing lost) or "
+            "best_effort (also matches SensorDataQoS publishers).",
+            choices=RELIABILITIES, read_only=True),
+    Setting("warn_margin", 0.2, "double",
+            "WARN (near_limit) when the depth margin (limit - depth) / limit falls "
+            "below this fraction.", lo=0.0, hi=0.9),
+    Setting("threshold_warn_fraction", 0.9, "double",
+            "WARN (near_threshold) when the spindle speed exceeds this fraction of the "
+            "system instability threshold.", lo=0.1, hi=1.0),
+    Setting("hysteresis", 0.02, "double",
+            "Band (fraction) a margin must clear before a WARN returns to OK; never "
+            "delays an ERROR.", lo=0.0, hi=0.09),
+    Setting("stale_timeout_s", 1.0, "double",
+            "STALE when spindle_speed or depth_of_cut has not been received for this "
+            "long, s.", lo=0.01, hi=3600.0),
+    Setting("hardware_id", "cutter_bar", "string",
+            "hardware_id of the published diagnostic statuses."),
+    Setting("mcap_dir", "", "string",
+            "Directory for the MCAP recording of inputs and outputs (one rosbag2-compatible "
+            "file per run); empty: no MCAP recording.", read_only=True),
+    Setting("rerun_mode", "off", "string",
+            "Rerun logging: off, spawn (start a viewer), connect (stream to rerun_url) or "
+            "save (write rerun_path). The YAML boolean false (unquoted off) also means off.",
+            choices=RERUN_MODES, read_only=True, dynamic=True),
+    Setting("rerun_url", "", "string",
+            "Viewer URL for rerun_mode connect (empty: the Rerun default, "
+            "rerun+http://127.0.0.1:9876/proxy).", read_only=True),
+    Setting("rerun_path", "", "string",
+            "Output .rrd file for rerun_mode save.", read_only=True),
+)
+
+BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
+DEFAULTS: dict[str, Any] = {s.name: s.default for s in SETTINGS}
+#: the evaluator's settings (the keyword arguments of Evaluator)
+EVALUATOR_SETTINGS = ("warn_margin", "threshold_warn_fraction", "hysteresis")
+
+
+def validate_value(name: str, value: Any) -> Any:
+    """The normalised value of setting ``name``, or ConfigError naming it and the value."""
+    spec = BY_NAME.get(name)
+    if spec is None:
+        raise ConfigError(f"{name}: unknown parameter (known: {', '.join(BY_NAME)})")
+    if spec.dynamic and value is False:
+        return "off"
+    if spec.dynamic and value is True:
+        raise ConfigError(f"{name}: got the boolean true (YAML on/yes/true); "
+                          "say which: spawn, connect or save (or off)")
+    if spec.kind == "double":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name}: expected a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value) or not (spec.lo <= value <= spec.hi):
+            raise ConfigError(f"{name}: must be in [{spec.lo:g}, {spec.hi:g}], got {value:g}")
+        return value
+    if not isinstance(value, str):
+        raise ConfigError(f"{name}: expected a string, got {value!r}")
+    if spec.choices and value not in spec.choices:
+        raise ConfigError(f"{name}: {value!r} is not one of {', '.join(spec.choices)}")
+    return value
+
+
+def check_evaluator(**values: Any) -> dict[str, float]:
+    """Validate the evaluator's settings (keyword arguments); normalised dict."""
+    return {name: validate_value(name, values[name]) for name in EVALUATOR_SETTINGS}
+
+
+def validate_all(values: dict[str, Any]) -> dict[str, Any]:
+    """Every setting (defaults for the missing ones) and the rules between them;
+    a normalised copy.  Unknown names are not judged here (the node warns)."""
+    out = {name: validate_value(name, values.get(name, spec.default))
+           for name, spec in BY_NAME.items()}
+    if not out["stability_map"] and not out["cutter_config"]:
+        raise ConfigError("stability_map: no stability map given: set stability_map "
+                          "(a map file) and/or cutter_config (to compute one)")
+    if out["rerun_mode"] == "save" and not out["rerun_path"]:
+        raise ConfigError("rerun_path: required when rerun_mode is save")
+    return out
+
+
+# --------------------------------------------------------------------------- documents
+def _yaml_scalar(value: Any) -> str:
+    """A YAML scalar that reads back as ``value`` (strings YAML 1.1 would misread are quoted)."""
+    import yaml
+
+    if isinstance(value, str):
+        if value == "" or yaml.safe_load(value) != value:
+            return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return value
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+PARAMS_YAML_HEADER = """\
+# Parameters of the chatter_monitor node (comments generated from
+# chatter_monitor/monitor/settings.py; test/test_settings.py checks them):
+#   chatter-monitor node --ros-args --params-file config/monitor.yaml
+#   ros2 run chatter_monitor monitor --ros-args --params-file config/monitor.yaml
+# "Start-up only" parameters need a restart; the others can be changed while
+# running (ros2 param set /chatter_monitor warn_margin 0.25).
+"""
+
+
+def params_yaml(values: dict[str, Any] | None = None, node_name: str = "chatter_monitor") -> str:
+    """A ROS 2 ``--params-file`` with every setting (``values`` over the defaults),
+    each preceded by its description, range and default as comments."""
+    values = {**DEFAULTS, **(values or {})}
+    lines = [PARAMS_YAML_HEADER.rstrip("\n"), f"{node_name}:", "  ros__parameters:"]
+    for s in SETTINGS:
+        text = s.description
+        if s.range_text():
+            text += f" {'Range' if s.kind == 'double' else 'One of'}: {s.range_text()}."
+        text += f" Default: {_yaml_scalar(s.default)}." + (" Start-up only." if s.read_only else "")
+        lines += textwrap.wrap(text, 78, initial_indent="    # ", subsequent_indent="    # ")
+        lines.append(f"    {s.name}: {_yaml_scalar(values[s.name])}")
+    return "\n".join(lines) + "\n"
+
+
+def markdown_table() -> str:
+    """The README's parameter table."""
+    rows = ["| parameter | type | range | default | changeable at run time | meaning |",
+            "|---|---|---|---|---|---|"]
+    for s in SETTINGS:
+        default = f"`{_yaml_scalar(s.default)}`"
+        rng = s.range_text() or "any"
+        rows.append(f"| `{s.name}` | {s.kind} | {rng} | {default} | "
+                    f"{'no' if s.read_only else 'yes'} | {s.description} |")
+    return "\n".join(rows) + "\n"
+
+
+__all__ = ["Setting", "SETTINGS", "BY_NAME", "DEFAULTS", "EVALUATOR_SETTINGS", "SPEED_UNITS",
+           "DEPTH_UNITS", "RERUN_MODES", "RELIABILITIES", "validate_value", "validate_all",
+           "check_evaluator", "params_yaml", "markdown_table"]
