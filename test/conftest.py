@@ -16,8 +16,23 @@ def config_dir() -> Path:
     return ROOT / "config"
 
 
+#: ROS_DOMAIN_ID exported by whoever started pytest (read before any test sets its own)
+EXPORTED_DOMAIN_ID = os.environ.get("ROS_DOMAIN_ID", "").strip()
+
+
 def isolated_domain_id(offset: int = 0) -> int:
-    """A ROS_DOMAIN_ID unlikely to collide with other test runs on this machine (1..100)."""
+    """The ROS_DOMAIN_ID for a ROS test.
+
+    An exported ``ROS_DOMAIN_ID`` (0..232) is honoured: every ROS test uses it
+    (the tests run one after another, so one domain is enough).  Without one,
+    a domain unlikely to collide with other test runs on this machine (1..100,
+    from the process id and ``offset``).
+    """
+    if EXPORTED_DOMAIN_ID:
+        value = int(EXPORTED_DOMAIN_ID)
+        if not 0 <= value <= 232:
+            raise ValueError(f"ROS_DOMAIN_ID={EXPORTED_DOMAIN_ID}: must be 0..232")
+        return value
     return 1 + (os.getpid() * 7 + offset) % 100
 
 

@@ -28,8 +28,8 @@ import pytest
 from conftest import isolated_domain_id
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "resource", "chatter_monitor", "config",
-                 "launch")
+PACKAGE_FILES = ("setup.py", "setup.cfg", "package.xml", "LICENSE", "resource", "chatter_monitor",
+                 "config", "launch", "bags")
 
 
 @pytest.fixture(scope="module")
@@ -145,17 +145,28 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
 
 
 # --------------------------------------------------------------------------- package.xml
-#: import name -> rosdep key that provides it
+#: import name -> rosdep key that provides it (None: PyPI only, no key in rosdistro)
 ROSDEP_KEYS = {
-    "rclpy": "rclpy", "std_msgs": "std_msgs", "diagnostic_msgs": "diagnostic_msgs",
+    "rclpy": "rclpy", "std_msgs": "std_msgs", "std_srvs": "std_srvs", "sensor_msgs": "sensor_msgs",
+    "geometry_msgs": "geometry_msgs", "diagnostic_msgs": "diagnostic_msgs",
+    "lifecycle_msgs": "lifecycle_msgs", "rosgraph_msgs": "rosgraph_msgs",
     "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces",
     "ament_index_python": "ament_index_python",
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
-    "mcap": "python3-mcap-pip", "mcap_ros2": "python3-mcap-ros2-support-pip",
-    "rerun": "python3-rerun-sdk-pip", "zstandard": "python3-zstandard",
+    "mcap": None, "mcap_ros2": None, "rerun": None, "zstandard": None, "lz4": None,
 }
+#: the PyPI distribution of every PyPI-only import (must be pinned in requirements.txt)
+PYPI_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rerun": "rerun-sdk",
+             "zstandard": "zstandard", "lz4": "lz4"}
+#: rosdep keys looked up in ros/rosdistro rosdep/python.yaml (system Python packages); the
+#: ROS package keys are package names of the Jazzy distribution.  Anything else in
+#: package.xml would make `rosdep install` fail.
+ROSDISTRO_PYTHON_KEYS = {"python3-numpy", "python3-scipy", "python3-yaml", "python3-pytest"}
+ROS_PACKAGE_KEYS = {"rclpy", "std_msgs", "std_srvs", "sensor_msgs", "geometry_msgs",
+                    "diagnostic_msgs", "lifecycle_msgs", "rosgraph_msgs", "rcl_interfaces",
+                    "builtin_interfaces", "ament_index_python", "launch", "launch_ros"}
 #: imported only inside try/except fallbacks, or provided by another dependency
-OPTIONAL = {"ament_index_python", "builtin_interfaces", "zstandard"}
+OPTIONAL = {"builtin_interfaces", "zstandard", "lz4"}
 
 
 def _third_party_imports() -> set[str]:
@@ -179,7 +190,34 @@ def test_launch_file_is_valid_python():
 def test_package_xml_declares_runtime_dependencies():
     root = ET.parse(ROOT / "package.xml").getroot()
     declared = {e.text.strip() for e in root if e.tag in ("depend", "exec_depend")}
-    needed = {ROSDEP_KEYS[n] for n in _third_party_imports() if n not in OPTIONAL}
+    imports = _third_party_imports()
+    needed = {ROSDEP_KEYS[n] for n in imports if n not in OPTIONAL and ROSDEP_KEYS[n]}
     missing = sorted(needed - declared)
     assert not missing, "package.xml lacks exec_depend for " + ", ".join(missing)
     assert root.find("export/build_type").text == "ament_python"
+    every_key = {e.text.strip() for e in root if e.tag.endswith("depend")}
+    unknown = sorted(every_key - ROSDISTRO_PYTHON_KEYS - ROS_PACKAGE_KEYS)
+    assert not unknown, f"package.xml declares rosdep keys not in rosdistro: {unknown}"
+
+
+def test_pypi_only_dependencies_are_pinned_and_documented():
+    requirements = (ROOT / "requirements.txt").read_text()
+    readme = (ROOT / "README.md").read_text()
+    for module in _third_party_imports() | {"zstandard", "lz4"}:
+        dist = PYPI_ONLY.get(module)
+        if dist is None:
+            continue
+        assert f"\n{dist}==" in "\n" + requirements, f"{dist} not pinned in requirements.txt"
+        assert dist in readme, f"README does not say how {dist} is installed"
+
+
+def test_license_file_matches_declared_licence():
+    root = ET.parse(ROOT / "package.xml").getroot()
+    lic = root.find("license")
+    assert lic.text.strip() == "Apache-2.0"
+    text = (ROOT / lic.get("file", "LICENSE")).read_text()
+    assert "Apache License" in text and "Version 2.0, January 2004" in text
+    assert "TERMS AND CONDITIONS FOR USE, REPRODUCTION, AND DISTRIBUTION" in text
+    assert root.find("url") is not None and root.find("url").text.startswith("https://")
+    setup_py = (ROOT / "setup.py").read_text()
+    assert 'license="Apache-2.0"' in setup_py

@@ -63,9 +63,31 @@ def _bag_path(name: str) -> Path:
     return found
 
 
+#: Valid ROS_DOMAIN_ID values: Fast DDS (and the RTPS port mapping, 7400 + 250 * id + offsets
+#: below 65536) accepts 0..232 on Linux; ROS 2 recommends 0..101 to stay clear of the
+#: ephemeral port range, but does not forbid the rest.
+DOMAIN_ID_MAX = 232
+
+
 def default_domain_id() -> int:
-    """A domain away from the usual 0 and from the test suites' ranges."""
+    """The exported ROS_DOMAIN_ID if there is one, else a domain away from the usual 0 and
+    from the test suites' ranges (80-99, from the process id)."""
+    exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    if exported:
+        return parse_domain_id(exported, "ROS_DOMAIN_ID")
     return 80 + os.getpid() % 20
+
+
+def parse_domain_id(text, what: str = "--domain-id") -> int:
+    """A ROS_DOMAIN_ID, 0..232; ChatterMonitorError naming ``what`` otherwise."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise ChatterMonitorError(f"{what}: must be an integer 0..{DOMAIN_ID_MAX}, "
+                                  f"got {text!r}") from None
+    if not 0 <= value <= DOMAIN_ID_MAX:
+        raise ChatterMonitorError(f"{what}: must be 0..{DOMAIN_ID_MAX}, got {value}")
+    return value
 
 
 # --------------------------------------------------------------------------- listener
@@ -198,8 +220,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              f"(default: {', '.join(DEFAULT_BAGS)})")
     parser.add_argument("--rate", type=float, default=1.0, metavar="R",
                         help="replay rate (default 1.0)")
-    parser.add_argument("--domain-id", type=int, default=None, metavar="N",
-                        help="ROS_DOMAIN_ID for the demo (default: 80-99, from the process id)")
+    parser.add_argument("--domain-id", default=None, metavar="N",
+                        help="ROS_DOMAIN_ID for the demo, 0..232 (default: the exported "
+                             "ROS_DOMAIN_ID, else 80-99 from the process id)")
 
 
 def _say(text: str) -> None:
@@ -211,9 +234,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not (args.rate > 0):
         raise ChatterMonitorError(f"--rate: must be positive, got {args.rate}")
-    domain = default_domain_id() if args.domain_id is None else args.domain_id
-    if not 0 <= domain <= 101:
-        raise ChatterMonitorError(f"--domain-id: must be 0..101, got {domain}")
+    domain = default_domain_id() if args.domain_id is None else parse_domain_id(args.domain_id)
     config_path = Path(args.cutter_config) if args.cutter_config else find_resource(DEFAULT_CONFIG)
     if config_path is None or not config_path.is_file():
         raise ChatterMonitorError(f"cutter configuration {args.cutter_config or DEFAULT_CONFIG}: "
