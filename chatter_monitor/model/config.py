@@ -52,10 +52,21 @@ class MaterialConfig:
 
 
 @dataclass(frozen=True)
+class TipMassConfig:
+    """Rigid head (cutter, insert holder) at the free end x = l: mass kg, moments of
+    inertia kg m^2 about a diameter (``diametral_inertia``) and about the bar axis
+    (``polar_inertia``), both through the head's centre of mass taken at x = l."""
+
+    mass: float
+    diametral_inertia: float = 0.0
+    polar_inertia: float = 0.0
+
+
+@dataclass(frozen=True)
 class BarConfig:
     """Tapered bar: length m, tip outer radius m, sigma = R_tip/R_root, layup
     (innermost ply first), wall thickness m (None: solid section), optional ply
-    thickness fractions."""
+    thickness fractions, optional tip mass (the head at x = l)."""
 
     length: float
     tip_outer_radius: float
@@ -63,6 +74,7 @@ class BarConfig:
     layup: str
     wall_thickness: float | None = None
     ply_fractions: tuple[float, ...] | None = None
+    tip_mass: TipMassConfig | None = None
 
     @property
     def root_outer_radius(self) -> float:
@@ -118,6 +130,23 @@ class MapConfig:
 
 
 @dataclass(frozen=True)
+class SpindleConfig:
+    """The machine's spindle speed range, rpm (as on the machine plate: the one place a
+    configuration holds rpm).  Bounds every recommended speed and, by default, the map."""
+
+    min_rpm: float = 0.0
+    max_rpm: float = 24000.0
+
+    @property
+    def min_rad_s(self) -> float:
+        return self.min_rpm * 2.0 * math.pi / 60.0
+
+    @property
+    def max_rad_s(self) -> float:
+        return self.max_rpm * 2.0 * math.pi / 60.0
+
+
+@dataclass(frozen=True)
 class LumpedMode:
     """One modal-model mode: natural frequency Hz, modal stiffness N/m, damping ratio."""
 
@@ -148,6 +177,7 @@ class ModelConfig:
     analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
     cutting: CuttingConfig = field(default_factory=CuttingConfig)
     map: MapConfig = field(default_factory=MapConfig)
+    spindle: SpindleConfig | None = None   # None: no machine limits given
     name: str = ""
     source: str = ""  # file the configuration came from ("" if built in code)
 
@@ -164,6 +194,12 @@ class ModelConfig:
         """Plain-data form (JSON-serialisable), without ``source``."""
         d = asdict(self)
         d.pop("source", None)
+        # optional sections added later are left out when absent, so the hash (and the
+        # cached maps) of configurations without them stay what they were
+        if d.get("spindle") is None:
+            d.pop("spindle", None)
+        if d.get("bar") is not None and d["bar"].get("tip_mass") is None:
+            d["bar"].pop("tip_mass", None)
         return d
 
     def hash(self) -> str:
@@ -267,7 +303,7 @@ def _section(data: Mapping, key: str) -> Mapping:
 # ----------------------------------------------------------------------------
 
 TOP_KEYS = {"name", "description", "material", "bar", "lumped", "frf_csv", "damping",
-            "galerkin", "modes", "analysis", "cutting", "map"}
+            "galerkin", "modes", "analysis", "cutting", "map", "spindle"}
 
 
 def _material(data: Mapping) -> MaterialConfig:
@@ -299,7 +335,7 @@ def _bar(data: Mapping) -> BarConfig:
 
     p = "bar"
     _check_keys(data, p, {"length", "tip_outer_radius", "taper_ratio", "layup",
-                          "wall_thickness", "ply_fractions"},
+                          "wall_thickness", "ply_fractions", "tip_mass"},
                 {"length", "tip_outer_radius", "taper_ratio", "layup"})
     length = _number(data, p, "length", gt=0, required=True)
     r_tip = _number(data, p, "tip_outer_radius", gt=0, required=True)
@@ -322,8 +358,26 @@ def _bar(data: Mapping) -> BarConfig:
                               f"numbers (one per ply), got {_fmt(fractions)}")
         total = float(sum(fractions))
         fractions = tuple(float(f) / total for f in fractions)
+    tip = None
+    if data.get("tip_mass") is not None:
+        tm = data["tip_mass"]
+        tp = "bar.tip_mass"
+        _check_keys(tm, tp, {"mass", "diametral_inertia", "polar_inertia"}, {"mass"})
+        tip = TipMassConfig(mass=_number(tm, tp, "mass", gt=0, required=True),
+                            diametral_inertia=_number(tm, tp, "diametral_inertia", 0.0, ge=0),
+                            polar_inertia=_number(tm, tp, "polar_inertia", 0.0, ge=0))
     return BarConfig(length=length, tip_outer_radius=r_tip, taper_ratio=sigma,
-                     layup=layup, wall_thickness=wall, ply_fractions=fractions)
+                     layup=layup, wall_thickness=wall, ply_fractions=fractions, tip_mass=tip)
+
+
+def _spindle(data: Mapping) -> SpindleConfig:
+    p = "spindle"
+    _check_keys(data, p, {"min_rpm", "max_rpm"}, {"max_rpm"})
+    s = SpindleConfig(min_rpm=_number(data, p, "min_rpm", 0.0, ge=0),
+                      max_rpm=_number(data, p, "max_rpm", gt=0, required=True))
+    if not s.max_rpm > s.min_rpm:
+        raise ConfigError(f"spindle.max_rpm: must be > min_rpm ({s.min_rpm:g}), got {s.max_rpm:g}")
+    return s
 
 
 def _lumped(data: Mapping) -> LumpedConfig:
@@ -405,12 +459,14 @@ def validate(raw: Any, source: str = "", base_dir: str | Path | None = None) -> 
         raise ConfigError(f"cutting.exit_angle_deg: must be > entry_angle_deg "
                           f"({cutting.entry_angle_deg:g}), got {cutting.exit_angle_deg:g}")
 
+    spindle = _spindle(_section(raw, "spindle")) if raw.get("spindle") is not None else None
     mp = _section(raw, "map")
     _check_keys(mp, "map", {"speed_min_rad_s", "speed_max_rad_s", "speed_points", "depth_max_m",
                             "rotating_structure"})
+    speed_min_default, speed_max_default = map_speed_defaults(spindle)
     grid = MapConfig(
-        speed_min_rad_s=_number(mp, "map", "speed_min_rad_s", 500.0, gt=0),
-        speed_max_rad_s=_number(mp, "map", "speed_max_rad_s", 60000.0, gt=0),
+        speed_min_rad_s=_number(mp, "map", "speed_min_rad_s", speed_min_default, gt=0),
+        speed_max_rad_s=_number(mp, "map", "speed_max_rad_s", speed_max_default, gt=0),
         speed_points=_number(mp, "map", "speed_points", 2000, ge=2, le=200000, integer=True),
         depth_max_m=_number(mp, "map", "depth_max_m", 0.01, gt=0, le=1.0),
         rotating_structure=_bool(mp, "map", "rotating_structure", True))
@@ -423,7 +479,18 @@ def validate(raw: Any, source: str = "", base_dir: str | Path | None = None) -> 
         raise ConfigError(f"name: must be a string, got {_fmt(name)}")
     return ModelConfig(material=material, bar=bar, lumped=lumped, frf_csv=frf, damping=damping,
                        galerkin=galerkin, modes=modes, analysis=analysis, cutting=cutting,
-                       map=grid, name=name, source=source)
+                       map=grid, spindle=spindle, name=name, source=source)
+
+
+def map_speed_defaults(spindle: SpindleConfig | None) -> tuple[float, float]:
+    """Default map speed range, rad/s: the spindle's range when one is given (a map
+    that starts at the spindle's minimum covers every speed the machine can run;
+    a minimum of 0 rpm starts the map at 1 % of the maximum, since the lobes
+    crowd towards zero speed), else 500-60000 rad/s."""
+    if spindle is None:
+        return 500.0, 60000.0
+    low = spindle.min_rad_s if spindle.min_rpm > 0 else 0.01 * spindle.max_rad_s
+    return low, spindle.max_rad_s
 
 
 def apply_overrides(raw: Any, overrides: list[str]) -> dict:
@@ -472,12 +539,12 @@ def from_dict(raw: Mapping[str, Any], overrides: list[str] | None = None) -> Mod
 def reconstruct(data: Mapping[str, Any]) -> ModelConfig:
     """Rebuild a ModelConfig from :meth:`ModelConfig.to_dict` output (map files)."""
     raw = json.loads(json.dumps(dict(data)))
-    for key in ("material", "damping", "galerkin", "analysis", "cutting", "map"):
+    for key in ("material", "damping", "galerkin", "analysis", "cutting", "map", "spindle"):
         if raw.get(key) is None:
             raw.pop(key, None)
     if raw.get("bar"):
         bar = raw["bar"]
-        for k in ("wall_thickness", "ply_fractions"):
+        for k in ("wall_thickness", "ply_fractions", "tip_mass"):
             if bar.get(k) is None:
                 bar.pop(k, None)
         if "ply_fractions" in bar:

@@ -67,6 +67,13 @@ class GalerkinMatrices:
     area_moment:  int I psi_i'' psi_j''                       m (times C_I: eq. 21)
     overlap:  int psi_i psi_j                                 m (times C_E: eq. 21)
     tip:  psi_j(l)                                            -
+    tip_inertia:  m_t psi_i(l) psi_j(l) + I_d psi_i'(l) psi_j'(l)   kg
+        (a rigid head at x = l: its translational and rotary kinetic energy
+        1/2 m_t u(l)'^2 + 1/2 I_d (du/dx)(l)'^2 add to the mass matrix, i.e.
+        m(x) and I_m(x) of eq. (21) with a Dirac term at x = l; zero without a head)
+    tip_gyroscopic:  I_p psi_i'(l) psi_j'(l)                  kg
+        (the head's gyroscopic coupling, times Omega; the bar's own is 2 int I_m
+        psi' psi' since its polar inertia per length is 2 I_m)
     """
 
     mass: np.ndarray
@@ -77,6 +84,15 @@ class GalerkinMatrices:
     area_moment: np.ndarray
     overlap: np.ndarray
     tip: np.ndarray
+    tip_inertia: np.ndarray | None = None
+    tip_gyroscopic: np.ndarray | None = None
+
+    def __post_init__(self):
+        n = self.mass.shape[0]
+        if self.tip_inertia is None:
+            object.__setattr__(self, "tip_inertia", np.zeros((n, n)))
+        if self.tip_gyroscopic is None:
+            object.__setattr__(self, "tip_gyroscopic", np.zeros((n, n)))
 
 
 def assemble(bar: TaperedLaminatedBar, n: int, quadrature_points: int = 96) -> GalerkinMatrices:
@@ -93,7 +109,15 @@ def assemble(bar: TaperedLaminatedBar, n: int, quadrature_points: int = 96) -> G
     def integral(f, a, b):
         return (a * (f * w)) @ b.T
 
-    tip_psi, _, _ = mode_shapes(n, np.array([1.0]))
+    tip_psi, tip_d1, _ = mode_shapes(n, np.array([1.0]))
+    tip_psi, tip_slope = tip_psi[:, 0], tip_d1[:, 0] / l      # psi_j(l), dpsi_j/dx (l)
+    head = getattr(bar.bar, "tip_mass", None)
+    if head is not None:
+        tip_inertia = (head.mass * np.outer(tip_psi, tip_psi)
+                       + head.diametral_inertia * np.outer(tip_slope, tip_slope))
+        tip_gyroscopic = head.polar_inertia * np.outer(tip_slope, tip_slope)
+    else:
+        tip_inertia = tip_gyroscopic = np.zeros((n, n))
     return GalerkinMatrices(
         mass=integral(p.mass_per_length, psi, psi),
         rotary_energy=integral(p.rotary_inertia, d1, d1),
@@ -102,5 +126,7 @@ def assemble(bar: TaperedLaminatedBar, n: int, quadrature_points: int = 96) -> G
         damping_stiffness=integral(p.damping_stiffness, d2, d2),
         area_moment=integral(p.area_moment, d2, d2),
         overlap=integral(np.ones_like(xi), psi, psi),
-        tip=tip_psi[:, 0],
+        tip=tip_psi,
+        tip_inertia=tip_inertia,
+        tip_gyroscopic=tip_gyroscopic,
     )

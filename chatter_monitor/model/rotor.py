@@ -97,6 +97,8 @@ class RotorModel:
         else:
             self.mass = g.mass - g.rotary_paper         # eq. (20): M-bar - I-bar_m
             self.gyro = -2.0 * g.rotary_paper            # eq. (20): C_yz = -2 Omega I-bar_m
+        self.mass = self.mass + g.tip_inertia            # head at x = l (zero without one)
+        self.gyro = self.gyro + g.tip_gyroscopic
         self.stiffness = g.stiffness
         self.damping: DampingCalibration = calibrate(
             stiffness=g.stiffness, mass=self.mass, damping_stiffness=g.damping_stiffness,
