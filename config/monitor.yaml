@@ -4,15 +4,49 @@
 #   ros2 run chatter_monitor monitor --ros-args --params-file config/monitor.yaml
 # "Start-up only" parameters need a restart; the others can be changed while
 # running (ros2 param set /chatter_monitor warn_margin 0.25).
-chatter_monitor:
+# Keyed "/**" (every node), so the file works for a renamed or namespaced
+# monitor (-r __ns:=/cell_a/spindle_1, -r __node:=monitor_1) -- a file keyed
+# by the node name is silently ignored by a node of another name.  To give two
+# monitors in one process tree different values, key them by their full
+# names instead ("/cell_a/spindle_1/chatter_monitor:").  Relative
+# stability_map, cutter_config and tools_file paths resolve against base_dir
+# (default: the package share directory), so this file works as installed.
+"/**":
   ros__parameters:
+    # Directory that relative stability_map, cutter_config and tools_file
+    # paths are resolved against; empty: the package share directory
+    # (ament_index; the source checkout when the package is not installed).
+    # mcap_dir and rerun_path are relative to the working directory. Default:
+    # "". Start-up only.
+    base_dir: ""
     # Stability map file (JSON, .json.gz); computed from cutter_config and
-    # cached here when missing or stale. Relative paths are relative to the
-    # working directory. Default: "". Start-up only.
-    stability_map: out/maps/example2_sigma05.json.gz
+    # cached here when missing or stale. Relative to base_dir. Read again by
+    # the ~/reload_map service. Default: "". Start-up only.
+    stability_map: bags/stability_map.json.gz
     # Cutter configuration (YAML) the map must belong to; empty: use the map
-    # file as it is. Default: "". Start-up only.
+    # file as it is. Relative to base_dir. Default: "". Start-up only.
     cutter_config: config/example2_sigma05.yaml
+    # Tool library (YAML: tool number -> cutter_config and stability_map, see
+    # config/tools.yaml); empty: one map, no tool changes. Every map is loaded
+    # or computed at start-up (configure); the tool_number topic switches
+    # between them. Relative to base_dir. Default: "". Start-up only.
+    tools_file: ""
+    # Message type of the spindle_speed topic: float64, float32, int32
+    # (std_msgs) or joint_state (sensor_msgs/JointState: velocity of
+    # speed_joint_name, rad/s). One of: float64, float32, int32, joint_state.
+    # Default: float64. Start-up only.
+    speed_message_type: float64
+    # Joint whose velocity is the spindle speed when speed_message_type is
+    # joint_state. Default: spindle. Start-up only.
+    speed_joint_name: spindle
+    # For the two plain topics: an evaluation is 'paired' when the other input
+    # was received at most this long before (s); the age is reported with
+    # every evaluation either way. Range: [0, 60]. Default: 0.05.
+    pairing_window_s: 0.05
+    # Period of /diagnostics (s; diagnostic_updater's 1 Hz by default); a
+    # change of level or verdict is published at once. Range: [0.05, 60].
+    # Default: 1.0.
+    diagnostics_period_s: 1.0
     # Unit of the spindle_speed topic (converted to rad/s on receipt). One of:
     # rad_s, rpm. Default: rad_s. Start-up only.
     speed_unit: rad_s
@@ -36,8 +70,10 @@ chatter_monitor:
     # STALE when spindle_speed or depth_of_cut has not been received for this
     # long, s. Range: [0.01, 3600]. Default: 1.0.
     stale_timeout_s: 1.0
-    # hardware_id of the published diagnostic statuses. Default: cutter_bar.
-    hardware_id: cutter_bar
+    # hardware_id of the published diagnostic statuses; empty: the node's
+    # namespace and name (e.g. cell_a/spindle_1/chatter_monitor), which
+    # identify the spindle in a cell. Default: "".
+    hardware_id: ""
     # Directory for the MCAP recording of inputs and outputs (one
     # rosbag2-compatible file per run); empty: no MCAP recording. Default: "".
     # Start-up only.

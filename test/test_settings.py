@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_monitor_yaml_comments_come_from_the_settings():
     text = (ROOT / "config" / "monitor.yaml").read_text()
-    values = yaml.safe_load(text)["chatter_monitor"]["ros__parameters"]
+    values = yaml.safe_load(text)["/**"]["ros__parameters"]
     assert set(values) == set(S.BY_NAME), "monitor.yaml must list every setting, and only those"
     assert text == S.params_yaml(values), (
         "config/monitor.yaml drifted from chatter_monitor/monitor/settings.py; regenerate with "
@@ -32,7 +32,7 @@ def test_readme_parameter_table_comes_from_the_settings():
 def test_params_yaml_reads_back_as_the_values():
     # strings YAML 1.1 would misread (off, yes, 1e3, "") are quoted
     values = {"hardware_id": "yes", "rerun_path": "1e3", "rerun_mode": "off", "mcap_dir": ""}
-    back = yaml.safe_load(S.params_yaml(values))["chatter_monitor"]["ros__parameters"]
+    back = yaml.safe_load(S.params_yaml(values))["/**"]["ros__parameters"]
     assert back == {**S.DEFAULTS, **values}
 
 

@@ -67,13 +67,37 @@ class Setting:
 
 
 SETTINGS: tuple[Setting, ...] = (
+    Setting("base_dir", "", "string",
+            "Directory that relative stability_map, cutter_config and tools_file paths are "
+            "resolved against; empty: the package share directory (ament_index; the source "
+            "checkout when the package is not installed). mcap_dir and rerun_path are "
+            "relative to the working directory.", read_only=True),
     Setting("stability_map", "", "string",
             "Stability map file (JSON, .json.gz); computed from cutter_config and cached "
-            "here when missing or stale. Relative paths are relative to the working "
-            "directory.", read_only=True),
+            "here when missing or stale. Relative to base_dir. Read again by the "
+            "~/reload_map service.", read_only=True),
     Setting("cutter_config", "", "string",
             "Cutter configuration (YAML) the map must belong to; empty: use the map file "
-            "as it is.", read_only=True),
+            "as it is. Relative to base_dir.", read_only=True),
+    Setting("tools_file", "", "string",
+            "Tool library (YAML: tool number -> cutter_config and stability_map, see "
+            "config/tools.yaml); empty: one map, no tool changes. Every map is loaded or "
+            "computed at start-up (configure); the tool_number topic switches between them. "
+            "Relative to base_dir.", read_only=True),
+    Setting("speed_message_type", "float64", "string",
+            "Message type of the spindle_speed topic: float64, float32, int32 (std_msgs) or "
+            "joint_state (sensor_msgs/JointState: velocity of speed_joint_name, rad/s).",
+            choices=("float64", "float32", "int32", "joint_state"), read_only=True),
+    Setting("speed_joint_name", "spindle", "string",
+            "Joint whose velocity is the spindle speed when speed_message_type is "
+            "joint_state.", read_only=True),
+    Setting("pairing_window_s", 0.05, "double",
+            "For the two plain topics: an evaluation is 'paired' when the other input was "
+            "received at most this long before (s); the age is reported with every "
+            "evaluation either way.", lo=0.0, hi=60.0),
+    Setting("diagnostics_period_s", 1.0, "double",
+            "Period of /diagnostics (s; diagnostic_updater's 1 Hz by default); a change of "
+            "level or verdict is published at once.", lo=0.05, hi=60.0),
     Setting("speed_unit", "rad_s", "string",
             "Unit of the spindle_speed topic (converted to rad/s on receipt).",
             choices=tuple(SPEED_UNITS), read_only=True),
@@ -97,8 +121,10 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("stale_timeout_s", 1.0, "double",
             "STALE when spindle_speed or depth_of_cut has not been received for this "
             "long, s.", lo=0.01, hi=3600.0),
-    Setting("hardware_id", "cutter_bar", "string",
-            "hardware_id of the published diagnostic statuses."),
+    Setting("hardware_id", "", "string",
+            "hardware_id of the published diagnostic statuses; empty: the node's namespace "
+            "and name (e.g. cell_a/spindle_1/chatter_monitor), which identify the "
+            "spindle in a cell."),
     Setting("mcap_dir", "", "string",
             "Directory for the MCAP recording of inputs and outputs (one rosbag2-compatible "
             "file per run); empty: no MCAP recording.", read_only=True),
@@ -180,14 +206,22 @@ PARAMS_YAML_HEADER = """\
 #   ros2 run chatter_monitor monitor --ros-args --params-file config/monitor.yaml
 # "Start-up only" parameters need a restart; the others can be changed while
 # running (ros2 param set /chatter_monitor warn_margin 0.25).
+# Keyed "/**" (every node), so the file works for a renamed or namespaced
+# monitor (-r __ns:=/cell_a/spindle_1, -r __node:=monitor_1) -- a file keyed
+# by the node name is silently ignored by a node of another name.  To give two
+# monitors in one process tree different values, key them by their full
+# names instead ("/cell_a/spindle_1/chatter_monitor:").  Relative
+# stability_map, cutter_config and tools_file paths resolve against base_dir
+# (default: the package share directory), so this file works as installed.
 """
 
 
-def params_yaml(values: dict[str, Any] | None = None, node_name: str = "chatter_monitor") -> str:
+def params_yaml(values: dict[str, Any] | None = None, node_name: str = "/**") -> str:
     """A ROS 2 ``--params-file`` with every setting (``values`` over the defaults),
     each preceded by its description, range and default as comments."""
     values = {**DEFAULTS, **(values or {})}
-    lines = [PARAMS_YAML_HEADER.rstrip("\n"), f"{node_name}:", "  ros__parameters:"]
+    key = f'"{node_name}"' if node_name.startswith(("/", "*")) else node_name
+    lines = [PARAMS_YAML_HEADER.rstrip("\n"), f"{key}:", "  ros__parameters:"]
     for s in SETTINGS:
         text = s.description
         if s.range_text():

@@ -9,6 +9,10 @@ the recorder could not see it).
 
 The bag must carry the monitor's inputs (``/spindle_speed`` and/or
 ``/depth_of_cut``, ``std_msgs/msg/Float64``) unless ``--topics`` names others.
+``--clock [HZ]`` also publishes ``/clock`` (``rosgraph_msgs/Clock``) with the
+bag's time, as ``ros2 bag play --clock`` does, so a node started with
+``use_sim_time:=true`` runs on the bag's clock; when the replay ends the clock
+stops (and such a node reports STALE).
 A truncated MCAP file replays up to its last complete chunk and a warning says
 where it stopped.  Bad input is a one-line error with exit status 2 (raised as
 :class:`~chatter_monitor.core.errors.BagError`).
@@ -215,6 +219,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-for-subscribers", default="2", metavar="S",
                         help="wait up to S seconds for a subscriber on every topic before "
                              "starting (default 2; 0: do not wait)")
+    parser.add_argument("--clock", nargs="?", const="40", default=None, metavar="HZ",
+                        help="publish /clock (rosgraph_msgs/Clock) from the bag's time at HZ "
+                             "(default 40, like ros2 bag play --clock) and at every message, for "
+                             "nodes running with use_sim_time:=true")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -227,6 +235,11 @@ def run(args: argparse.Namespace) -> int:
     args.rate = positive_rate(str(args.rate))
     args.start_offset = non_negative(str(args.start_offset))
     args.wait_for_subscribers = non_negative(str(args.wait_for_subscribers), "--wait-for-subscribers")
+    clock_hz = None
+    if getattr(args, "clock", None) is not None:
+        clock_hz = non_negative(str(args.clock), "--clock")
+        if not 0.1 <= clock_hz <= 10000:
+            raise BagError(f"--clock: rate must be 0.1..10000 Hz, got {args.clock}")
     plan = ReplayPlan(args.bag, topics=args.topics, remaps=parse_remaps(args.remap),
                       start_offset_s=args.start_offset)
     try:
@@ -250,6 +263,9 @@ def run(args: argparse.Namespace) -> int:
         for topic in plan.topics:
             qos = rclpy_qos(plan.info.topics[topic].offered_qos_profiles)
             publishers[topic] = node.create_publisher(plan.classes[topic], plan.output[topic], qos)
+        clock = None if clock_hz is None else SimClock(node, clock_hz)
+        if clock is not None:
+            clock.publish(plan.start_ns)
         _wait_for_subscribers(publishers, args.wait_for_subscribers)
         if not args.quiet:
             mapping = ", ".join(t if plan.output[t] == t else f"{t} -> {plan.output[t]}"
@@ -262,6 +278,9 @@ def run(args: argparse.Namespace) -> int:
             t_wall0 = time.monotonic()
             for msg in plan.messages():
                 due = t_wall0 + (msg.log_time_ns - plan.start_ns) / 1e9 / args.rate
+                if clock is not None:      # keep /clock ticking while waiting
+                    clock.wait_until(due, t_wall0, plan.start_ns, args.rate)
+                    clock.publish(msg.log_time_ns)
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
@@ -295,6 +314,36 @@ def run(args: argparse.Namespace) -> int:
     elif not args.quiet:
         print(f"[replay] done: {sent} messages", file=sys.stderr)
     return 0
+
+
+class SimClock:
+    """``/clock`` from the bag: the bag time of the replay position, at ``hz`` and at every
+    message (QoS as rclpy's time source subscribes: best effort, depth 1)."""
+
+    def __init__(self, node, hz: float):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        self._msg = Clock()
+        self.period_s = 1.0 / hz
+        self.count = 0
+        self._pub = node.create_publisher(Clock, "/clock", QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+
+    def publish(self, bag_time_ns: int) -> None:
+        sec, nanosec = divmod(int(bag_time_ns), 1_000_000_000)
+        self._msg.clock.sec, self._msg.clock.nanosec = sec, nanosec
+        self._pub.publish(self._msg)
+        self.count += 1
+
+    def wait_until(self, due_monotonic: float, t_wall0: float, start_ns: int, rate: float) -> None:
+        """Sleep until ``due_monotonic``, publishing the running bag time every period."""
+        while True:
+            now = time.monotonic()
+            if now >= due_monotonic:
+                return
+            time.sleep(min(self.period_s, due_monotonic - now))
+            if time.monotonic() < due_monotonic:
+                self.publish(start_ns + int((time.monotonic() - t_wall0) * rate * 1e9))
 
 
 def _wait_for_subscribers(publishers: dict, timeout_s: float) -> None:
