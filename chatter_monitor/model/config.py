@@ -1,54 +1,138 @@
-"""Configuration: loading, ``--set`` overrides and validation (SI units).
+"""Configuration: ONE schema, loading, ``--set`` overrides, validation and dump (SI units).
 
 A configuration describes one cutter (``bar:`` composite model, ``lumped:``
 modal model or ``frf_csv:`` measured FRF), its damping and discretisation,
 and optionally the cutting process (``cutting:``) and the stability-map grid
-(``map:``).  Every value is checked; errors name the dotted path and value::
+(``map:``).
+
+The schema is the dataclasses below and nothing else: each field carries, in
+its metadata, a :class:`Key` -- type, hard (physical) limits, a plausible
+range with its unit, a description -- and the dataclass default is the one
+default.  :func:`validate` walks that schema, :meth:`ModelConfig.to_dict` /
+:func:`dump` write it back, and ``validate(cfg.to_dict()) == cfg`` (load and
+dump are symmetric; ``null`` means "absent" for optional keys).
+:func:`schema_rows` lists every key for documentation.  To add a key, add one
+field with ``key(...)`` (a cross-key rule goes into the section's check in
+``_CHECKS``).
+
+Every error is one line naming the dotted path, the rule and the value
+(values are shortened, never formatted unbounded)::
 
     bar.length: must be > 0, got -0.6
+    cutting.Kt: must be within the plausible range 1e+07 to 2e+10 Pa, got 1e+300
     damping.totl_ratio: unknown key (did you mean 'total_ratio'?)
 """
 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import MISSING, asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from chatter_monitor.core import yamlio
 from chatter_monitor.core.errors import ConfigError
 
+#: Most plies a layup may expand to (a real tube has tens; 10**10 would be a petabyte).
+MAX_PLIES = 1000
+#: Most modes per axis of a lumped model.
+MAX_LUMPED_MODES = 50
+#: Longest free-text value (name, layup string), characters.
+MAX_TEXT = 200
+
+
+@dataclass(frozen=True)
+class Key:
+    """Schema entry of one configuration key.
+
+    kind: 'float', 'int', 'bool', 'choice', 'str', 'layup', 'fractions', 'path'
+    gt/ge/lt/le: hard limits (outside them the value has no physical meaning)
+    plausible: inclusive (low, high) range in ``unit`` for a real cutter/process
+    optional: ``null`` (or absence) means "not set"; required: must be given
+    """
+
+    kind: str
+    unit: str = ""
+    description: str = ""
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    plausible: tuple[float, float] | None = None
+    choices: tuple[str, ...] = ()
+    optional: bool = False
+    required: bool = False
+    omit_default: bool = False   # left out of to_dict() at its default (keys added later keep old hashes)
+
+
+@dataclass(frozen=True)
+class Section:
+    """Schema entry of a nested section (``cls``) or of a list of them (``many``)."""
+
+    cls: type
+    description: str = ""
+    optional: bool = False
+    required: bool = False
+    many: int = 0          # > 0: a non-empty list of at most ``many`` entries (tuple)
+    omit_default: bool = False
+
+
+def key(default: Any = MISSING, kind: str = "float", **spec: Any):
+    """A dataclass field whose metadata is its :class:`Key` (the default is ``default``)."""
+    meta = {"schema": Key(kind, **spec)}
+    return field(metadata=meta) if default is MISSING else field(default=default, metadata=meta)
+
+
+def section(cls: type, *, optional: bool = False, required: bool = False,
+            many: int = 0, omit_default: bool = False, description: str = ""):
+    """A dataclass field holding a nested section (default: the section's defaults;
+    ``optional``: None unless given)."""
+    meta = {"schema": Section(cls, description, optional, required, many, omit_default)}
+    if optional or required or many:
+        return field(default=None, metadata=meta)
+    return field(default_factory=cls, metadata=meta)
+
+
 # ----------------------------------------------------------------------------
-# Dataclasses (all SI: m, kg/m^3, Pa, rad/s; angles in degrees where named _deg)
+# The schema (all SI: m, kg/m^3, Pa, rad/s; angles in degrees where named _deg)
 # ----------------------------------------------------------------------------
+
+_PSI = dict(ge=0.0, lt=1.0, plausible=(0.0, 0.9), unit="",
+            description="ply specific damping capacity (fraction of energy lost per cycle)")
 
 
 @dataclass(frozen=True)
 class SpecificDampingCapacities:
     """Ply specific damping capacities psi (fractions, Table 2 'eta' values)."""
 
-    psi1: float = 0.0045
-    psi2: float = 0.0422
-    psi4: float = 0.0705
-    psi5: float = 0.0705
-    psi6: float = 0.0705
+    psi1: float = key(0.0045, **_PSI)
+    psi2: float = key(0.0422, **_PSI)
+    psi4: float = key(0.0705, **_PSI)
+    psi5: float = key(0.0705, **_PSI)
+    psi6: float = key(0.0705, **_PSI)
 
 
 @dataclass(frozen=True)
 class MaterialConfig:
     """Orthotropic ply (Table 2 defaults): density kg/m^3, moduli Pa."""
 
-    density: float = 1446.2
-    E11: float = 172.7e9
-    E22: float = 7.2e9
-    G12: float = 3.76e9
-    nu12: float = 0.3
-    sdc: SpecificDampingCapacities = field(default_factory=SpecificDampingCapacities)
+    density: float = key(1446.2, gt=0, plausible=(100.0, 25000.0), unit="kg/m^3",
+                         description="ply density")
+    E11: float = key(172.7e9, gt=0, plausible=(1e8, 1.5e12), unit="Pa",
+                     description="fibre-direction Young's modulus")
+    E22: float = key(7.2e9, gt=0, plausible=(1e8, 1.5e12), unit="Pa",
+                     description="transverse Young's modulus")
+    G12: float = key(3.76e9, gt=0, plausible=(1e7, 1e12), unit="Pa",
+                     description="in-plane shear modulus")
+    nu12: float = key(0.3, ge=0, plausible=(0.0, 0.9), unit="",
+                      description="major Poisson ratio")
+    sdc: SpecificDampingCapacities = section(SpecificDampingCapacities,
+                                             description="specific damping capacities")
 
 
 @dataclass(frozen=True)
@@ -57,9 +141,12 @@ class TipMassConfig:
     inertia kg m^2 about a diameter (``diametral_inertia``) and about the bar axis
     (``polar_inertia``), both through the head's centre of mass taken at x = l."""
 
-    mass: float
-    diametral_inertia: float = 0.0
-    polar_inertia: float = 0.0
+    mass: float = key(gt=0, plausible=(1e-4, 500.0), unit="kg", required=True,
+                      description="head mass")
+    diametral_inertia: float = key(0.0, ge=0, plausible=(0.0, 100.0), unit="kg m^2",
+                                   description="head inertia about a diameter")
+    polar_inertia: float = key(0.0, ge=0, plausible=(0.0, 100.0), unit="kg m^2",
+                               description="head inertia about the bar axis")
 
 
 @dataclass(frozen=True)
@@ -68,13 +155,20 @@ class BarConfig:
     (innermost ply first), wall thickness m (None: solid section), optional ply
     thickness fractions, optional tip mass (the head at x = l)."""
 
-    length: float
-    tip_outer_radius: float
-    taper_ratio: float
-    layup: str
-    wall_thickness: float | None = None
-    ply_fractions: tuple[float, ...] | None = None
-    tip_mass: TipMassConfig | None = None
+    length: float = key(gt=0, plausible=(0.005, 5.0), unit="m", required=True,
+                        description="overhang from the clamp to the tip")
+    tip_outer_radius: float = key(gt=0, plausible=(5e-4, 0.5), unit="m", required=True,
+                                  description="outer radius at the free (tool) end")
+    taper_ratio: float = key(gt=0, le=10.0, plausible=(0.1, 10.0), unit="", required=True,
+                             description="sigma = R_tip / R_root")
+    layup: str = key(kind="layup", required=True,
+                     description=f"ply angles, innermost first, e.g. [±0]_8 (at most {MAX_PLIES} plies)")
+    wall_thickness: float | None = key(None, gt=0, plausible=(1e-4, 0.5), unit="m", optional=True,
+                                       description="tube wall; null: solid section")
+    ply_fractions: tuple[float, ...] | None = key(None, kind="fractions", optional=True,
+                                                  description="relative ply thicknesses, one per ply")
+    tip_mass: TipMassConfig | None = section(TipMassConfig, optional=True, omit_default=True,
+                                             description="rigid head at the tip")
 
     @property
     def root_outer_radius(self) -> float:
@@ -86,47 +180,70 @@ class BarConfig:
 class DampingConfig:
     """Total damping ratio of mode 1 (eq. 22) and switches for each mechanism."""
 
-    total_ratio: float = 0.01
-    internal: bool = True
-    external: bool = True
+    total_ratio: float = key(0.01, gt=0, lt=1, plausible=(1e-5, 0.5), unit="",
+                             description="total damping ratio zeta of mode 1 (eq. 22)")
+    internal: bool = key(True, kind="bool", description="internal (Kelvin-Voigt) damping on")
+    external: bool = key(True, kind="bool", description="external (viscous) damping on")
 
 
 @dataclass(frozen=True)
 class GalerkinConfig:
     """Rotary-inertia reading (model-notes 5) and quadrature order."""
 
-    rotary_inertia: str = "energy"
-    quadrature_points: int = 96
+    rotary_inertia: str = key("energy", kind="choice", choices=("energy", "paper"),
+                              description="rotary-inertia reading (model-notes 5)")
+    quadrature_points: int = key(96, kind="int", ge=16, le=2000, unit="",
+                                 description="Gauss points along the bar")
 
 
 @dataclass(frozen=True)
 class AnalysisConfig:
     """Speed range of the Campbell / threshold search, rad/s (None: 100 x omega_1)."""
 
-    speed_max_rad_s: float | None = None
-    campbell_points: int = 500
+    speed_max_rad_s: float | None = key(None, gt=0, plausible=(1.0, 1e6), unit="rad/s", optional=True,
+                                        description="top of the Campbell search; null: 100 x omega_1")
+    campbell_points: int = key(500, kind="int", ge=2, le=200000, unit="",
+                               description="speeds of the Campbell diagram")
 
 
 @dataclass(frozen=True)
 class CuttingConfig:
     """Milling process: teeth, Kt and Kr (eq. 15), immersion angles in degrees."""
 
-    teeth: int = 8
-    Kt: float = 1.5e9
-    Kr: float = 0.3
-    entry_angle_deg: float = 0.0
-    exit_angle_deg: float = 90.0
+    teeth: int = key(8, kind="int", ge=1, le=100, unit="", description="cutter teeth")
+    Kt: float = key(1.5e9, gt=0, plausible=(1e7, 2e10), unit="Pa",
+                    description="tangential cutting coefficient (eq. 15)")
+    Kr: float = key(0.3, ge=0, plausible=(0.0, 5.0), unit="",
+                    description="radial-to-tangential force ratio (eq. 15)")
+    entry_angle_deg: float = key(0.0, ge=0, le=180, unit="deg", description="immersion entry angle")
+    exit_angle_deg: float = key(90.0, ge=0, le=180, unit="deg", description="immersion exit angle")
+    spin_sense: str = key("with_teeth", kind="choice", choices=("with_teeth", "against_teeth"),
+                          description="bar spin vs the teeth of eq. (16): with_teeth (physical, "
+                                      "model-notes 9) or against_teeth (the old literal combination)")
 
 
 @dataclass(frozen=True)
 class MapConfig:
     """Stability-map grid: spindle speeds rad/s, depth of cut m."""
 
-    speed_min_rad_s: float = 500.0
-    speed_max_rad_s: float = 60000.0
-    speed_points: int = 2000
-    depth_max_m: float = 0.01
-    rotating_structure: bool = True  # False: bar evaluated at rest (paper's non-rotating case)
+    speed_min_rad_s: float = key(500.0, gt=0, plausible=(1.0, 1e6), unit="rad/s",
+                                 description="lowest map speed")
+    speed_max_rad_s: float = key(60000.0, gt=0, plausible=(1.0, 1e6), unit="rad/s",
+                                 description="highest map speed")
+    speed_points: int = key(2000, kind="int", ge=2, le=200000, unit="", description="map grid speeds")
+    depth_max_m: float = key(0.01, gt=0, le=1.0, plausible=(1e-5, 0.5), unit="m",
+                             description="deepest cut on the map")
+    rotating_structure: bool = key(True, kind="bool",
+                                   description="false: bar evaluated at rest (paper's non-rotating case)")
+    method: str = key("auto", kind="choice", choices=("auto", "zoa", "sd"),
+                      description="zoa: zero-order (averaged A(t)); sd: semi-discretisation with "
+                                  "Floquet multipliers (keeps flip and secondary lobes); auto: zoa "
+                                  "only where the cut's harmonic content shows it agrees")
+    steps_in_cut: int = key(10, kind="int", ge=2, le=200, unit="",
+                            description="sd: least time steps inside each tooth's cut window")
+    depth_points: int = key(28, kind="int", ge=4, le=400, unit="",
+                            description="sd: depths scanned per speed (geometric, down to "
+                                        "1e-4 depth_max; every sign change refined)")
 
 
 @dataclass(frozen=True)
@@ -134,8 +251,10 @@ class SpindleConfig:
     """The machine's spindle speed range, rpm (as on the machine plate: the one place a
     configuration holds rpm).  Bounds every recommended speed and, by default, the map."""
 
-    min_rpm: float = 0.0
-    max_rpm: float = 24000.0
+    min_rpm: float = key(0.0, ge=0, plausible=(0.0, 300000.0), unit="rpm",
+                         description="lowest spindle speed")
+    max_rpm: float = key(24000.0, gt=0, plausible=(1.0, 300000.0), unit="rpm", required=True,
+                         description="highest spindle speed")
 
     @property
     def min_rad_s(self) -> float:
@@ -150,36 +269,43 @@ class SpindleConfig:
 class LumpedMode:
     """One modal-model mode: natural frequency Hz, modal stiffness N/m, damping ratio."""
 
-    frequency_hz: float
-    stiffness: float
-    damping_ratio: float
+    frequency_hz: float = key(gt=0, plausible=(0.1, 1e6), unit="Hz", required=True,
+                              description="natural frequency")
+    stiffness: float = key(gt=0, plausible=(1.0, 1e13), unit="N/m", required=True,
+                           description="modal stiffness")
+    damping_ratio: float = key(gt=0, lt=1, plausible=(1e-6, 0.9), unit="", required=True,
+                               description="modal damping ratio")
 
 
 @dataclass(frozen=True)
 class LumpedConfig:
     """Lumped modal model of the tool tip in y and z (no rotation effects)."""
 
-    y: tuple[LumpedMode, ...]
-    z: tuple[LumpedMode, ...]
+    y: tuple[LumpedMode, ...] = section(LumpedMode, required=True, many=MAX_LUMPED_MODES,
+                                        description="modes in y")
+    z: tuple[LumpedMode, ...] = section(LumpedMode, required=True, many=MAX_LUMPED_MODES,
+                                        description="modes in z")
 
 
 @dataclass(frozen=True)
 class ModelConfig:
     """A whole validated configuration."""
 
-    material: MaterialConfig = field(default_factory=MaterialConfig)
-    bar: BarConfig | None = None
-    lumped: LumpedConfig | None = None
-    frf_csv: str | None = None
-    damping: DampingConfig = field(default_factory=DampingConfig)
-    galerkin: GalerkinConfig = field(default_factory=GalerkinConfig)
-    modes: int = 3
-    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
-    cutting: CuttingConfig = field(default_factory=CuttingConfig)
-    map: MapConfig = field(default_factory=MapConfig)
-    spindle: SpindleConfig | None = None   # None: no machine limits given
-    name: str = ""
-    source: str = ""  # file the configuration came from ("" if built in code)
+    material: MaterialConfig = section(MaterialConfig, description="ply material (Table 2)")
+    bar: BarConfig | None = section(BarConfig, optional=True, description="composite bar model")
+    lumped: LumpedConfig | None = section(LumpedConfig, optional=True, description="lumped modal model")
+    frf_csv: str | None = key(None, kind="path", optional=True,
+                              description="measured FRF file (relative to the config file)")
+    damping: DampingConfig = section(DampingConfig, description="damping (eqs. 22-27)")
+    galerkin: GalerkinConfig = section(GalerkinConfig, description="discretisation")
+    modes: int = key(3, kind="int", ge=1, le=12, unit="", description="Galerkin functions N")
+    analysis: AnalysisConfig = section(AnalysisConfig, description="Campbell / threshold search")
+    cutting: CuttingConfig = section(CuttingConfig, description="milling process")
+    map: MapConfig = section(MapConfig, description="stability-map grid")
+    spindle: SpindleConfig | None = section(SpindleConfig, optional=True, omit_default=True,
+                                            description="machine spindle range; null: no limits")
+    name: str = key("", kind="str", description="label")
+    source: str = field(default="", metadata={"internal": True})  # file it came from
 
     @property
     def structure_kind(self) -> str:
@@ -191,20 +317,36 @@ class ModelConfig:
         return "frf"
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-data form (JSON-serialisable), without ``source``."""
+        """Plain-data form (JSON-serialisable), without ``source``; ``validate`` reads it back."""
         d = asdict(self)
         d.pop("source", None)
-        # optional sections added later are left out when absent, so the hash (and the
-        # cached maps) of configurations without them stay what they were
-        if d.get("spindle") is None:
-            d.pop("spindle", None)
-        if d.get("bar") is not None and d["bar"].get("tip_mass") is None:
-            d["bar"].pop("tip_mass", None)
+        _omit_default(type(self), d)
         return d
+
+    as_dict = to_dict
 
     def hash(self) -> str:
         """SHA-256 of the canonical JSON of the validated configuration."""
         return config_hash(self.to_dict())
+
+
+def _omit_default(cls: type, d: dict) -> None:
+    """Drop keys marked ``omit_default`` that hold their default (None for an optional
+    section), recursively, so that adding a key leaves the hash (and the cached maps)
+    of older configurations alone."""
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("schema")
+        if spec is None or f.name not in d:
+            continue
+        default = None if f.default is MISSING else f.default
+        if spec.omit_default and d[f.name] == default:
+            del d[f.name]
+        elif isinstance(spec, Section) and isinstance(d[f.name], dict):
+            _omit_default(spec.cls, d[f.name])
+
+
+#: Top-level keys accepted but not stored.
+IGNORED_TOP_KEYS = ("description",)
 
 
 def config_hash(data: Mapping[str, Any]) -> str:
@@ -214,272 +356,221 @@ def config_hash(data: Mapping[str, Any]) -> str:
 
 
 # ----------------------------------------------------------------------------
-# Validation helpers
+# Bounded formatting of values for messages
 # ----------------------------------------------------------------------------
 
 
-def _fmt(value: Any) -> str:
-    return repr(value) if isinstance(value, str) else str(value)
+def short(value: Any, limit: int = 60) -> str:
+    """A bounded one-line rendering of ``value`` for an error message.
+
+    Strings are cut to ``limit`` characters, huge integers and containers are
+    described instead of printed (an alias bomb or a 5000-digit integer must
+    never be expanded into a message).
+    """
+    if value is None or isinstance(value, bool):
+        return str(value)
+    if isinstance(value, int):
+        if value.bit_length() <= 64:
+            return str(value)
+        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
+    if isinstance(value, float):
+        return str(value)
+    if isinstance(value, str):
+        text = value if len(value) <= limit else value[:limit - 3] + "..."
+        return repr(text.replace("\n", " "))
+    if isinstance(value, Mapping):
+        return f"a mapping of {len(value)} keys"
+    if isinstance(value, (list, tuple)):
+        if len(value) <= 8 and all(v is None or isinstance(v, (bool, int, float)) for v in value):
+            text = "[" + ", ".join(short(v) for v in value) + "]"
+            if len(text) <= limit:
+                return text
+        return f"a list of {len(value)} items"
+    return f"a {type(value).__name__}"
 
 
-def _check_keys(data: Any, path: str, allowed: set[str], required: set[str] = frozenset()):
+_fmt = short
+
+
+def _join(path: str, name: Any) -> str:
+    name = name if isinstance(name, str) and len(name) <= 60 else short(name)
+    return f"{path}.{name}" if path else str(name)
+
+
+def _check_keys(data: Any, path: str, allowed, required=()) -> None:
     if not isinstance(data, Mapping):
-        raise ConfigError(f"{path or 'config'}: must be a mapping, got {_fmt(data)}")
-    for key in data:
-        if key not in allowed:
-            close = difflib.get_close_matches(str(key), sorted(allowed), n=1)
+        raise ConfigError(f"{path or 'config'}: must be a mapping, got {short(data)}")
+    for name in data:
+        if name not in allowed:
+            close = difflib.get_close_matches(str(name)[:100], sorted(allowed), n=1)
             hint = f" (did you mean '{close[0]}'?)" if close else f" (allowed: {', '.join(sorted(allowed))})"
-            raise ConfigError(f"{_join(path, key)}: unknown key{hint}")
-    for key in sorted(required):
-        if key not in data:
-            raise ConfigError(f"{_join(path, key)}: missing required key")
+            raise ConfigError(f"{_join(path, name)}: unknown key{hint}")
+    for name in required:
+        if name not in data or data[name] is None:
+            raise ConfigError(f"{_join(path, name)}: missing required key")
 
 
-def _join(path: str, key: Any) -> str:
-    return f"{path}.{key}" if path else str(key)
+# ----------------------------------------------------------------------------
+# Parsing one value by its schema entry
+# ----------------------------------------------------------------------------
 
 
-def _number(data: Mapping, path: str, key: str, default: Any = None, *,
-            gt: float | None = None, ge: float | None = None,
-            lt: float | None = None, le: float | None = None,
-            required: bool = False, integer: bool = False) -> Any:
-    where = _join(path, key)
-    if key not in data:
-        if required:
-            raise ConfigError(f"{where}: missing required key")
-        return default
-    value = data[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        kind = "an integer" if integer else "a number"
-        raise ConfigError(f"{where}: must be {kind}, got {_fmt(value)}")
-    if integer:
-        if isinstance(value, float) and not value.is_integer():
-            raise ConfigError(f"{where}: must be an integer, got {_fmt(value)}")
-        value = int(value)
-    else:
-        value = float(value)
+def _bounds(value: float, spec: Key, where: str) -> None:
+    unit = f" {spec.unit}" if spec.unit else ""
+    for op, limit, ok in (("> ", spec.gt, lambda v, b: v > b), (">= ", spec.ge, lambda v, b: v >= b),
+                          ("< ", spec.lt, lambda v, b: v < b), ("<= ", spec.le, lambda v, b: v <= b)):
+        if limit is not None and not ok(value, limit):
+            raise ConfigError(f"{where}: must be {op}{limit:g}, got {short(value)}")
+    if spec.plausible is not None:
+        lo, hi = spec.plausible
+        if not lo <= value <= hi:
+            raise ConfigError(f"{where}: must be within the plausible range {lo:g} to {hi:g}{unit}, "
+                              f"got {short(value)}")
+
+
+def _parse_value(value: Any, spec: Key, where: str) -> Any:
+    kind = spec.kind
+    if kind == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: must be a number, got {short(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ConfigError(f"{where}: must be finite, got {short(value)}") from None
         if not math.isfinite(value):
-            raise ConfigError(f"{where}: must be finite, got {_fmt(value)}")
-    if gt is not None and not value > gt:
-        raise ConfigError(f"{where}: must be > {gt:g}, got {_fmt(value)}")
-    if ge is not None and not value >= ge:
-        raise ConfigError(f"{where}: must be >= {ge:g}, got {_fmt(value)}")
-    if lt is not None and not value < lt:
-        raise ConfigError(f"{where}: must be < {lt:g}, got {_fmt(value)}")
-    if le is not None and not value <= le:
-        raise ConfigError(f"{where}: must be <= {le:g}, got {_fmt(value)}")
-    return value
+            raise ConfigError(f"{where}: must be finite, got {short(value)}")
+        _bounds(value, spec, where)
+        return value
+    if kind == "int":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: must be an integer, got {short(value)}")
+        if isinstance(value, float):
+            if not value.is_integer():
+                raise ConfigError(f"{where}: must be an integer, got {short(value)}")
+            value = int(value)
+        _bounds(value, spec, where)
+        return value
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: must be true or false, got {short(value)}")
+        return value
+    if kind == "choice":
+        if value not in spec.choices:
+            raise ConfigError(f"{where}: must be one of {', '.join(spec.choices)}, got {short(value)}")
+        return value
+    if kind in ("str", "path", "layup"):
+        if not isinstance(value, str):
+            what = {"str": "a string", "path": "a file path",
+                    "layup": "a string such as \"[0]_16\""}[kind]
+            raise ConfigError(f"{where}: must be {what}, got {short(value)}")
+        if len(value) > MAX_TEXT:
+            raise ConfigError(f"{where}: longer than {MAX_TEXT} characters, got {short(value)}")
+        if kind == "path" and not value:
+            raise ConfigError(f"{where}: must be a file path, got {short(value)}")
+        if kind == "layup":
+            layup_plies(value, where)
+        return value
+    if kind == "fractions":     # checked against the ply count in _check_bar
+        return value
+    raise AssertionError(f"unknown schema kind {kind}")  # pragma: no cover - schema bug
 
 
-def _bool(data: Mapping, path: str, key: str, default: bool) -> bool:
-    if key not in data:
-        return default
-    value = data[key]
-    if not isinstance(value, bool):
-        raise ConfigError(f"{_join(path, key)}: must be true or false, got {_fmt(value)}")
-    return value
-
-
-def _choice(data: Mapping, path: str, key: str, default: str, choices: tuple[str, ...]) -> str:
-    if key not in data:
-        return default
-    value = data[key]
-    if value not in choices:
-        raise ConfigError(f"{_join(path, key)}: must be one of {', '.join(choices)}, got {_fmt(value)}")
-    return value
-
-
-def _section(data: Mapping, key: str) -> Mapping:
-    value = data.get(key)
-    if value is None:
-        return {}
-    if not isinstance(value, Mapping):
-        raise ConfigError(f"{key}: must be a mapping, got {_fmt(value)}")
-    return value
-
-
-# ----------------------------------------------------------------------------
-# Sections
-# ----------------------------------------------------------------------------
-
-TOP_KEYS = {"name", "description", "material", "bar", "lumped", "frf_csv", "damping",
-            "galerkin", "modes", "analysis", "cutting", "map", "spindle"}
-
-
-def _material(data: Mapping) -> MaterialConfig:
-    p = "material"
-    _check_keys(data, p, {"density", "E11", "E22", "G12", "nu12", "sdc"})
-    d = MaterialConfig()
-    sdc_raw = data.get("sdc", {}) or {}
-    _check_keys(sdc_raw, "material.sdc", {"psi1", "psi2", "psi4", "psi5", "psi6"})
-    base = SpecificDampingCapacities()
-    sdc = SpecificDampingCapacities(**{
-        k: _number(sdc_raw, "material.sdc", k, getattr(base, k), ge=0.0, lt=1.0)
-        for k in ("psi1", "psi2", "psi4", "psi5", "psi6")})
-    m = MaterialConfig(
-        density=_number(data, p, "density", d.density, gt=0),
-        E11=_number(data, p, "E11", d.E11, gt=0),
-        E22=_number(data, p, "E22", d.E22, gt=0),
-        G12=_number(data, p, "G12", d.G12, gt=0),
-        nu12=_number(data, p, "nu12", d.nu12, ge=0),
-        sdc=sdc,
-    )
-    if m.nu12 ** 2 * m.E22 / m.E11 >= 1.0:
-        raise ConfigError(f"material.nu12: {m.nu12} makes the ply stiffness indefinite "
-                          f"(nu12^2 E22/E11 must be < 1)")
-    return m
-
-
-def _bar(data: Mapping) -> BarConfig:
+def layup_plies(text: str, where: str = "bar.layup") -> list[float]:
+    """Ply angles of a layup string, refusing more than :data:`MAX_PLIES` plies."""
     from chatter_monitor.model.laminate import parse_layup  # local: laminate imports errors only
+    return parse_layup(text, where=where, max_plies=MAX_PLIES)
 
-    p = "bar"
-    _check_keys(data, p, {"length", "tip_outer_radius", "taper_ratio", "layup",
-                          "wall_thickness", "ply_fractions", "tip_mass"},
-                {"length", "tip_outer_radius", "taper_ratio", "layup"})
-    length = _number(data, p, "length", gt=0, required=True)
-    r_tip = _number(data, p, "tip_outer_radius", gt=0, required=True)
-    sigma = _number(data, p, "taper_ratio", gt=0, le=10.0, required=True)
-    layup = data["layup"]
-    if not isinstance(layup, str):
-        raise ConfigError(f"bar.layup: must be a string such as \"[0]_16\", got {_fmt(layup)}")
-    plies = parse_layup(layup, where="bar.layup")
-    wall = _number(data, p, "wall_thickness", None, gt=0)
+
+def _parse_section(cls: type, data: Any, path: str, base_dir: Path | None) -> Any:
+    """Validate ``data`` (a mapping) against the dataclass ``cls`` and build it."""
+    schema = [f for f in dataclasses.fields(cls) if "schema" in f.metadata]
+    allowed = {f.name for f in schema}
+    if cls is ModelConfig:
+        allowed |= set(IGNORED_TOP_KEYS)
+    if data is None:
+        data = {}
+    _check_keys(data, path, allowed,
+                [f.name for f in schema if getattr(f.metadata["schema"], "required", False)])
+    values: dict[str, Any] = {}
+    for f in schema:
+        spec = f.metadata["schema"]
+        where = _join(path, f.name)
+        raw = data.get(f.name)
+        if isinstance(spec, Section):
+            if spec.many:
+                if not isinstance(raw, list) or not raw:
+                    raise ConfigError(f"{where}: must be a non-empty list of modes, got {short(raw)}")
+                if len(raw) > spec.many:
+                    raise ConfigError(f"{where}: at most {spec.many} entries, got {len(raw)}")
+                values[f.name] = tuple(_parse_section(spec.cls, item, f"{where}[{i}]", base_dir)
+                                       for i, item in enumerate(raw))
+            elif raw is None:
+                values[f.name] = None if spec.optional else spec.cls()
+            else:
+                if not isinstance(raw, Mapping):
+                    raise ConfigError(f"{where}: must be a mapping, got {short(raw)}")
+                values[f.name] = _parse_section(spec.cls, raw, where, base_dir)
+        elif raw is None:
+            if f.name in data and not spec.optional and f.default is not MISSING and spec.kind != "str":
+                raise ConfigError(f"{where}: must not be null (omit it for the default "
+                                  f"{short(f.default)})")
+            values[f.name] = None if f.default is MISSING else f.default
+        else:
+            value = _parse_value(raw, spec, where)
+            if spec.kind == "path" and base_dir is not None and not Path(value).is_absolute():
+                value = str(base_dir / value)
+            values[f.name] = value
+    check = _CHECKS.get(cls)
+    if check is not None:
+        values = check(values, path, data) or values
+    return cls(**values)
+
+
+# ----------------------------------------------------------------------------
+# Rules across keys (one function per section)
+# ----------------------------------------------------------------------------
+
+
+def _check_material(v: dict, path: str, raw: Mapping) -> None:
+    if v["nu12"] ** 2 * v["E22"] / v["E11"] >= 1.0:
+        raise ConfigError(f"{_join(path, 'nu12')}: {v['nu12']} makes the ply stiffness indefinite "
+                          f"(nu12^2 E22/E11 must be < 1)")
+
+
+def _check_bar(v: dict, path: str, raw: Mapping) -> None:
+    r_tip, sigma, wall = v["tip_outer_radius"], v["taper_ratio"], v["wall_thickness"]
     r_min = min(r_tip, r_tip / sigma)
     if wall is not None and wall >= r_min:
-        raise ConfigError(f"bar.wall_thickness: must be < the smallest outer radius "
+        raise ConfigError(f"{_join(path, 'wall_thickness')}: must be < the smallest outer radius "
                           f"({r_min:g} m), got {wall}; omit it for a solid section")
-    fractions = data.get("ply_fractions")
+    fractions = v["ply_fractions"]
     if fractions is not None:
-        if (not isinstance(fractions, list) or len(fractions) != len(plies)
-                or not all(isinstance(f, (int, float)) and not isinstance(f, bool) and f > 0
-                           for f in fractions)):
-            raise ConfigError(f"bar.ply_fractions: must be a list of {len(plies)} positive "
-                              f"numbers (one per ply), got {_fmt(fractions)}")
-        total = float(sum(fractions))
-        fractions = tuple(float(f) / total for f in fractions)
-    tip = None
-    if data.get("tip_mass") is not None:
-        tm = data["tip_mass"]
-        tp = "bar.tip_mass"
-        _check_keys(tm, tp, {"mass", "diametral_inertia", "polar_inertia"}, {"mass"})
-        tip = TipMassConfig(mass=_number(tm, tp, "mass", gt=0, required=True),
-                            diametral_inertia=_number(tm, tp, "diametral_inertia", 0.0, ge=0),
-                            polar_inertia=_number(tm, tp, "polar_inertia", 0.0, ge=0))
-    return BarConfig(length=length, tip_outer_radius=r_tip, taper_ratio=sigma,
-                     layup=layup, wall_thickness=wall, ply_fractions=fractions, tip_mass=tip)
+        plies = len(layup_plies(v["layup"], _join(path, "layup")))
+        if (not isinstance(fractions, (list, tuple)) or len(fractions) != plies
+                or not all(isinstance(f, (int, float)) and not isinstance(f, bool)
+                           and 0 < f < 1e300 for f in fractions)):
+            raise ConfigError(f"{_join(path, 'ply_fractions')}: must be a list of {plies} positive "
+                              f"numbers (one per ply), got {short(fractions)}")
+        total = math.fsum(float(f) for f in fractions)
+        v["ply_fractions"] = tuple(float(f) / total for f in fractions)
 
 
-def _spindle(data: Mapping) -> SpindleConfig:
-    p = "spindle"
-    _check_keys(data, p, {"min_rpm", "max_rpm"}, {"max_rpm"})
-    s = SpindleConfig(min_rpm=_number(data, p, "min_rpm", 0.0, ge=0),
-                      max_rpm=_number(data, p, "max_rpm", gt=0, required=True))
-    if not s.max_rpm > s.min_rpm:
-        raise ConfigError(f"spindle.max_rpm: must be > min_rpm ({s.min_rpm:g}), got {s.max_rpm:g}")
-    return s
+def _check_cutting(v: dict, path: str, raw: Mapping) -> None:
+    if not v["exit_angle_deg"] > v["entry_angle_deg"]:
+        raise ConfigError(f"{_join(path, 'exit_angle_deg')}: must be > entry_angle_deg "
+                          f"({v['entry_angle_deg']:g}), got {v['exit_angle_deg']:g}")
 
 
-def _lumped(data: Mapping) -> LumpedConfig:
-    _check_keys(data, "lumped", {"y", "z"}, {"y", "z"})
-    out = {}
-    for axis in ("y", "z"):
-        modes = data[axis]
-        path = f"lumped.{axis}"
-        if not isinstance(modes, list) or not modes:
-            raise ConfigError(f"{path}: must be a non-empty list of modes, got {_fmt(modes)}")
-        parsed = []
-        for i, mode in enumerate(modes):
-            mp = f"{path}[{i}]"
-            _check_keys(mode, mp, {"frequency_hz", "stiffness", "damping_ratio"},
-                        {"frequency_hz", "stiffness", "damping_ratio"})
-            parsed.append(LumpedMode(
-                frequency_hz=_number(mode, mp, "frequency_hz", gt=0, required=True),
-                stiffness=_number(mode, mp, "stiffness", gt=0, required=True),
-                damping_ratio=_number(mode, mp, "damping_ratio", gt=0, lt=1, required=True)))
-        out[axis] = tuple(parsed)
-    return LumpedConfig(**out)
+def _check_map(v: dict, path: str, raw: Mapping) -> None:
+    if not v["speed_max_rad_s"] > v["speed_min_rad_s"]:
+        raise ConfigError(f"{_join(path, 'speed_max_rad_s')}: must be > speed_min_rad_s "
+                          f"({v['speed_min_rad_s']:g}), got {v['speed_max_rad_s']:g}")
 
 
-def validate(raw: Any, source: str = "", base_dir: str | Path | None = None) -> ModelConfig:
-    """Validate a raw mapping (as loaded from YAML) into a :class:`ModelConfig`."""
-    if raw is None:
-        raw = {}
-    _check_keys(raw, "", TOP_KEYS)
-    kinds = [k for k in ("bar", "lumped", "frf_csv") if raw.get(k) is not None]
-    if len(kinds) != 1:
-        got = ", ".join(kinds) if kinds else "none"
-        raise ConfigError(f"config: exactly one of bar, lumped, frf_csv is required, got {got}")
-
-    material = _material(_section(raw, "material"))
-    bar = _bar(_section(raw, "bar")) if "bar" in kinds else None
-    lumped = _lumped(_section(raw, "lumped")) if "lumped" in kinds else None
-    frf = None
-    if "frf_csv" in kinds:
-        frf = raw["frf_csv"]
-        if not isinstance(frf, str) or not frf:
-            raise ConfigError(f"frf_csv: must be a file path, got {_fmt(frf)}")
-        fp = Path(frf)
-        if not fp.is_absolute() and base_dir is not None:
-            fp = Path(base_dir) / fp
-        frf = str(fp)
-
-    dm = _section(raw, "damping")
-    _check_keys(dm, "damping", {"total_ratio", "internal", "external"})
-    damping = DampingConfig(
-        total_ratio=_number(dm, "damping", "total_ratio", 0.01, gt=0, lt=1),
-        internal=_bool(dm, "damping", "internal", True),
-        external=_bool(dm, "damping", "external", True))
-
-    gk = _section(raw, "galerkin")
-    _check_keys(gk, "galerkin", {"rotary_inertia", "quadrature_points"})
-    galerkin = GalerkinConfig(
-        rotary_inertia=_choice(gk, "galerkin", "rotary_inertia", "energy", ("energy", "paper")),
-        quadrature_points=_number(gk, "galerkin", "quadrature_points", 96, ge=16, le=2000,
-                                  integer=True))
-
-    modes = _number(raw, "", "modes", 3, ge=1, le=12, integer=True)
-
-    an = _section(raw, "analysis")
-    _check_keys(an, "analysis", {"speed_max_rad_s", "campbell_points"})
-    analysis = AnalysisConfig(
-        speed_max_rad_s=_number(an, "analysis", "speed_max_rad_s", None, gt=0),
-        campbell_points=_number(an, "analysis", "campbell_points", 500, ge=2, le=200000,
-                                integer=True))
-
-    ct = _section(raw, "cutting")
-    _check_keys(ct, "cutting", {"teeth", "Kt", "Kr", "entry_angle_deg", "exit_angle_deg"})
-    cutting = CuttingConfig(
-        teeth=_number(ct, "cutting", "teeth", 8, ge=1, le=100, integer=True),
-        Kt=_number(ct, "cutting", "Kt", 1.5e9, gt=0),
-        Kr=_number(ct, "cutting", "Kr", 0.3, ge=0),
-        entry_angle_deg=_number(ct, "cutting", "entry_angle_deg", 0.0, ge=0, le=180),
-        exit_angle_deg=_number(ct, "cutting", "exit_angle_deg", 90.0, ge=0, le=180))
-    if not cutting.exit_angle_deg > cutting.entry_angle_deg:
-        raise ConfigError(f"cutting.exit_angle_deg: must be > entry_angle_deg "
-                          f"({cutting.entry_angle_deg:g}), got {cutting.exit_angle_deg:g}")
-
-    spindle = _spindle(_section(raw, "spindle")) if raw.get("spindle") is not None else None
-    mp = _section(raw, "map")
-    _check_keys(mp, "map", {"speed_min_rad_s", "speed_max_rad_s", "speed_points", "depth_max_m",
-                            "rotating_structure"})
-    speed_min_default, speed_max_default = map_speed_defaults(spindle)
-    grid = MapConfig(
-        speed_min_rad_s=_number(mp, "map", "speed_min_rad_s", speed_min_default, gt=0),
-        speed_max_rad_s=_number(mp, "map", "speed_max_rad_s", speed_max_default, gt=0),
-        speed_points=_number(mp, "map", "speed_points", 2000, ge=2, le=200000, integer=True),
-        depth_max_m=_number(mp, "map", "depth_max_m", 0.01, gt=0, le=1.0),
-        rotating_structure=_bool(mp, "map", "rotating_structure", True))
-    if not grid.speed_max_rad_s > grid.speed_min_rad_s:
-        raise ConfigError(f"map.speed_max_rad_s: must be > speed_min_rad_s "
-                          f"({grid.speed_min_rad_s:g}), got {grid.speed_max_rad_s:g}")
-
-    name = raw.get("name", "") or ""
-    if not isinstance(name, str):
-        raise ConfigError(f"name: must be a string, got {_fmt(name)}")
-    return ModelConfig(material=material, bar=bar, lumped=lumped, frf_csv=frf, damping=damping,
-                       galerkin=galerkin, modes=modes, analysis=analysis, cutting=cutting,
-                       map=grid, spindle=spindle, name=name, source=source)
+def _check_spindle(v: dict, path: str, raw: Mapping) -> None:
+    if not v["max_rpm"] > v["min_rpm"]:
+        raise ConfigError(f"{_join(path, 'max_rpm')}: must be > min_rpm ({v['min_rpm']:g}), "
+                          f"got {v['max_rpm']:g}")
 
 
 def map_speed_defaults(spindle: SpindleConfig | None) -> tuple[float, float]:
@@ -488,30 +579,76 @@ def map_speed_defaults(spindle: SpindleConfig | None) -> tuple[float, float]:
     a minimum of 0 rpm starts the map at 1 % of the maximum, since the lobes
     crowd towards zero speed), else 500-60000 rad/s."""
     if spindle is None:
-        return 500.0, 60000.0
+        return MapConfig.speed_min_rad_s, MapConfig.speed_max_rad_s
     low = spindle.min_rad_s if spindle.min_rpm > 0 else 0.01 * spindle.max_rad_s
     return low, spindle.max_rad_s
+
+
+def _check_model(v: dict, path: str, raw: Mapping) -> None:
+    kinds = [k for k in ("bar", "lumped", "frf_csv") if v[k] is not None]
+    if len(kinds) != 1:
+        got = ", ".join(kinds) if kinds else "none"
+        raise ConfigError(f"config: exactly one of bar, lumped, frf_csv is required, got {got}")
+    if v["spindle"] is not None:     # the spindle's range is the map's default range
+        given = raw.get("map") or {}
+        low, high = map_speed_defaults(v["spindle"])
+        defaults = {k: val for k, val in (("speed_min_rad_s", low), ("speed_max_rad_s", high))
+                    if given.get(k) is None}
+        if defaults:
+            grid = dataclasses.replace(v["map"], **defaults)
+            _check_map(dataclasses.asdict(grid), "map", given)
+            v["map"] = grid
+
+
+_CHECKS: dict[type, Callable[[dict, str, Mapping], dict | None]] = {
+    MaterialConfig: _check_material, BarConfig: _check_bar, CuttingConfig: _check_cutting,
+    MapConfig: _check_map, SpindleConfig: _check_spindle, ModelConfig: _check_model,
+}
+
+
+# ----------------------------------------------------------------------------
+# Public API
+# ----------------------------------------------------------------------------
+
+
+def validate(raw: Any, source: str = "", base_dir: str | Path | None = None) -> ModelConfig:
+    """Validate a raw mapping (as loaded from YAML, or :meth:`ModelConfig.to_dict`) into a
+    :class:`ModelConfig`; a relative ``frf_csv`` is resolved against ``base_dir``."""
+    cfg = _parse_section(ModelConfig, raw, "", Path(base_dir) if base_dir is not None else None)
+    return dataclasses.replace(cfg, source=source) if source else cfg
+
+
+def require_damped(cfg: ModelConfig) -> None:
+    """Refuse a bar with both damping mechanisms switched off for a stability question.
+
+    Without damping every mode is marginal (eigenvalues on the imaginary axis)
+    and neither a threshold nor a stability lobe is defined.
+    """
+    if cfg.bar is not None and not cfg.damping.internal and not cfg.damping.external:
+        raise ConfigError("damping.internal, damping.external: both false is an undamped bar: "
+                          "every mode is marginal, so no stability threshold or lobe exists; "
+                          "switch at least one on")
 
 
 def apply_overrides(raw: Any, overrides: list[str]) -> dict:
     """Apply ``dotted.key=value`` overrides (values parsed as YAML) to a raw mapping."""
     data = copy.deepcopy(raw) if raw is not None else {}
     if not isinstance(data, dict):
-        raise ConfigError(f"config: must be a mapping, got {_fmt(data)}")
+        raise ConfigError(f"config: must be a mapping, got {short(data)}")
     for item in overrides:
         if "=" not in item:
-            raise ConfigError(f"--set {item}: expected dotted.key=value")
-        key, text = item.split("=", 1)
-        parts = key.strip().split(".")
+            raise ConfigError(f"--set {short(item)[1:-1]}: expected dotted.key=value")
+        name, text = item.split("=", 1)
+        parts = name.strip().split(".")
         if not all(parts):
-            raise ConfigError(f"--set {item}: empty key component in {key!r}")
+            raise ConfigError(f"--set {short(item)[1:-1]}: empty key component in {short(name)}")
         node = data
         for i, part in enumerate(parts[:-1]):
             nxt = node.get(part)
             if nxt is None:
                 nxt = node[part] = {}
             elif not isinstance(nxt, dict):
-                raise ConfigError(f"--set {item}: {'.'.join(parts[:i + 1])} is not a mapping")
+                raise ConfigError(f"--set {short(item)[1:-1]}: {'.'.join(parts[:i + 1])} is not a mapping")
             node = nxt
         if parts[-1] == "layup":   # layup notation is not YAML: keep the text as written
             node[parts[-1]] = text.strip().strip("'\"")
@@ -533,27 +670,46 @@ def load(path: str | Path, overrides: list[str] | None = None) -> ModelConfig:
 
 def from_dict(raw: Mapping[str, Any], overrides: list[str] | None = None) -> ModelConfig:
     """Validate an in-memory mapping (tests, programmatic use)."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"config: must be a mapping, got {short(raw)}")
     return validate(apply_overrides(dict(raw), overrides or []))
 
 
 def reconstruct(data: Mapping[str, Any]) -> ModelConfig:
-    """Rebuild a ModelConfig from :meth:`ModelConfig.to_dict` output (map files)."""
-    raw = json.loads(json.dumps(dict(data)))
-    for key in ("material", "damping", "galerkin", "analysis", "cutting", "map", "spindle"):
-        if raw.get(key) is None:
-            raw.pop(key, None)
-    if raw.get("bar"):
-        bar = raw["bar"]
-        for k in ("wall_thickness", "ply_fractions", "tip_mass"):
-            if bar.get(k) is None:
-                bar.pop(k, None)
-        if "ply_fractions" in bar:
-            bar["ply_fractions"] = list(bar["ply_fractions"])
-    for k in ("bar", "lumped", "frf_csv"):
-        if raw.get(k) is None:
-            raw.pop(k, None)
-    if raw.get("analysis", {}).get("speed_max_rad_s") is None:
-        raw.get("analysis", {}).pop("speed_max_rad_s", None)
-    return validate(raw)
+    """Rebuild a ModelConfig from :meth:`ModelConfig.to_dict` output (map files): the
+    same validation as a file (the schema reads ``null`` as "absent")."""
+    return validate(json.loads(json.dumps(dict(data))))
 
 
+def dump(cfg: ModelConfig, path: str | Path | None = None) -> str:
+    """The configuration as YAML text (written to ``path`` if given); :func:`load` reads it back."""
+    import yaml
+
+    text = yaml.safe_dump(json.loads(json.dumps(cfg.to_dict())), sort_keys=False,
+                          allow_unicode=True, default_flow_style=False)
+    if path is not None:
+        Path(path).write_text(text, encoding="utf-8")
+    return text
+
+
+def schema_rows(cls: type = ModelConfig, path: str = "") -> list[tuple[str, str, str, str, str]]:
+    """(dotted key, type, default, limits and plausible range with unit, description) for every key."""
+    rows = []
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("schema")
+        if spec is None:
+            continue
+        where = _join(path, f.name)
+        if isinstance(spec, Section):
+            rows.extend(schema_rows(spec.cls, where + ("[]" if spec.many else "")))
+            continue
+        limits = [f"{op} {b:g}" for op, b in ((">", spec.gt), (">=", spec.ge), ("<", spec.lt),
+                                                ("<=", spec.le)) if b is not None]
+        if spec.plausible is not None:
+            limits.append(f"plausible {spec.plausible[0]:g} to {spec.plausible[1]:g}")
+        if spec.choices:
+            limits.append(" | ".join(spec.choices))
+        unit = f" {spec.unit}" if spec.unit and limits else ""
+        default = "required" if f.default is MISSING else ("null" if f.default is None else str(f.default))
+        rows.append((where, spec.kind, default, ", ".join(limits) + unit, spec.description))
+    return rows

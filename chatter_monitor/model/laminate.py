@@ -61,11 +61,23 @@ def _count(cur: _Cursor) -> int:
     return int(digits)
 
 
-def parse_layup(text: str, where: str = "layup") -> list[float]:
-    """Parse a layup string into ply angles in degrees, innermost first."""
+def parse_layup(text: str, where: str = "layup", max_plies: int = 1000) -> list[float]:
+    """Parse a layup string into ply angles in degrees, innermost first.
+
+    More than ``max_plies`` plies is a :class:`LayupError` (checked before a
+    repeat count is expanded, so ``[0]_10000000000`` costs nothing).
+    """
     if not isinstance(text, str) or not text.strip():
         raise LayupError(f"{where}: empty layup string")
+    if len(text) > 200:
+        raise LayupError(f"{where}: layup string longer than 200 characters")
     cur = _Cursor(text, where)
+
+    def repeat(seq: list[float], count: int) -> list[float]:
+        if len(seq) * count > max_plies:
+            raise cur.fail(f"more than {max_plies} plies")
+        return seq * count
+
     if not cur.take("["):
         raise cur.fail("expected '['")
     plies: list[float] = []
@@ -83,8 +95,10 @@ def parse_layup(text: str, where: str = "layup") -> list[float]:
         group = [s * angle for s in signs]
         if cur.peek() == "_":
             cur.pos += 1
-            group = group * _count(cur)
+            group = repeat(group, _count(cur))
         plies.extend(group)
+        if len(plies) > max_plies:
+            raise cur.fail(f"more than {max_plies} plies")
         if cur.take("/"):
             continue
         if cur.take("]"):
@@ -94,11 +108,11 @@ def parse_layup(text: str, where: str = "layup") -> list[float]:
         if not (cur.peek().isdigit() or cur.peek() in ("s", "S")):
             raise cur.fail("expected a repeat count or 's' after '_'")
         if cur.peek().isdigit():
-            plies = plies * _count(cur)
+            plies = repeat(plies, _count(cur))
         if cur.take("s") or cur.take("S"):
-            plies = plies + plies[::-1]
+            plies = repeat(plies, 2)[:len(plies)] + plies[::-1]
     elif cur.take("s") or cur.take("S"):
-        plies = plies + plies[::-1]
+        plies = repeat(plies, 2)[:len(plies)] + plies[::-1]
     cur.skip_ws()
     if cur.pos != len(cur.text):
         raise cur.fail("unexpected text after the layup")
