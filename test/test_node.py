@@ -123,7 +123,7 @@ class Harness:
         self.thread.start()
         wait_for(lambda: self.pub_speed.get_subscription_count() >= 1
                  and self.pub_depth.get_subscription_count() >= 1
-                 and self.monitor._pub_diag.get_subscription_count() >= 1, what="discovery")
+                 and self.monitor.output_publishers.by_role["diagnostics"].get_subscription_count() >= 1, what="discovery")
 
     def _spin(self):
         try:

@@ -24,7 +24,7 @@ from typing import Iterable, Iterator
 
 from chatter_monitor.core.errors import ChatterMonitorError
 from chatter_monitor.core.jsonio import clean_json
-from chatter_monitor.monitor.evaluation import STALE_INPUT, Evaluation, stability_margin
+from chatter_monitor.monitor.evaluation import STALE_INPUT, Evaluation
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 
 SPEED_TOPIC = "/spindle_speed"
@@ -174,7 +174,8 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
 
     sink = Recorders(stability_map, mcap_path=args.mcap, rrd_path=args.rrd,
-                     hardware_id=args.hardware_id, start_ns=info.starting_time_ns)
+                     hardware_id=args.hardware_id, start_ns=info.starting_time_ns,
+                     speed_topic=args.speed_topic, depth_topic=args.depth_topic)
     t0 = time.perf_counter()
     count = 0
     trans: list[Evaluation] = []
@@ -224,20 +225,20 @@ class Recorders:
     """The node's MCAP and Rerun outputs for one evaluation stream, on bag time.
 
     Writes what :class:`~chatter_monitor.ros.monitor_node.MonitorNode` writes
-    for each evaluation (``/diagnostics``, ``~/stability_margin``,
-    ``~/recommended_spindle_speed``, ``~/warning`` on a change into WARN or
-    ERROR, and the inputs), with the node's topic names and QoS profiles.
-    :meth:`evaluation` returns True when the verdict changed.
+    (the list of :class:`~chatter_monitor.monitor.outputs.Outputs`: topic
+    names, types, messages and QoS profiles are the node's), for each input
+    and each evaluation.  :meth:`evaluation` returns True when the verdict changed.
     """
 
-    NODE_NS = "/chatter_monitor"
-
     def __init__(self, stability_map, *, mcap_path=None, rrd_path=None,
-                 hardware_id: str = "cutter_bar", start_ns: int = 0):
+                 hardware_id: str = "cutter_bar", start_ns: int = 0,
+                 speed_topic: str = SPEED_TOPIC, depth_topic: str = DEPTH_TOPIC):
+        from chatter_monitor.monitor.outputs import Outputs
+
         self.mcap = self.rerun = None
         self.error: str | None = None
-        self.hardware_id = hardware_id
-        self.last_verdict = STALE_INPUT    # the node starts stale
+        self.outputs = Outputs(hardware_id, names={SPEED: speed_topic, DEPTH: depth_topic})
+        self._roles = {speed_topic: SPEED, depth_topic: DEPTH}
         self.mcap_path = Path(mcap_path) if mcap_path else None
         if self.mcap_path is not None:
             from chatter_monitor.recording.mcap_log import McapRecorder, qos_profile_yaml
@@ -245,12 +246,8 @@ class Recorders:
                 raise ChatterMonitorError(f"--mcap {self.mcap_path}: the file name must end in .mcap")
             if self.mcap_path.is_dir():
                 raise ChatterMonitorError(f"--mcap {self.mcap_path}: is a directory")
-            inputs = qos_profile_yaml(depth=100)
-            qos = {SPEED_TOPIC: inputs, DEPTH_TOPIC: inputs,
-                   "/diagnostics": qos_profile_yaml(depth=100),
-                   f"{self.NODE_NS}/warning": qos_profile_yaml(durability="transient_local"),
-                   f"{self.NODE_NS}/stability_margin": qos_profile_yaml(),
-                   f"{self.NODE_NS}/recommended_spindle_speed": qos_profile_yaml()}
+            qos = {topic: qos_profile_yaml(**q.as_dict())
+                   for topic, q in self.outputs.qos_profiles().items()}
             self._tmpdir = self.mcap_path.parent / f".{self.mcap_path.name}.parts"
             self.mcap = McapRecorder(self._tmpdir, prefix="evaluate_bag",
                                      stability_map=stability_map, qos_profiles=qos,
@@ -265,31 +262,18 @@ class Recorders:
 
     def input(self, msg: ValueMessage) -> None:
         if self.mcap is not None:
-            from chatter_monitor.recording import schemas
-            self.mcap.write(msg.topic, schemas.FLOAT64, schemas.float64(msg.value), msg.stamp_ns)
+            self.mcap.write(*self.outputs.input(self._roles[msg.topic], msg.value), msg.stamp_ns)
 
     def evaluation(self, ev: Evaluation) -> bool:
-        from chatter_monitor.recording import schemas
-        changed = ev.verdict != self.last_verdict
-        warning = ev.message if changed and ev.level in (1, 2) else None
-        self.last_verdict = ev.verdict
+        step = self.outputs.evaluation(ev)
         if self.mcap is not None:
-            t = ev.stamp_ns
-            rec = ev.recommended_spindle_speed_rad_s
-            self.mcap.write("/diagnostics", schemas.DIAGNOSTIC_ARRAY,
-                            schemas.diagnostic_array(ev, hardware_id=self.hardware_id), t)
-            self.mcap.write(f"{self.NODE_NS}/stability_margin", schemas.FLOAT64,
-                            schemas.float64(stability_margin(ev)), t)
-            self.mcap.write(f"{self.NODE_NS}/recommended_spindle_speed", schemas.FLOAT64,
-                            schemas.float64(float("nan") if rec is None else rec), t)
-            if warning is not None:
-                self.mcap.write(f"{self.NODE_NS}/warning", schemas.STRING,
-                                schemas.string(warning), t)
+            for out in step.messages:
+                self.mcap.write(*out, ev.stamp_ns)
         if self.rerun is not None:
             self.rerun.log_evaluation(ev, ev.stamp_ns)
-            if warning is not None:
-                self.rerun.log_warning(warning, ev.stamp_ns, ev.level)
-        return changed
+            if step.warning is not None:
+                self.rerun.log_warning(step.warning, ev.stamp_ns, ev.level)
+        return step.changed
 
     def close(self) -> None:
         if self.mcap is not None:

@@ -1,4 +1,4 @@
-"""ROS 2 message definitions and message builders for the recorders.
+"""ROS 2 message definitions (ros2msg texts, type hashes) and the fast CDR encoders.
 
 The definitions are the ``ros2msg`` texts that rosbag2 stores in an MCAP
 Schema record: the type's own ``.msg`` text followed, for every dependency,
@@ -8,22 +8,20 @@ They are copied from the Jazzy ``std_msgs``/``diagnostic_msgs``/
 ``builtin_interfaces`` packages, comments included, so that a recorded file
 carries the same schema text as one recorded by ``ros2 bag record``.
 
-Messages are plain dicts (the mcap_ros2 encoder also accepts any object with
-the same attributes, e.g. an rclpy message).  No ROS import here.
-
-Diagnostic key-value formatting rule (one rule for every number):
-``repr(float(x))`` for finite numbers (shortest text that reads back to the
-same float, e.g. ``'0.002'``, ``'1e-05'``), ``'nan'``/``'inf'``/``'-inf'`` for
-non-finite ones, and ``'none'`` for a field that does not apply
-(``None`` in the :class:`~chatter_monitor.monitor.evaluation.Evaluation`).  The
-``verdict`` value is the verdict string itself.
+Messages are plain dicts built by :mod:`chatter_monitor.monitor.outputs`
+(the mcap_ros2 encoder also accepts any object with the same attributes, e.g.
+an rclpy message).  No ROS import here.
 """
 
 from __future__ import annotations
 
-import math
 import struct
-from typing import Any, Callable
+from typing import Callable
+
+# the message builders and type names live with the fan-out (re-exported here)
+from chatter_monitor.monitor.outputs import (DIAGNOSTIC_ARRAY, DIAGNOSTIC_KEYS, FLOAT64,  # noqa: F401
+                                             STATUS_NAME, STRING, diagnostic_array, float64,
+                                             format_value, parse_value, string, time_msg)
 
 SEPARATOR = "=" * 80
 
@@ -113,9 +111,6 @@ def _concatenate(own: str, deps: list[tuple[str, str]]) -> str:
     return "\n".join(parts) + "\n"
 
 
-FLOAT64 = "std_msgs/msg/Float64"
-STRING = "std_msgs/msg/String"
-DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
 
 #: ROS 2 type name -> ros2msg definition text (with dependencies), as rosbag2 stores it.
 SCHEMAS: dict[str, str] = {
@@ -136,84 +131,6 @@ TYPE_HASHES: dict[str, str] = {
     STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
     DIAGNOSTIC_ARRAY: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
 }
-
-#: Default status name of the node's one diagnostic status.
-STATUS_NAME = "chatter_monitor: cutting stability"
-
-#: Key-value keys, in publication order (Evaluation field names; units in the names).
-DIAGNOSTIC_KEYS = (
-    "verdict",
-    "spindle_speed_rad_s",
-    "depth_of_cut_m",
-    "limit_depth_m",
-    "depth_margin",
-    "instability_threshold_rad_s",
-    "threshold_margin",
-    "recommended_spindle_speed_rad_s",
-)
-
-
-def format_value(value: Any) -> str:
-    """The one formatting rule for diagnostic values (see the module docstring)."""
-    if value is None:
-        return "none"
-    if isinstance(value, str):
-        return value
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    x = float(value)
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return repr(x)
-
-
-def parse_value(text: str) -> float | None:
-    """Inverse of :func:`format_value` for numbers: 'none' -> None, else float."""
-    return None if text == "none" else float(text)
-
-
-def time_msg(stamp_ns: int) -> dict:
-    """``builtin_interfaces/Time`` from integer nanoseconds (floor division, so negative works)."""
-    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    return {"sec": sec, "nanosec": nanosec}
-
-
-def float64(value: float) -> dict:
-    """``std_msgs/msg/Float64`` as a dict."""
-    return {"data": float(value)}
-
-
-def string(text: str) -> dict:
-    """``std_msgs/msg/String`` as a dict."""
-    return {"data": str(text)}
-
-
-def diagnostic_array(evaluation, *, name: str = STATUS_NAME, hardware_id: str,
-                     stamp_ns: int | None = None, frame_id: str = "") -> dict:
-    """``diagnostic_msgs/msg/DiagnosticArray`` with one status, exactly as the node publishes it.
-
-    ``stamp_ns`` is the header stamp (default: ``evaluation.stamp_ns``).
-
-    ``level`` is an int 0..3 (the wire type is ``byte``; an rclpy message needs
-    ``bytes([level])``).  The values follow :data:`DIAGNOSTIC_KEYS` and
-    :func:`format_value`.
-    """
-    values = [{"key": key, "value": format_value(getattr(evaluation, key))}
-              for key in DIAGNOSTIC_KEYS]
-    status = {
-        "level": int(evaluation.level),
-        "name": name,
-        "message": evaluation.message,
-        "hardware_id": hardware_id,
-        "values": values,
-    }
-    if stamp_ns is None:
-        stamp_ns = evaluation.stamp_ns
-    return {"header": {"stamp": time_msg(stamp_ns), "frame_id": frame_id},
-            "status": [status]}
-
 
 # ------------------------------------------------------------------ fast CDR
 # Hand-written little-endian XCDR1 encoders for the three types, for dict

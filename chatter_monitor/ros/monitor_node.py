@@ -7,7 +7,7 @@ in   ``depth_of_cut``   std_msgs/Float64, ``depth_unit`` m | mm
 out  ``/diagnostics``   diagnostic_msgs/DiagnosticArray
          status ``chatter_monitor: cutting stability`` on every input update and
          at 1 Hz while idle (OK / WARN / ERROR / STALE, key-values in
-         :data:`~chatter_monitor.recording.schemas.DIAGNOSTIC_KEYS`);
+         :data:`~chatter_monitor.monitor.outputs.DIAGNOSTIC_KEYS`);
          status ``chatter_monitor: recording`` at 1 Hz and on every change:
          OK (recording, or recording off), ERROR when MCAP recording failed
          (unwritable directory, full disk), WARN when the Rerun sink is
@@ -73,64 +73,42 @@ import sys
 import time
 from typing import Any, Callable
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64, String
+from rclpy.qos import QoSProfile
+from std_msgs.msg import Float64
 
 from chatter_monitor.monitor import mapcache
+from chatter_monitor.monitor import outputs as O
 from chatter_monitor.core.errors import ConfigError
-from chatter_monitor.monitor.evaluation import (ERROR, OK, STALE, WARN, Evaluation,
-                          stability_margin)
+from chatter_monitor.monitor.evaluation import ERROR, STALE, WARN, Evaluation, stability_margin
 from chatter_monitor.monitor.evaluator import Evaluator
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
-from chatter_monitor.recording import schemas
+from chatter_monitor.recording.mcap_log import qos_profile_yaml
 from chatter_monitor.ros import params as P
+from chatter_monitor.ros.publish import OutputPublishers, qos_profile
 from chatter_monitor.ros.recorders import Recorders
 
 NODE_NAME = "chatter_monitor"
-STABILITY_STATUS = schemas.STATUS_NAME            # "chatter_monitor: cutting stability"
-RECORDING_STATUS = "chatter_monitor: recording"
+STABILITY_STATUS = O.STATUS_NAME                  # "chatter_monitor: cutting stability"
+RECORDING_STATUS = O.RECORDING_STATUS_NAME        # "chatter_monitor: recording"
 HEARTBEAT_PERIOD_S = 1.0                          # idle diagnostics rate (1 Hz)
 HOUSEKEEPING_PERIOD_S = 0.05                      # stale check, Rerun flush (20 Hz)
 MCAP_CHUNK_BYTES = 64 * 1024                      # see the module docstring
 
 def input_qos(reliability: str = "reliable") -> QoSProfile:
     """QoS of the two input subscriptions (see the module docstring)."""
-    return QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT if reliability == "best_effort"
-                      else ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE,
-                      history=HistoryPolicy.KEEP_LAST, depth=1000)
+    return qos_profile(O.INPUT_QOS, reliability)
 
 
+# the profiles of monitor.outputs.TOPICS, as rclpy QoSProfiles
 INPUT_QOS = input_qos()
-DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.VOLATILE,
-                             history=HistoryPolicy.KEEP_LAST, depth=100)
-WARNING_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                         history=HistoryPolicy.KEEP_LAST, depth=10)
-VALUE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.VOLATILE,
-                       history=HistoryPolicy.KEEP_LAST, depth=10)
-
-_LEVEL_BYTES = {lvl: bytes([lvl]) for lvl in (OK, WARN, ERROR, STALE)}
-_NAN = float("nan")
-
-
-def _qos_yaml(profile: QoSProfile, depth: int | None = None) -> str:
-    from chatter_monitor.recording.mcap_log import qos_profile_yaml
-    return qos_profile_yaml(
-        reliability="reliable" if profile.reliability == ReliabilityPolicy.RELIABLE else "best_effort",
-        durability="transient_local" if profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-        else "volatile",
-        history="keep_last", depth=depth or profile.depth)
-
-
+DIAGNOSTICS_QOS = qos_profile(O.BY_ROLE["diagnostics"].qos)
+WARNING_QOS = qos_profile(O.BY_ROLE["warning"].qos)
+VALUE_QOS = qos_profile(O.BY_ROLE["stability_margin"].qos)
 
 
 class MonitorNode(Node):
@@ -177,18 +155,13 @@ class MonitorNode(Node):
         self._last_stability_pub_ns = 0          # monotonic
         self.evaluation: Evaluation = self.evaluator.stale(
             self._stamp_ns(), detail="waiting for spindle_speed and depth_of_cut")
-        self._last_verdict = self.evaluation.verdict
         self.callback_errors = 0
         self.input_count = 0
         self.warning_count = 0
         self._recording_signature: tuple | None = None
 
-        # ---- publishers and subscriptions
-        self._pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
-        self._pub_warning = self.create_publisher(String, "~/warning", WARNING_QOS)
-        self._pub_margin = self.create_publisher(Float64, "~/stability_margin", VALUE_QOS)
-        self._pub_recommended = self.create_publisher(Float64, "~/recommended_spindle_speed",
-                                                      VALUE_QOS)
+        # ---- publishers and subscriptions (names, types, QoS: monitor.outputs.TOPICS)
+        self.output_publishers = OutputPublishers(self)
         qos_in = input_qos(self.settings["input_reliability"])
         self._qos_problems: dict[str, str] = {}
         self._sub_speed = self.create_subscription(
@@ -197,23 +170,15 @@ class MonitorNode(Node):
         self._sub_depth = self.create_subscription(
             Float64, "depth_of_cut", self._on_depth, qos_in,
             event_callbacks=self._input_events("depth_of_cut"))
-        self._topic_speed = self._sub_speed.topic_name
-        self._topic_depth = self._sub_depth.topic_name
-        self._topic_warning = self._pub_warning.topic_name
-        self._topic_margin = self._pub_margin.topic_name
-        self._topic_recommended = self._pub_recommended.topic_name
-        self._diag_msg, self._diag_values = self._make_diag_message()
-        self._float_msg = Float64()
+        self.outputs = O.Outputs(self._hardware_id, names={
+            **self.output_publishers.names, SPEED: self._sub_speed.topic_name,
+            DEPTH: self._sub_depth.topic_name})
 
         # ---- recorders (never fatal after start-up: failures are reported on /diagnostics)
         self.recorders = Recorders(
             self.settings, self.stability_map, chunk_size=MCAP_CHUNK_BYTES, say=self._say,
-            qos_profiles={self._topic_speed: _qos_yaml(INPUT_QOS),
-                          self._topic_depth: _qos_yaml(INPUT_QOS),
-                          "/diagnostics": _qos_yaml(DIAGNOSTICS_QOS),
-                          self._topic_warning: _qos_yaml(WARNING_QOS),
-                          self._topic_margin: _qos_yaml(VALUE_QOS),
-                          self._topic_recommended: _qos_yaml(VALUE_QOS)})
+            qos_profiles={topic: qos_profile_yaml(**q.as_dict())
+                          for topic, q in self.outputs.qos_profiles().items()})
         self._record = self.recorders.record
 
         # ---- parameter callbacks (after the declarations: start-up is validated above)
@@ -227,8 +192,8 @@ class MonitorNode(Node):
         self._publish_stability(self.evaluation)
         self._publish_recording_status()
         self._log.info(
-            f"monitoring {self._topic_speed} [{self.settings['speed_unit']}] and "
-            f"{self._topic_depth} [{self.settings['depth_unit']}]; warn_margin "
+            f"monitoring {self.outputs.names[SPEED]} [{self.settings['speed_unit']}] and "
+            f"{self.outputs.names[DEPTH]} [{self.settings['depth_unit']}]; warn_margin "
             f"{self.settings['warn_margin']:g}, threshold_warn_fraction "
             f"{self.settings['threshold_warn_fraction']:g}, stale after "
             f"{self.settings['stale_timeout_s']:g} s")
@@ -306,7 +271,7 @@ class MonitorNode(Node):
             self.settings.update(changed)
             if {"warn_margin", "threshold_warn_fraction", "hysteresis"} & set(changed):
                 self.evaluator = self._make_evaluator(self.settings)
-            self._hardware_id = self.settings["hardware_id"]
+            self._hardware_id = self.outputs.hardware_id = self.settings["hardware_id"]
             self.inputs.set_timeout(self.settings["stale_timeout_s"])
             self._log.info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changed.items()))
         except Exception as exc:  # pragma: no cover - validated in _on_set_parameters
@@ -366,23 +331,23 @@ class MonitorNode(Node):
     def _on_speed(self, msg: Float64) -> None:
         try:
             self.inputs.update(SPEED, msg.data, time.monotonic_ns())
-            self._on_input(self._topic_speed, msg)
+            self._on_input(SPEED, msg)
         except Exception as exc:
             self._callback_failed("spindle_speed", exc)
 
     def _on_depth(self, msg: Float64) -> None:
         try:
             self.inputs.update(DEPTH, msg.data, time.monotonic_ns())
-            self._on_input(self._topic_depth, msg)
+            self._on_input(DEPTH, msg)
         except Exception as exc:
             self._callback_failed("depth_of_cut", exc)
 
-    def _on_input(self, topic: str, msg: Float64) -> None:
+    def _on_input(self, role: str, msg: Float64) -> None:
         stamp = self._stamp_ns()
         self.input_count += 1
         ev = self._evaluate_now(stamp, time.monotonic_ns())
         self._emit(ev)
-        self._record(topic, schemas.FLOAT64, {"data": msg.data}, stamp)
+        self._record(*self.outputs.input(role, msg.data), stamp)
 
     def _evaluate_now(self, stamp_ns: int, now_mono_ns: int) -> Evaluation:
         why = self._staleness(now_mono_ns)
@@ -397,34 +362,21 @@ class MonitorNode(Node):
         return self.inputs.staleness(now_mono_ns, self._qos_problems)
 
     def _emit(self, ev: Evaluation) -> None:
-        """Publish (then record) every output of one evaluation."""
+        """Publish, then record, every output of one evaluation (monitor.outputs)."""
         self.evaluation = ev
-        self._publish_stability(ev)
-        stamp = ev.stamp_ns
-        margin = stability_margin(ev)
-        rec = ev.recommended_spindle_speed_rad_s
-        rec = _NAN if rec is None else rec
-        fmsg = self._float_msg
-        fmsg.data = margin
-        self._pub_margin.publish(fmsg)
-        fmsg.data = rec
-        self._pub_recommended.publish(fmsg)
-        warning = None
-        if ev.verdict != self._last_verdict:
-            self._last_verdict = ev.verdict
-            if ev.level in (WARN, ERROR):
-                warning = ev.message
-                self._pub_warning.publish(String(data=warning))
-                self.warning_count += 1
+        step = self.outputs.evaluation(ev)
+        for out in step.messages:
+            self.output_publishers.publish(out)
+        self._last_stability_pub_ns = time.monotonic_ns()
+        if step.changed:
             self._log_verdict(ev)
-        # recordings, after everything is on the wire
-        self._record(self._topic_margin, schemas.FLOAT64, {"data": margin}, stamp)
-        self._record(self._topic_recommended, schemas.FLOAT64, {"data": rec}, stamp)
-        if warning is not None:
-            self._record(self._topic_warning, schemas.STRING, {"data": warning}, stamp)
-        self.recorders.log_evaluation(ev, stamp)
-        if warning is not None:
-            self.recorders.log_warning(warning, stamp, ev.level)
+        if step.warning is not None:
+            self.warning_count += 1
+        for out in step.messages:      # recordings, after everything is on the wire
+            self._record(*out, ev.stamp_ns)
+        self.recorders.log_evaluation(ev, ev.stamp_ns)
+        if step.warning is not None:
+            self.recorders.log_warning(step.warning, ev.stamp_ns, ev.level)
 
     def _on_housekeeping(self) -> None:
         try:
@@ -464,29 +416,11 @@ class MonitorNode(Node):
     def _stamp_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _make_diag_message(self):
-        msg = DiagnosticArray()
-        status = DiagnosticStatus(name=STABILITY_STATUS)
-        status.values = [KeyValue(key=k, value="") for k in schemas.DIAGNOSTIC_KEYS]
-        msg.status = [status]
-        return msg, status.values
-
     def _publish_stability(self, ev: Evaluation) -> None:
-        d = schemas.diagnostic_array(ev, hardware_id=self._hardware_id, stamp_ns=ev.stamp_ns)
-        msg = self._diag_msg
-        stamp = d["header"]["stamp"]
-        msg.header.stamp.sec = stamp["sec"]
-        msg.header.stamp.nanosec = stamp["nanosec"]
-        sd = d["status"][0]
-        status = msg.status[0]
-        status.level = _LEVEL_BYTES[sd["level"]]
-        status.message = sd["message"]
-        status.hardware_id = sd["hardware_id"]
-        for kv, item in zip(self._diag_values, sd["values"]):
-            kv.value = item["value"]
-        self._pub_diag.publish(msg)
+        out = self.outputs.stability_status(ev)
+        self.output_publishers.publish(out)
         self._last_stability_pub_ns = time.monotonic_ns()
-        self._record("/diagnostics", schemas.DIAGNOSTIC_ARRAY, d, ev.stamp_ns)
+        self._record(*out, ev.stamp_ns)
 
     def recording_status(self) -> dict:
         """The ``chatter_monitor: recording`` status as a dict (level, message, values)."""
@@ -496,22 +430,10 @@ class MonitorNode(Node):
 
     def _publish_recording_status(self) -> None:
         self._recording_signature = self.recorders.state()
-        st = self.recording_status()
         stamp_ns = self._stamp_ns()
-        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-        msg = DiagnosticArray()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.status = [DiagnosticStatus(level=_LEVEL_BYTES[st["level"]], name=RECORDING_STATUS,
-                                       message=st["message"], hardware_id=self._hardware_id,
-                                       values=[KeyValue(key=k, value=v)
-                                               for k, v in st["values"].items()])]
-        self._pub_diag.publish(msg)
-        self._record("/diagnostics", schemas.DIAGNOSTIC_ARRAY, {
-            "header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": ""},
-            "status": [{"level": st["level"], "name": RECORDING_STATUS, "message": st["message"],
-                        "hardware_id": self._hardware_id,
-                        "values": [{"key": k, "value": v} for k, v in st["values"].items()]}]},
-            stamp_ns)
+        out = self.outputs.recording_status(self.recording_status(), stamp_ns)
+        self.output_publishers.publish(out)
+        self._record(*out, stamp_ns)
 
     # ================================================================ progress
     def _log_progress(self, fraction: float, text: str) -> None:
