@@ -553,6 +553,77 @@ def test_thresholds_fall_with_ply_angle():
     assert all(a > b for a, b in zip(sys_thr, sys_thr[1:]))
 
 
+# =========================================================================== spin sense (model-notes 9)
+def _tooth_rotation_sense(phi0=0.7, kr=0.3):
+    """+1 if the tooth of eq. (16) turns from +y toward +z, -1 if from +z toward +y.
+
+    Derived from the code's eq. (16) only: the single-tooth matrix is the rank-one
+    f n^T (chip thickness h = n . Delta, force per chip f); n is the tooth's radial
+    direction, and the tangential part of the force on the tool opposes the tooth's
+    velocity.  The same sense must follow from n(phi) with phi growing in time.
+    """
+    from chatter_monitor.stability.cutting import directional_matrix, tooth_matrix
+    from chatter_monitor.model.config import CuttingConfig
+    a = tooth_matrix(np.array(phi0), kr)
+    u, sv, vt = np.linalg.svd(a)
+    assert sv[1] < 1e-12 * sv[0]                       # rank one: f n^T
+    n = vt[0] * np.sign(vt[0] @ [np.sin(phi0), np.cos(phi0)] or 1.0)
+    f = a @ n                                           # force per unit chip (times 2)
+    tangential = f - (f @ n) * n
+    velocity = -tangential                              # tangential force opposes travel
+    sense = np.sign(n[0] * velocity[1] - n[1] * velocity[0])
+    # the chip direction of eq. (16) at a slightly later time (rotation angle grows)
+    cut = CuttingConfig(teeth=1, Kr=kr, entry_angle_deg=0.0, exit_angle_deg=180.0)
+    later = directional_matrix(np.array(phi0 + 1e-3), cut)
+    n_later = np.linalg.svd(later)[2][0]
+    n_later = n_later * np.sign(n_later @ n)
+    assert (n_later - n) @ velocity > 0                 # it moves where the force says
+    return int(sense)
+
+
+def _unstable_whirl_sense(path, sense, modes=2):
+    """Rotation sense of r = u_y + i u_z for the whirl mode the internal damping
+    destabilises (and the one the gyroscopic effect stiffens), from the model."""
+    m = model(path, f"cutting.spin_sense={sense}", f"modes={modes}")
+    thr = m.run_thresholds()
+    lam = np.linalg.eigvals(m.state_matrices([1.2 * thr.system_threshold]))[0]
+    unstable = lam[lam.real > 0]
+    assert unstable.size == 1
+    # gyroscopic stiffening: the first mode's whirl whose frequency rises with speed
+    lo = np.linalg.eigvals(m.state_matrices([0.0]))[0]
+    hi = np.linalg.eigvals(m.state_matrices([5000.0]))[0]
+    w1 = np.min(np.abs(lo.imag))
+    rising = [z for z in hi if abs(abs(z.imag) - w1) < 0.2 * w1 and abs(z.imag) > w1]
+    assert len(rising) == 1
+    return int(np.sign(unstable[0].imag)), int(np.sign(rising[0].imag))
+
+
+def test_tooth_turns_from_z_toward_y():
+    assert _tooth_rotation_sense() == -1
+    assert _tooth_rotation_sense(phi0=2.5, kr=0.8) == -1
+
+
+def test_forward_whirl_turns_with_the_teeth():
+    tooth = _tooth_rotation_sense()
+    assert _unstable_whirl_sense(EX2, "with_teeth") == (tooth, tooth)
+    # the old literal combination spins the bar against its own teeth
+    assert _unstable_whirl_sense(EX2, "against_teeth") == (-tooth, -tooth)
+
+
+@pytest.mark.parametrize("path", [EX2, EX3])
+def test_spin_sense_leaves_thresholds_and_critical_speed(path):
+    a = model(path, "cutting.spin_sense=with_teeth").run_thresholds()
+    b = model(path, "cutting.spin_sense=against_teeth").run_thresholds()
+    assert a.critical_speed == pytest.approx(b.critical_speed, rel=1e-9)
+    assert a.system_threshold == pytest.approx(b.system_threshold, rel=1e-9)
+    for x, y in zip(a.mode_thresholds, b.mode_thresholds):
+        assert (x is None) == (y is None) and (x is None or x == pytest.approx(y, rel=1e-9))
+    cb_a = model(path, "cutting.spin_sense=with_teeth").run_campbell(np.linspace(0, 30000, 7))
+    cb_b = model(path, "cutting.spin_sense=against_teeth").run_campbell(np.linspace(0, 30000, 7))
+    assert np.allclose(cb_a.forward_frequency, cb_b.forward_frequency, rtol=1e-10)
+    assert np.allclose(cb_a.forward_decay, cb_b.forward_decay, rtol=1e-8, atol=1e-9)
+
+
 # =========================================================================== table for the README
 def validation_rows():
     """(quantity, paper, ours, difference %) rows for the README's validation table."""

@@ -6,10 +6,20 @@ Because the bar is axisymmetric, the two bending planes combine exactly into
 the complex coordinate r = u_y + i u_z.  The 2N real equations of eq. (19)
 become N complex ones,
 
-    M r'' + (D - i Omega G) r' + (K-bar - i Omega D^I) r = 0,
+    M r'' + (D - i s Omega G) r' + (K-bar - i s Omega D^I) r = 0,
 
-whose eigenvalues with Im > 0 are the forward whirl modes and those with
-Im < 0 the backward whirl modes (|Im| is the whirl frequency).  The union of
+where s is the spin sign.  The bar spins the way its teeth advance
+(model-notes 9): eq. (16) puts tooth j at (sin phi_j, cos phi_j) in (y, z),
+i.e. at r = i exp(-i phi_j), turning as exp(-i Omega t), so by default
+(``cutting.spin_sense: with_teeth``) s = -1 -- the rotor matrices at -Omega in
+the real (U_y, U_z) form.  ``against_teeth`` (s = +1, the bar turning from +y
+toward +z) is the old literal combination, kept to compare with the paper's
+printed figures.  Forward whirl modes turn with the spin, e^(s i omega t);
+:meth:`RotorModel.whirl_eigenvalues` returns them with Im > 0 whatever s is,
+backward ones conjugated likewise (|Im| is the whirl frequency).  Reversing
+the spin conjugates the spectrum, so frequencies, decay rates, the critical
+speed and every threshold are the same for both senses; what changes is how
+the whirl modes meet the cutting force.  The union of
 these eigenvalues and their conjugates is exactly the spectrum of eq. (28);
 :meth:`RotorModel.real_matrices` builds eq. (20) for the time-domain solver
 and for the test that checks the equivalence.
@@ -107,16 +117,22 @@ class RotorModel:
         self.external = self.damping.c_external * g.overlap         # D-bar^E of eq. (21)
         self.tip = g.tip
         self._minv = np.linalg.inv(self.mass)
+        #: spin sign s: -1 spins as exp(-i Omega t) with the teeth (model-notes 9)
+        self.spin = -1.0 if cfg.cutting.spin_sense == "with_teeth" else 1.0
 
     # ------------------------------------------------------------------ matrices
     def complex_matrices(self, speed: float):
         """(M, C_c, K_c) of the complex-coordinate equation at speed Omega (rad/s)."""
+        speed = self.spin * speed
         c = self.internal + self.external - 1j * speed * self.gyro
         k = self.stiffness - 1j * speed * self.internal
         return self.mass.astype(complex), c, k
 
     def real_matrices(self, speed: float):
-        """(M, C(Omega), K(Omega)) of eq. (20), 2N x 2N real, order (U_y, U_z)."""
+        """(M, C(Omega), K(Omega)) of eq. (20), 2N x 2N real, order (U_y, U_z).
+
+        Evaluated at s Omega (s = spin sign, -1 by default: model-notes 9)."""
+        speed = self.spin * speed
         z = np.zeros_like(self.mass)
         d = self.internal + self.external
         m = np.block([[self.mass, z], [z, self.mass]])
@@ -126,8 +142,8 @@ class RotorModel:
         return m, c, k
 
     def state_matrices(self, speeds: np.ndarray) -> np.ndarray:
-        """Complex first-order matrices A(Omega), shape (len(speeds), 2N, 2N)."""
-        speeds = np.atleast_1d(np.asarray(speeds, dtype=float))
+        """Complex first-order matrices A(s Omega), shape (len(speeds), 2N, 2N) (s: spin sign)."""
+        speeds = self.spin * np.atleast_1d(np.asarray(speeds, dtype=float))
         n = self.n
         mk = self._minv @ self.stiffness
         mki = self._minv @ self.internal
@@ -143,10 +159,12 @@ class RotorModel:
     def whirl_eigenvalues(self, speeds: np.ndarray):
         """Forward and backward eigenvalues, each (len(speeds), N), sorted by frequency.
 
-        Forward: Im(lambda) > 0, returned as is.  Backward: Im(lambda) < 0,
-        returned conjugated so that both have positive imaginary part.
+        Forward (whirl in the spin sense, e^(s i omega t)) and backward,
+        both returned with positive imaginary part (the frequency).
         """
         lam = np.linalg.eigvals(self.state_matrices(speeds))
+        if self.spin < 0:
+            lam = np.conj(lam)     # whirl measured in the spin sense
         order = np.argsort(lam.imag, axis=1)
         lam = np.take_along_axis(lam, order, axis=1)
         n = self.n
