@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from chatter_monitor.core.errors import MapFileError
+from chatter_monitor.core.errors import ConfigError, MapFileError
 from chatter_monitor.stability.lobes import compute_map
 from chatter_monitor.core.progress import ProgressPrinter
 from chatter_monitor.cli.common import add_config_arguments, fmt_opt, load_config, print_json
@@ -13,8 +13,16 @@ from chatter_monitor.cli.common import add_config_arguments, fmt_opt, load_confi
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
-    parser.add_argument("-o", "--output", required=True, metavar="MAP",
+    for action in parser._actions:          # CONFIG is optional with --tools
+        if action.dest == "config":
+            action.nargs, action.required, action.default = "?", False, None
+    parser.add_argument("-o", "--output", metavar="MAP",
                         help="map file to write (.json, or .json.gz compressed)")
+    parser.add_argument("--tools", metavar="TOOLS_YAML",
+                        help="instead of CONFIG: build (or check) the map of every tool of a "
+                             "tool library (config/tools.yaml), in parallel on all cores")
+    parser.add_argument("--jobs", type=int, default=None, metavar="N",
+                        help="with --tools: processes to use (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -28,7 +36,42 @@ def map_summary(smap) -> dict:
     }
 
 
+def run_tools(args: argparse.Namespace) -> int:
+    """``lobes --tools``: every map of the library, loaded when current or computed and cached."""
+    import os
+    import time
+
+    from chatter_monitor.monitor.tools import load_library, load_maps
+    if args.config or args.output or args.overrides:
+        raise ConfigError("--tools: give either a tool library or CONFIG -o MAP, not both")
+    if args.jobs is not None and args.jobs < 1:
+        raise ConfigError(f"--jobs: must be at least 1, got {args.jobs}")
+    library = load_library(args.tools)
+    say = (lambda text: None) if args.quiet else (lambda text: print(f"[tools] {text}", flush=True))
+    say(f"{library.path}: {len(library.tools)} tool(s); {os.cpu_count()} core(s)")
+    t0 = time.monotonic()
+    maps = load_maps(library, workers=args.jobs, log=say)
+    summary = {str(n): {**map_summary(maps[n]), "stability_map": library.tools[n].stability_map,
+                        "name": library.tools[n].name} for n in sorted(maps)}
+    if args.json:
+        print_json({"tools": summary, "elapsed_s": time.monotonic() - t0})
+        return 0
+    for n in sorted(maps):
+        m, tool = maps[n], library.tools[n]
+        lo, hi = m.speed_range
+        print(f"tool {n:<4} {tool.stability_map or '(not cached)'}  ({m.speeds.size} speeds, "
+              f"{lo:.0f}-{hi:.0f} rad/s; threshold {fmt_opt(m.system_threshold)} rad/s)")
+    print(f"{len(maps)} map(s) in {time.monotonic() - t0:.1f} s")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "tools", None):
+        return run_tools(args)
+    if not args.config:
+        raise ConfigError("CONFIG: a cutter configuration is required (or --tools TOOLS_YAML)")
+    if not args.output:
+        raise ConfigError("-o/--output: the map file to write is required")
     cfg = load_config(args)
     progress = None if args.quiet else ProgressPrinter()
     smap = compute_map(cfg, progress=progress)

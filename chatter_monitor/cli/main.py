@@ -26,6 +26,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("chatter_monitor.ros.replay", "publish a recorded bag over ROS 2, like 'ros2 bag play'"),
     "evaluate-bag": ("chatter_monitor.bags.offline", "evaluate a bag offline with the monitor's evaluator"),
     "make-bags": ("chatter_monitor.bags.scenarios", "regenerate the bundled scenario bags"),
+    "reindex": ("chatter_monitor.cli.reindex",
+                "write metadata.yaml so a recording directory is a rosbag2 bag (after a crash)"),
     "demo": ("chatter_monitor.cli.demo", "the main job: default map, live node, bag replay, recordings"),
 }
 

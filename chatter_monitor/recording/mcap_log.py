@@ -50,6 +50,13 @@ CONFIG_ATTACHMENT = "config.yaml"
 METADATA_NAME = "chatter_monitor"
 
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE as rosbag2 writes it
+#: rosbag2's MCAP storage plugin writes a metadata record "rosbag2" holding ROS_DISTRO
+ROSBAG2_METADATA_NAME = "rosbag2"
+
+
+def ros_distro() -> str:
+    """The ROS distribution recorded in files and bags: $ROS_DISTRO, else jazzy (the wheels')."""
+    return os.environ.get("ROS_DISTRO", "").strip() or "jazzy"
 
 
 def qos_profile_yaml(*, reliability: str = "reliable", durability: str = "volatile",
@@ -178,8 +185,9 @@ class McapRecorder:
     One run writes ``<prefix>_<UTC yyyymmddTHHMMSSZ>_<n>.mcap`` in ``directory``,
     n = 0, 1, ... when ``max_bytes`` rotates to a new file.  Every file holds
     the stability map (attachment ``stability_map.json``), the config text
-    (attachment ``config.yaml``) and a ``chatter_monitor`` metadata record,
-    so each one stands on its own.
+    (attachment ``config.yaml``), a ``chatter_monitor`` metadata record and
+    the ``rosbag2`` metadata record (``ROS_DISTRO``) that rosbag2's MCAP
+    storage plugin writes, so each one stands on its own.
     """
 
     def __init__(self, directory: str | os.PathLike, *, prefix: str = "chatter_monitor",
@@ -406,6 +414,7 @@ class McapRecorder:
             for name, media_type, data in self._attachments:
                 f.writer.add_attachment(create_time=self._start_ns, log_time=now, name=name,
                                         media_type=media_type, data=data)
+            f.writer.add_metadata(ROSBAG2_METADATA_NAME, {"ROS_DISTRO": ros_distro()})
             f.writer.add_metadata(METADATA_NAME, {**self._metadata, "file_index": str(len(self._paths) - 1)})
         except OSError as exc:
             self._fail(f"MCAP recording disabled: cannot write {path}: {_reason(exc)}")

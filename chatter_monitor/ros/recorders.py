@@ -63,6 +63,7 @@ class Recorders:
         self.rerun_error: str | None = None
         directory = settings["mcap_dir"]
         if directory:
+            self._index_previous_run(directory)
             try:
                 from chatter_monitor.recording.mcap_log import McapRecorder
                 self.mcap = McapRecorder(directory, stability_map=stability_map,
@@ -91,6 +92,19 @@ class Recorders:
                 self._rerun_failed(exc)
 
     # ------------------------------------------------------------------ MCAP
+    def _index_previous_run(self, directory: str) -> None:
+        """A run that ended without writing metadata.yaml (a crash): write it now."""
+        try:
+            from chatter_monitor.recording import bag_index
+            if bag_index.needs_index(directory):
+                files = bag_index.latest_run(directory)
+                bag_index.index_run(directory, files, repair_files=True)
+                self._say(f"{directory}: the previous run ({files[0].name}) ended without "
+                          f"metadata.yaml (crash?): finalised and indexed now", "warning")
+        except Exception as exc:       # never fatal: the new recording matters more
+            self._say(f"{directory}: cannot index the previous run: {type(exc).__name__}: "
+                      f"{exc}", "warning")
+
     def record(self, topic: str, type_name: str, message: Any, log_time_ns: int) -> None:
         """Write one message to the MCAP (if recording); never raises."""
         rec = self.mcap
@@ -176,6 +190,18 @@ class Recorders:
         return {"level": level, "message": "; ".join(parts), "values": values}
 
     # ------------------------------------------------------------------ close
+    def _index(self, rec) -> None:
+        """metadata.yaml for this run: the directory is a rosbag2 bag after a clean stop."""
+        try:
+            from chatter_monitor.recording import bag_index
+            paths = [p for p in rec.paths if p.exists()]
+            if paths:
+                path = bag_index.index_run(paths[0].parent, paths)
+                self._say(f"rosbag2 metadata written: {path}", "info")
+        except Exception as exc:
+            self._say(f"MCAP recording: cannot write metadata.yaml: {type(exc).__name__}: {exc}",
+                      "error")
+
     def close(self) -> None:
         """Finalise the MCAP (summary, footer) and the Rerun stream; idempotent."""
         rec, self.mcap = self.mcap, None
@@ -185,6 +211,8 @@ class Recorders:
                 if rec.healthy and getattr(rec, "paths", None):
                     self._say(f"MCAP finalised: {', '.join(map(str, rec.paths))} "
                               f"({getattr(rec, 'message_count', '?')} messages)", "info")
+                if getattr(rec, "paths", None):
+                    self._index(rec)
                 elif rec.error:
                     self._say(f"MCAP: {rec.error}", "error")
             except Exception as exc:
