@@ -51,9 +51,10 @@ def test_near_limit(ev):
     e = ev.evaluate(500.0, 0.9 * MM)
     assert (e.verdict, e.level) == (NEAR_LIMIT, WARN)
     assert e.depth_margin == pytest.approx(0.1)
-    # 0.9 mm is safe (<= 0.78 x limit) only in the 1000-1200 pocket: 0.78 x 3 mm
-    assert e.recommended_spindle_speed_rad_s == 1000.0
-    assert "reduce depth below 0.780 mm or move to 1000 rad/s" in e.message
+    # 0.9 mm is safe (<= 0.78 x limit) only in the 1000-1200 pocket: 0.78 x 3 mm;
+    # its margin is the same at 1000, 1100 and 1200: the centre of that plateau
+    assert e.recommended_spindle_speed_rad_s == 1100.0
+    assert "reduce depth below 0.780 mm or move to 1100 rad/s" in e.message
 
 
 def test_chatter_message_and_margin(ev):
@@ -62,9 +63,9 @@ def test_chatter_message_and_margin(ev):
     assert e.limit_depth_m == pytest.approx(0.85 * MM)       # top of the stable band below
     assert e.depth_margin == pytest.approx((0.85 - 1.2) / 0.85)
     assert e.depth_margin < 0
-    assert e.recommended_spindle_speed_rad_s == 1200.0
+    assert e.recommended_spindle_speed_rad_s == 1100.0            # centre of 1000-1200
     assert e.message == ("chatter: depth 1.20 mm is inside the unstable band 0.850-3.10 mm at "
-                         "1500 rad/s; reduce depth below 0.663 mm or move to 1200 rad/s")
+                         "1500 rad/s; reduce depth below 0.663 mm or move to 1100 rad/s")
 
 
 def test_boundaries_are_unstable(ev):
@@ -94,8 +95,9 @@ def test_near_threshold(ev):
     e = ev.evaluate(1650.0, 0.3 * MM)                           # > 0.9 x 1800 = 1620
     assert (e.verdict, e.level) == (NEAR_THRESHOLD, WARN)
     assert e.threshold_margin == pytest.approx(150 / 1800)
-    # the recommendation also clears the warning: <= (0.9 - 0.02) x 1800 = 1584
-    assert e.recommended_spindle_speed_rad_s == 1500.0
+    # the recommendation also clears the warning: <= (0.9 - 0.02) x 1800 = 1584; the
+    # pocket at 0.3 mm is 100-1500 rad/s, its largest margin at 1000-1200 (3 mm)
+    assert e.recommended_spindle_speed_rad_s == 1100.0
     assert "keep below 1584 rad/s" in e.message
 
 
@@ -110,7 +112,7 @@ def test_above_threshold_whatever_the_depth(ev):
         assert e.threshold_margin < 0
     e = ev.evaluate(1800.0, 0.7 * MM)                           # at the threshold exactly
     assert e.verdict == ABOVE_THRESHOLD and e.threshold_margin == 0.0
-    assert e.recommended_spindle_speed_rad_s == 1400.0         # 1500 is too shallow (0.66 mm)
+    assert e.recommended_spindle_speed_rad_s == 1100.0         # pocket 100-1400 (1500: 0.66 mm)
     assert "reduce speed to" in e.message
 
 
@@ -122,12 +124,15 @@ def test_above_threshold_interval_from_zero_depth(ev):
 @pytest.mark.parametrize("speed,depth,fragment", [
     (math.nan, 0.3 * MM, "spindle speed nan rad/s is not a finite number"),
     (math.inf, 0.3 * MM, "spindle speed inf rad/s is not a finite number"),
-    (500.0, -math.inf, "depth of cut -inf m is not a finite number"),
-    (500.0, math.nan, "depth of cut nan m is not a finite number"),
+    (500.0, -math.inf, "depth of cut -inf mm is not a finite number"),
+    (500.0, math.nan, "depth of cut nan mm is not a finite number"),
     (-10.0, 0.3 * MM, "spindle speed -10 rad/s is negative"),
     (500.0, -0.1 * MM, "depth of cut -0.100 mm is negative"),
-    (50.0, 0.3 * MM, "outside the map's range 100-2000 rad/s"),
-    (1e12, 0.3 * MM, "outside the map's range 100-2000 rad/s"),
+    (50.0, 0.3 * MM, "spindle speed 50 rad/s is below the map's lowest speed 100 rad/s, so the map "
+                     "cannot judge this cut; recompute the map from this speed or lower "
+                     "(map.speed_min_rad_s, or spindle.min_rpm in the cutter configuration)"),
+    (1e12, 0.3 * MM, "above the map's highest speed 2000 rad/s, so the map cannot judge this cut; "
+                     "recompute the map up to this speed (map.speed_max_rad_s)"),
     (500.0, 6.0 * MM, "beyond the map's maximum depth 5.00 mm"),
     (500.0, 1e300, "beyond the map's maximum depth"),
 ])
@@ -148,7 +153,7 @@ def test_invalid_input_outranks_threshold_and_not_numbers(ev):
 def test_invalid_speed_with_valid_depth_still_recommends(ev):
     e = ev.evaluate(5000.0, 0.3 * MM)
     assert e.verdict == INVALID_INPUT
-    assert e.recommended_spindle_speed_rad_s == 1500.0              # nearest safe to 5000
+    assert e.recommended_spindle_speed_rad_s == 1100.0              # centre of the nearest pocket
     assert e.threshold_margin == pytest.approx((1800 - 5000) / 1800)
 
 
@@ -184,11 +189,13 @@ def test_recommendation_is_stable_with_margin_and_clears_warnings(ev):
         assert fresh.evaluate(rec, depth).verdict == STABLE, (speed, depth, rec)
 
 
-def test_recommendation_tie_prefers_lower_speed():
+def test_recommendation_stays_inside_a_safe_pocket_else_goes_to_the_centre():
     ev = Evaluator(make_map())
-    # 0.9 mm is safe at 1000-1200 only; from 1100 the nearest is 1100 itself
+    # 0.9 mm is safe at 1000-1200 only: inside it, stay; outside, go to its centre
     assert ev.recommended_speed(1100.0, 0.9 * MM) == 1100.0
-    assert ev.recommended_speed(1050.0, 0.9 * MM) == 1000.0      # 1000 and 1100 equally near
+    assert ev.recommended_speed(1050.0, 0.9 * MM) == 1050.0
+    assert ev.recommended_speed(1500.0, 0.9 * MM) == 1100.0
+    assert ev.recommended_speed(300.0, 0.9 * MM) == 1100.0
 
 
 def test_map_without_threshold():

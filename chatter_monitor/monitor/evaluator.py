@@ -81,8 +81,14 @@ import numpy as np
 
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
                          NEAR_THRESHOLD, OK, STABLE, STALE, STALE_INPUT, WARN, Evaluation)
+from chatter_monitor.core.units import DisplayUnits
+from chatter_monitor.monitor.pockets import Pocket, PocketFinder
 from chatter_monitor.monitor.settings import DEFAULTS, check_evaluator
 from chatter_monitor.stability.stability_map import StabilityMap, merge_intervals
+
+#: message units when none are given (rad/s and mm, as before display units existed);
+#: the node and the CLI pass the ``display_speed_unit`` / ``display_depth_unit`` setting
+LEGACY_UNITS = DisplayUnits("rad_s", "mm")
 
 #: default hysteresis band (fraction, same units as the margins)
 DEFAULT_HYSTERESIS = DEFAULTS["hysteresis"]
@@ -106,13 +112,25 @@ class Evaluator:
 
     def __init__(self, stability_map: StabilityMap, *, warn_margin: float = DEFAULTS["warn_margin"],
                  threshold_warn_fraction: float = DEFAULTS["threshold_warn_fraction"],
-                 hysteresis: float = DEFAULT_HYSTERESIS):
+                 hysteresis: float = DEFAULT_HYSTERESIS, units: DisplayUnits = LEGACY_UNITS,
+                 spindle_min_rad_s: float | None = None, spindle_max_rad_s: float | None = None):
         check_settings(warn_margin=warn_margin, threshold_warn_fraction=threshold_warn_fraction,
                        hysteresis=hysteresis)
         self.map = stability_map
         self.warn_margin = float(warn_margin)
         self.threshold_warn_fraction = float(threshold_warn_fraction)
         self.hysteresis = float(hysteresis)
+        #: units of the messages (a person reads them); the numbers stay SI
+        self.units = units
+        # spindle limits (rad/s): arguments, else those the map records, else none
+        recorded = stability_map.spindle_range or (None, None)
+        self.spindle_min_rad_s = spindle_min_rad_s if spindle_min_rad_s is not None else recorded[0]
+        self.spindle_max_rad_s = spindle_max_rad_s if spindle_max_rad_s is not None else recorded[1]
+        if (self.spindle_min_rad_s is not None and self.spindle_max_rad_s is not None
+                and not self.spindle_min_rad_s < self.spindle_max_rad_s):
+            raise ConfigError(f"spindle_max_rpm: must be above spindle_min_rpm, got "
+                              f"{units.speed_text(self.spindle_max_rad_s)} <= "
+                              f"{units.speed_text(self.spindle_min_rad_s)}")
 
         speeds = np.asarray(stability_map.speeds, dtype=float)
         self._speeds_np = speeds
@@ -145,7 +163,16 @@ class Evaluator:
         if self._threshold is not None:
             self._speed_clear = (self.threshold_warn_fraction - self.hysteresis) * self._threshold
             safe = np.where(speeds <= self._speed_clear, safe, -1.0)
+        allowed = safe >= 0.0
+        if self.spindle_min_rad_s is not None:
+            allowed &= speeds >= self.spindle_min_rad_s
+        if self.spindle_max_rad_s is not None:
+            allowed &= speeds <= self.spindle_max_rad_s
+        safe = np.where(allowed, safe, -1.0)
         self._safe_depth = safe
+        self._pockets = PocketFinder(speeds, stability_map.first_unstable_depth, self._depth_max,
+                                     allowed, self._safe_fraction)
+        self._pocket_cache: tuple[float, Pocket | None, float] | None = None
         self._speed_warn = (None if self._threshold is None
                             else self.threshold_warn_fraction * self._threshold)
         self.reset()
@@ -163,13 +190,58 @@ class Evaluator:
 
     # ------------------------------------------------------------ evaluation
     def recommended_speed(self, speed_rad_s: float, depth_m: float) -> float | None:
-        """Nearest grid speed (rad/s) where ``depth_m`` is stable with the margin
-        and below the threshold warning fraction; None if there is none."""
+        """Centre (rad/s) of the stable pocket nearest to ``speed_rad_s`` in which
+        ``depth_m`` is stable with the margin (plus the hysteresis band), inside the
+        spindle's limits and below the threshold warning fraction; ``speed_rad_s``
+        itself when it already lies in such a pocket; None if there is none.  The
+        centre is the pocket's speed of largest margin
+        (:mod:`chatter_monitor.monitor.pockets`), not its edge."""
+        pocket = self.recommended_pocket(speed_rad_s, depth_m)
+        if pocket is None:
+            return None
+        if pocket.distance_rad_s(speed_rad_s) == 0.0:
+            return float(speed_rad_s)   # already inside a pocket with the margin: stay
+        return pocket.centre_speed_rad_s
+
+    def recommended_pocket(self, speed_rad_s: float, depth_m: float) -> Pocket | None:
+        """The pocket behind :meth:`recommended_speed` (cached per depth and speed)."""
         if not (0.0 <= depth_m <= self._depth_max) or not math.isfinite(speed_rad_s):
             return None  # (the comparison also rejects a NaN depth)
-        dist = np.where(self._safe_depth >= depth_m, np.abs(self._speeds_np - speed_rad_s), np.inf)
-        k = int(dist.argmin())
-        return self._speeds[k] if dist[k] != np.inf else None
+        cache = self._pocket_cache
+        if cache is not None and cache[0] == depth_m:
+            pocket = cache[1]
+            if pocket is None or pocket.distance_rad_s(speed_rad_s) == 0.0 or cache[2] == speed_rad_s:
+                return pocket
+        pocket = self._pockets.nearest(speed_rad_s, depth_m)
+        self._pocket_cache = (depth_m, pocket, speed_rad_s)
+        return pocket
+
+    def best_pockets(self, depth_m: float, count: int = 3) -> list[Pocket]:
+        """The ``count`` pockets where ``depth_m`` is stable with the margin, deepest
+        stable cut first (within the spindle's limits and below the threshold warning)."""
+        if not (0.0 <= depth_m <= self._depth_max):
+            return []
+        return self._pockets.best(depth_m, count)
+
+    def _v(self, speed_rad_s: float) -> str:
+        """A speed for a message, in the display unit: '9549 rpm'."""
+        return self.units.speed_text(speed_rad_s)
+
+    def _d(self, depth_m: float) -> str:
+        """A depth for a message, in the display unit, 3 significant digits: '0.300 mm'."""
+        return self.units.depth_text(depth_m)
+
+    def _off_map(self, speed: float) -> str:
+        """Why a cutting speed outside the map is not judged, and what to do about it."""
+        lo, hi = self._speed_lo, self._speed_hi
+        if speed < lo:
+            return (f"spindle speed {self._v(speed)} is below the map's lowest speed {self._v(lo)}, "
+                    f"so the map cannot judge this cut; recompute the map from this speed or lower "
+                    f"(map.speed_min_rad_s, or spindle.min_rpm in the cutter configuration) or "
+                    f"cut at {self._v(lo)} or faster")
+        return (f"spindle speed {self._v(speed)} is above the map's highest speed {self._v(hi)}, "
+                f"so the map cannot judge this cut; recompute the map up to this speed "
+                f"(map.speed_max_rad_s) or cut at {self._v(hi)} or slower")
 
     def _invalid(self, speed, depth, stamp_ns, why: str) -> Evaluation:
         ok_speed = speed is not None and math.isfinite(speed)
@@ -178,7 +250,7 @@ class Evaluator:
         rec = self.recommended_speed(speed, depth) if (ok_speed and ok_depth) else None
         msg = f"invalid input: {why}"
         if rec is not None:
-            msg += f"; a stable speed for this depth is {_rad_s(rec)} rad/s"
+            msg += f"; a stable speed for this depth is {self._v(rec)}"
         return Evaluation(
             verdict=INVALID_INPUT, level=ERROR, message=msg,
             spindle_speed_rad_s=float(speed) if ok_speed else None,
@@ -191,19 +263,18 @@ class Evaluator:
     def _check_input(self, speed: float, depth: float) -> str | None:
         """Why the input is invalid, or None."""
         if not math.isfinite(speed):
-            return f"spindle speed {speed} rad/s is not a finite number"
+            return f"spindle speed {speed} {self.units.speed_symbol} is not a finite number"
         if not math.isfinite(depth):
-            return f"depth of cut {depth} m is not a finite number"
+            return f"depth of cut {depth} {self.units.depth_symbol} is not a finite number"
         if speed < 0:
-            return f"spindle speed {_rad_s(speed)} rad/s is negative"
+            return f"spindle speed {self._v(speed)} is negative"
         if depth < 0:
-            return f"depth of cut {_mm(depth)} mm is negative"
+            return f"depth of cut {self._d(depth)} is negative"
         if not (self._speed_lo <= speed <= self._speed_hi):
-            return (f"spindle speed {_rad_s(speed)} rad/s is outside the map's range "
-                    f"{_rad_s(self._speed_lo)}-{_rad_s(self._speed_hi)} rad/s")
+            return self._off_map(speed)
         if depth > self._depth_max:
-            return (f"depth of cut {_mm(depth)} mm is beyond the map's maximum depth "
-                    f"{_mm(self._depth_max)} mm")
+            return (f"depth of cut {self._d(depth)} is beyond the map's maximum depth "
+                    f"{self._d(self._depth_max)}")
         return None
 
     def _update_threshold_latch(self, speed: float) -> None:
@@ -221,16 +292,16 @@ class Evaluator:
         stability matters -- the instability threshold, not the lobes."""
         th = self._threshold
         self._update_threshold_latch(speed)
-        at = f"spindle at {_rad_s(speed)} rad/s, not cutting (depth 0)"
+        at = f"spindle at {self._v(speed)}, not cutting (depth 0)"
         if th is not None and speed >= th:
             verdict, level = ABOVE_THRESHOLD, ERROR
             msg = (f"above threshold: {at}, at or above the instability threshold "
-                   f"{_rad_s(th)} rad/s, the bar whirls unstably; reduce speed below "
-                   f"{_rad_s(self._speed_clear)} rad/s")
+                   f"{self._v(th)}, the bar whirls unstably; reduce speed below "
+                   f"{self._v(self._speed_clear)}")
         elif th is not None and self._threshold_latch:
             verdict, level = NEAR_THRESHOLD, WARN
             msg = (f"near threshold: {at}, {100.0 * speed / th:.1f}% of the instability "
-                   f"threshold {_rad_s(th)} rad/s; keep below {_rad_s(self._speed_clear)} rad/s")
+                   f"threshold {self._v(th)}; keep below {self._v(self._speed_clear)}")
         else:
             verdict, level = STABLE, OK
             msg = f"stable: {at}; outside the map's speed range, so do not start a cut here"
@@ -283,42 +354,42 @@ class Evaluator:
         self._update_threshold_latch(speed)
 
         # --- verdict by priority
-        dmm = _mm(depth)
-        at = f"at {_rad_s(speed)} rad/s"
+        dmm = self._d(depth)
+        at = f"at {self._v(speed)}"
         safe_depth = self._safe_fraction * limit
-        move = f" or move to {_rad_s(rec)} rad/s" if rec is not None else ""
+        move = f" or move to {self._v(rec)}" if rec is not None else ""
         if th is not None and speed >= th:
             verdict, level = ABOVE_THRESHOLD, ERROR
-            msg = (f"above threshold: spindle speed {_rad_s(speed)} rad/s is at or above the "
-                   f"instability threshold {_rad_s(th)} rad/s, the bar whirls unstably at any "
+            msg = (f"above threshold: spindle speed {self._v(speed)} is at or above the "
+                   f"instability threshold {self._v(th)}, the bar whirls unstably at any "
                    f"depth; ")
-            msg += (f"reduce speed to {_rad_s(rec)} rad/s" if rec is not None else
-                    f"reduce speed below {_rad_s(self._speed_clear)} rad/s")
+            msg += (f"reduce speed to {self._v(rec)}" if rec is not None else
+                    f"reduce speed below {self._v(self._speed_clear)}")
         elif inside:
             verdict, level = CHATTER, ERROR
-            band = (f"{_mm(lo)}-{_mm(hi)} mm" if hi < self._depth_max else
-                    f"from {_mm(lo)} mm up (to the map's {_mm(self._depth_max)} mm)")
-            msg = f"chatter: depth {dmm} mm is inside the unstable band {band} {at}; "
+            band = (f"{self.units.depth_number(lo)}-{self._d(hi)}" if hi < self._depth_max else
+                    f"from {self._d(lo)} up (to the map's {self._d(self._depth_max)})")
+            msg = f"chatter: depth {dmm} is inside the unstable band {band} {at}; "
             if limit > 0:
-                msg += f"reduce depth below {_mm(safe_depth)} mm{move}"
+                msg += f"reduce depth below {self._d(safe_depth)}{move}"
             else:
-                msg += (f"move to {_rad_s(rec)} rad/s" if rec is not None
+                msg += (f"move to {self._v(rec)}" if rec is not None
                         else "no stable speed on the map for this depth")
         elif self._threshold_latch:
             verdict, level = NEAR_THRESHOLD, WARN
-            msg = (f"near threshold: spindle speed {_rad_s(speed)} rad/s is "
-                   f"{100.0 * speed / th:.1f}% of the instability threshold {_rad_s(th)} rad/s; "
-                   f"keep below {_rad_s(self._speed_clear)} rad/s")
+            msg = (f"near threshold: spindle speed {self._v(speed)} is "
+                   f"{100.0 * speed / th:.1f}% of the instability threshold {self._v(th)}; "
+                   f"keep below {self._v(self._speed_clear)}")
             if rec is not None:
-                msg += f", e.g. {_rad_s(rec)} rad/s"
+                msg += f", e.g. {self._v(rec)}"
         elif self._depth_latch:
             verdict, level = NEAR_LIMIT, WARN
-            msg = (f"near limit: depth {dmm} mm is {100.0 * margin:.0f}% below the chatter "
-                   f"limit {_mm(limit)} mm {at} (warning under {100.0 * wm:.0f}%); "
-                   f"reduce depth below {_mm(safe_depth)} mm{move}")
+            msg = (f"near limit: depth {dmm} is {100.0 * margin:.0f}% below the chatter "
+                   f"limit {self._d(limit)} {at} (warning under {100.0 * wm:.0f}%); "
+                   f"reduce depth below {self._d(safe_depth)}{move}")
         else:
             verdict, level = STABLE, OK
-            msg = f"stable: depth {dmm} mm {at}, {100.0 * margin:.0f}% below the limit {_mm(limit)} mm"
+            msg = f"stable: depth {dmm} {at}, {100.0 * margin:.0f}% below the limit {self._d(limit)}"
         return Evaluation(verdict=verdict, level=level, message=msg,
                           spindle_speed_rad_s=speed, depth_of_cut_m=depth,
                           limit_depth_m=limit, depth_margin=margin,

@@ -62,8 +62,25 @@ class StabilityMap:
     config_hash: str = ""
     solver_version: str = ""
     notes: list[str] = field(default_factory=list)
+    #: the machine's spindle speed range (min, max), rad/s, from the configuration's
+    #: ``spindle: {min_rpm, max_rpm}``; None when the configuration gives none
+    spindle_range: tuple[float, float] | None = None
 
     def __post_init__(self):
+        if self.spindle_range is None and isinstance(self.config, dict) \
+                and isinstance(self.config.get("spindle"), dict):
+            sp = self.config["spindle"]
+            try:
+                self.spindle_range = (float(sp.get("min_rpm", 0.0)) * math.pi / 30.0,
+                                      float(sp["max_rpm"]) * math.pi / 30.0)
+            except (KeyError, TypeError, ValueError):
+                raise MapFileError(f"stability map: bad spindle range in its configuration: {sp!r}") from None
+        if self.spindle_range is not None:
+            lo, hi = (float(v) for v in self.spindle_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
+                raise MapFileError(f"stability map: spindle range must be 0 <= min < max rad/s, "
+                                   f"got {self.spindle_range!r}")
+            self.spindle_range = (lo, hi)
         self.speeds = np.asarray(self.speeds, dtype=float)
         self.intervals = [np.asarray(iv, dtype=float).reshape(-1, 2) for iv in self.intervals]
         if self.speeds.ndim != 1 or self.speeds.size < 2:
@@ -134,6 +151,7 @@ class StabilityMap:
             "instability_threshold_rad_s": self.system_threshold,
             "high_speed_region_onset_rad_s": self.high_speed_region_onset,
             "critical_depth_m": self.critical_depth,
+            "spindle_range_rad_s": None if self.spindle_range is None else list(self.spindle_range),
             "lobes": [{"kind": c.kind, "index": c.index,
                        "speeds_rad_s": np.asarray(c.speeds_rad_s).tolist(),
                        "depths_m": np.asarray(c.depths_m).tolist(),
@@ -185,6 +203,8 @@ class StabilityMap:
                 config_hash=str(d.get("config_hash", "")),
                 solver_version=str(d.get("solver_version", "")),
                 notes=[str(n) for n in d.get("notes", [])],
+                spindle_range=(None if d.get("spindle_range_rad_s") is None
+                               else tuple(float(v) for v in d["spindle_range_rad_s"])),
             )
         except MapFileError:
             raise
