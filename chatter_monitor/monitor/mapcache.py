@@ -10,6 +10,8 @@ exists, readable  none                  the file's map, as is
 exists, readable  given, same hash      the file's map (the cache is current)
 exists, readable  given, other hash     recomputed from the config, file replaced
 missing/corrupt   given                 computed from the config, file (re)written
+                                        (any corruption: bad checksum, NaN, deep
+                                        nesting, a gzip bomb, an unexpected error)
 missing/corrupt   none                  :class:`MapFileError` naming the file
 not set           given                 computed from the config, not cached
 not set           none                  :class:`MapFileError`
@@ -101,6 +103,9 @@ def load_or_compute(map_path: str | os.PathLike | None, cutter_config: str | os.
             cached = StabilityMap.load(map_path)
         except MapFileError as exc:
             _say(progress, log, 0.0, f"{exc}: computing it from {cutter_config}")
+        except Exception as exc:  # noqa: BLE001 - ANY damage to a cache means: recompute it
+            _say(progress, log, 0.0, f"{map_path}: unreadable stability map ({type(exc).__name__}): "
+                                     f"computing it from {cutter_config}")
         else:
             if cached.config_hash == wanted:
                 _say(progress, log, 1.0, f"{map_path}: stability map is current for {cutter_config}")

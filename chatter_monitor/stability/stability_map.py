@@ -13,7 +13,6 @@ from __future__ import annotations
 import gzip
 import json
 import math
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from chatter_monitor.core.errors import MapFileError
+from chatter_monitor.stability import map_integrity
 
 FORMAT = "chatter_monitor.stability_map"
 VERSION = 1
@@ -85,6 +85,8 @@ class StabilityMap:
         self.intervals = [np.asarray(iv, dtype=float).reshape(-1, 2) for iv in self.intervals]
         if self.speeds.ndim != 1 or self.speeds.size < 2:
             raise MapFileError("stability map: needs at least two grid speeds")
+        if not np.all(np.isfinite(self.speeds)) or not all(np.all(np.isfinite(iv)) for iv in self.intervals):
+            raise MapFileError("stability map: grid speeds and intervals must be finite")
         if np.any(np.diff(self.speeds) <= 0):
             raise MapFileError("stability map: grid speeds must increase strictly")
         if len(self.intervals) != self.speeds.size:
@@ -134,7 +136,8 @@ class StabilityMap:
 
     # ------------------------------------------------------------------ file I/O
     def to_json_dict(self) -> dict[str, Any]:
-        return {
+        """The file content, ending in its ``content_sha256`` checksum (map_integrity)."""
+        d = {
             "format": FORMAT,
             "version": VERSION,
             "solver_version": self.solver_version,
@@ -159,6 +162,8 @@ class StabilityMap:
                       for c in self.lobes],
             "notes": list(self.notes),
         }
+        d[map_integrity.CHECKSUM_KEY] = map_integrity.canonical_checksum(d)
+        return d
 
     def save(self, path: str | Path) -> Path:
         """Write the map as JSON (gzip if the name ends with .gz); atomic replace."""
@@ -173,11 +178,10 @@ class StabilityMap:
 
     @classmethod
     def from_json_dict(cls, d: Any, source: str = "map") -> "StabilityMap":
-        if not isinstance(d, dict) or d.get("format") != FORMAT:
-            raise MapFileError(f"{source}: not a chatter_monitor stability map")
-        if d.get("version") != VERSION:
-            raise MapFileError(f"{source}: unsupported map version {d.get('version')!r} "
-                               f"(this build reads version {VERSION})")
+        """Rebuild a map from its file content; refuses (MapFileError, naming the reason)
+        anything but what :meth:`save` wrote: checksum, every number and invariant
+        (see :mod:`chatter_monitor.stability.map_integrity`)."""
+        map_integrity.check_content(d, source, version=VERSION, fmt=FORMAT)
         try:
             lobes = [LobeCurve(kind=str(c["kind"]), index=int(c["index"]),
                                speeds_rad_s=np.asarray(c["speeds_rad_s"], dtype=float),
@@ -208,28 +212,15 @@ class StabilityMap:
             )
         except MapFileError:
             raise
-        except (KeyError, TypeError, ValueError) as exc:
-            raise MapFileError(f"{source}: corrupt stability map ({type(exc).__name__}: {exc})") from None
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
+            raise MapFileError(f"{source}: corrupt stability map ({type(exc).__name__})") from None
 
     @classmethod
     def load(cls, path: str | Path) -> "StabilityMap":
-        """Read a map file; missing, corrupt or unknown-version files raise MapFileError."""
+        """Read a map file; missing, oversized, corrupt, edited or unknown-version files
+        raise MapFileError (sizes capped: map_integrity.MAX_FILE_BYTES / MAX_JSON_BYTES)."""
         p = Path(path)
-        try:
-            raw = p.read_bytes()
-        except FileNotFoundError:
-            raise MapFileError(f"{p}: no such stability map file") from None
-        except IsADirectoryError:
-            raise MapFileError(f"{p}: is a directory, expected a stability map file") from None
-        except OSError as exc:
-            raise MapFileError(f"{p}: cannot read: {exc.strerror}") from None
-        try:
-            if raw[:2] == b"\x1f\x8b":
-                raw = gzip.decompress(raw)
-            d = json.loads(raw.decode("utf-8"))
-        except (OSError, EOFError, zlib.error, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise MapFileError(f"{p}: corrupt stability map file ({exc})") from None
-        return cls.from_json_dict(d, source=str(p))
+        return cls.from_json_dict(map_integrity.read_json(p), source=str(p))
 
 
 def _opt_float(v: Any) -> float | None:
