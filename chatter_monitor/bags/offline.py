@@ -166,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
     stability_map = StabilityMap.load(args.map)
     evaluator = Evaluator(stability_map, warn_margin=args.warn_margin,
                           threshold_warn_fraction=args.threshold_warn_fraction,
-                          hysteresis=args.hysteresis)
+                          hysteresis=args.hysteresis,
+                          input_units=(args.speed_unit, args.depth_unit))
     bag_hash = info.custom_data.get("chatter_monitor.map_config_hash")
     if bag_hash and stability_map.config_hash and bag_hash != stability_map.config_hash:
         print(f"chatter-monitor: note: {args.bag} was generated from another map "

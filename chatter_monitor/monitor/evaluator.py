@@ -13,7 +13,10 @@ Verdicts, highest priority first
 --------------------------------
 ``invalid_input``   ERROR  speed or depth NaN, infinite or negative, speed
                            outside the map's speed range, depth above the
-                           map's ``depth_max``.
+                           map's ``depth_max``, or implausible (a sub-micrometre
+                           cut, a speed far outside the spindle's range: the
+                           message names the unit setting that is probably
+                           wrong, :mod:`chatter_monitor.monitor.plausibility`).
 ``above_threshold`` ERROR  speed >= the system instability threshold, whatever
                            the depth (model-notes section 7: out of the cut the
                            bar whirls unstably).
@@ -79,9 +82,11 @@ from bisect import bisect_left, bisect_right
 
 import numpy as np
 
+from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT,
                          NEAR_THRESHOLD, OK, STABLE, STALE, STALE_INPUT, WARN, Evaluation)
 from chatter_monitor.core.units import DisplayUnits
+from chatter_monitor.monitor.plausibility import UnitCheck
 from chatter_monitor.monitor.pockets import Pocket, PocketFinder
 from chatter_monitor.monitor.settings import DEFAULTS, check_evaluator
 from chatter_monitor.stability.stability_map import StabilityMap, merge_intervals
@@ -113,7 +118,8 @@ class Evaluator:
     def __init__(self, stability_map: StabilityMap, *, warn_margin: float = DEFAULTS["warn_margin"],
                  threshold_warn_fraction: float = DEFAULTS["threshold_warn_fraction"],
                  hysteresis: float = DEFAULT_HYSTERESIS, units: DisplayUnits = LEGACY_UNITS,
-                 spindle_min_rad_s: float | None = None, spindle_max_rad_s: float | None = None):
+                 spindle_min_rad_s: float | None = None, spindle_max_rad_s: float | None = None,
+                 input_units: tuple[str | None, str | None] = (None, None)):
         check_settings(warn_margin=warn_margin, threshold_warn_fraction=threshold_warn_fraction,
                        hysteresis=hysteresis)
         self.map = stability_map
@@ -131,6 +137,11 @@ class Evaluator:
             raise ConfigError(f"spindle_max_rpm: must be above spindle_min_rpm, got "
                               f"{units.speed_text(self.spindle_max_rad_s)} <= "
                               f"{units.speed_text(self.spindle_min_rad_s)}")
+
+        #: plausibility of the inputs (monitor/plausibility.py); ``input_units`` are the
+        #: (speed_unit, depth_unit) settings the values were converted with, for its messages
+        self.plausibility = UnitCheck(input_units[0], input_units[1], self.spindle_min_rad_s,
+                                      self.spindle_max_rad_s, float(stability_map.depth_max))
 
         speeds = np.asarray(stability_map.speeds, dtype=float)
         self._speeds_np = speeds
@@ -243,11 +254,11 @@ class Evaluator:
                 f"so the map cannot judge this cut; recompute the map up to this speed "
                 f"(map.speed_max_rad_s) or cut at {self._v(hi)} or slower")
 
-    def _invalid(self, speed, depth, stamp_ns, why: str) -> Evaluation:
+    def _invalid(self, speed, depth, stamp_ns, why: str, recommend: bool = True) -> Evaluation:
         ok_speed = speed is not None and math.isfinite(speed)
         ok_depth = depth is not None and math.isfinite(depth)
         th = self._threshold
-        rec = self.recommended_speed(speed, depth) if (ok_speed and ok_depth) else None
+        rec = self.recommended_speed(speed, depth) if (ok_speed and ok_depth and recommend) else None
         msg = f"invalid input: {why}"
         if rec is not None:
             msg += f"; a stable speed for this depth is {self._v(rec)}"
@@ -323,6 +334,11 @@ class Evaluator:
                 and not (self._speed_lo <= speed <= self._speed_hi)):
             return self._not_cutting(speed, stamp_ns)
         why = self._check_input(speed, depth)
+        if (why is None or depth > self._depth_max) and math.isfinite(speed) and math.isfinite(depth) \
+                and speed >= 0 and depth >= 0:
+            implausible = self.plausibility.problem(speed, depth)   # a wrong unit setting?
+            if implausible is not None:    # no advice: the numbers themselves are wrong
+                return self._invalid(speed, depth, stamp_ns, implausible, recommend=False)
         if why is not None:
             return self._invalid(speed, depth, stamp_ns, why)
 
