@@ -35,7 +35,7 @@ from typing import Callable
 import numpy as np
 
 from chatter_monitor import __version__
-from chatter_monitor.model.config import CuttingConfig, ModelConfig
+from chatter_monitor.model.config import CuttingConfig, ModelConfig, require_damped
 from chatter_monitor.stability.cutting import alpha_for
 from chatter_monitor.stability.receptance import Structure, build_structure
 from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
@@ -270,7 +270,10 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     Every ``verify_every``-th speed (0: none) each stable band and unstable
     interval is re-checked with :func:`count_unstable_roots`; the result is
     recorded in the map's notes (a disagreement is a warning there).
+    An undamped bar (both damping switches off) is refused up front
+    (:func:`~chatter_monitor.model.config.require_damped`).
     """
+    require_damped(cfg)
     t0 = time.perf_counter()
     structure = build_structure(cfg)
     grid = cfg.map
