@@ -621,13 +621,15 @@ def validate(raw: Any, source: str = "", base_dir: str | Path | None = None) -> 
 def require_damped(cfg: ModelConfig) -> None:
     """Refuse a bar with both damping mechanisms switched off for a stability question.
 
-    Without damping every mode is marginal (eigenvalues on the imaginary axis)
-    and neither a threshold nor a stability lobe is defined.
+    Without damping every mode is marginal (eigenvalues on the imaginary axis):
+    no instability threshold, and the limiting depth of cut is zero at every
+    resonance, so a map would say nothing useful.
     """
     if cfg.bar is not None and not cfg.damping.internal and not cfg.damping.external:
         raise ConfigError("damping.internal, damping.external: both false is an undamped bar: "
-                          "every mode is marginal, so no stability threshold or lobe exists; "
-                          "switch at least one on")
+                          "every free mode is marginal (no instability threshold) and the "
+                          "stability limit falls to zero depth at every resonance; switch at "
+                          "least one on")
 
 
 def apply_overrides(raw: Any, overrides: list[str]) -> dict:
