@@ -18,12 +18,14 @@ Units: omega, Omega in rad/s; receptance in m/N.
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from chatter_monitor.model.config import ModelConfig
+from chatter_monitor.core import yamlio
 from chatter_monitor.core.errors import ConfigError
 
 
@@ -169,6 +171,18 @@ class LumpedStructure(Structure):
         return np.diag(ms), np.diag(cs), np.diag(ks), psi
 
 
+#: Largest FRF file read, bytes (a 100 000-line measurement is about 15 MB).
+MAX_FRF_BYTES = 32 << 20
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 FRF_COLUMNS = ("frequency_hz", "yy_re", "yy_im", "yz_re", "yz_im", "zy_re", "zy_im", "zz_re", "zz_im")
 
 
@@ -177,20 +191,23 @@ class FrfStructure(Structure):
 
     def __init__(self, path: str | Path):
         p = Path(path)
+        # a regular file of at most MAX_FRF_BYTES (not /dev/zero, not a FIFO); messages
+        # never echo the file's content (it may be any file the config points at)
         try:
-            with p.open(newline="") as fh:
-                rows = list(csv.reader(fh))
-        except FileNotFoundError:
-            raise ConfigError(f"frf_csv: {p}: no such file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"frf_csv: {p}: cannot read ({exc})") from None
+            text = yamlio.read_text(p, what="an FRF CSV file", limit=MAX_FRF_BYTES)
+        except ConfigError as exc:
+            raise ConfigError(f"frf_csv: {exc}") from None
+        try:
+            rows = list(csv.reader(io.StringIO(text, newline="")))
+        except csv.Error:
+            raise ConfigError(f"frf_csv: {p}: not a CSV file") from None
         rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
         if not rows:
             raise ConfigError(f"frf_csv: {p}: empty file")
         header = tuple(h.strip() for h in rows[0])
         if header != FRF_COLUMNS:
-            raise ConfigError(f"frf_csv: {p}: header must be {','.join(FRF_COLUMNS)}, "
-                              f"got {','.join(header)}")
+            raise ConfigError(f"frf_csv: {p}: header must be {','.join(FRF_COLUMNS)} "
+                              f"(the first line has {len(header)} other columns)")
         data = []
         for i, r in enumerate(rows[1:], start=2):
             if len(r) != len(FRF_COLUMNS):
@@ -198,7 +215,9 @@ class FrfStructure(Structure):
             try:
                 vals = [float(v) for v in r]
             except ValueError:
-                raise ConfigError(f"frf_csv: {p}: line {i}: not a number in {r}") from None
+                bad = next(k for k, v in enumerate(r) if not _is_float(v))
+                raise ConfigError(f"frf_csv: {p}: line {i}: column {FRF_COLUMNS[bad]} "
+                                  f"is not a number") from None
             if not all(np.isfinite(vals)):
                 raise ConfigError(f"frf_csv: {p}: line {i}: non-finite value")
             data.append(vals)
