@@ -20,6 +20,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
                 "rotor dynamics of a cutter bar: frequencies, damping, critical speed, thresholds"),
     "lobes": ("chatter_monitor.cli.lobes", "compute a stability map and write it to a file"),
     "check": ("chatter_monitor.cli.check", "check one operating point against a stability map"),
+    "plot": ("chatter_monitor.cli.plot", "draw the stability lobe diagram (PNG, SVG or HTML)"),
     "simulate": ("chatter_monitor.cli.simulate",
                  "time-domain simulation of the regenerative cutting process"),
     "node": ("chatter_monitor.ros.node", "run the ROS 2 monitor node (rclpy)"),
@@ -28,6 +29,8 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "make-bags": ("chatter_monitor.bags.scenarios", "regenerate the bundled scenario bags"),
     "reindex": ("chatter_monitor.cli.reindex",
                 "write metadata.yaml so a recording directory is a rosbag2 bag (after a crash)"),
+    "detect": ("chatter_monitor.cli.detect",
+               "detect chatter in a recorded vibration or sound signal (WAV or CSV)"),
     "demo": ("chatter_monitor.cli.demo", "the main job: default map, live node, bag replay, recordings"),
 }
 

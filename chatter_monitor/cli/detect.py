@@ -1,0 +1,107 @@
+"""``chatter-monitor detect SIGNAL``: chatter detection on a recorded signal, offline.
+
+SIGNAL is a ``.wav`` (mono, or the first channel) or a one-column ``.csv`` of
+an accelerometer or microphone at ``--sample-rate-hz``, cut at a constant
+spindle speed ``--speed`` (rad/s) with a ``--teeth``-tooth cutter.  With
+``--map`` the detector listens around the map's predicted chatter
+frequencies at that speed; without, over the whole band.
+
+``--json`` prints ``chatter`` (bool: a chatter decision was made),
+``onset_s`` (time of the first chatter decision from the start of the
+signal, or null), ``chatter_frequency_hz`` (at that decision, or null),
+``indicator`` (the final indicator, dB above the noise floor, or null if the
+signal is too short for one), ``threshold`` (dB), plus the decision times,
+the data a decision needs and the listening bands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+from chatter_monitor.cli.common import print_json
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.detection.detector import DetectorSettings, detect_signal
+from chatter_monitor.detection.listening import ChatterFrequencies
+from chatter_monitor.detection.signalfile import read_signal
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("signal", metavar="SIGNAL", help="signal file: .wav or one-column .csv")
+    parser.add_argument("--sample-rate-hz", type=float, required=True,
+                        help="sample rate of SIGNAL, Hz (a WAV's own rate must agree)")
+    parser.add_argument("--speed", type=float, required=True, help="spindle speed, rad/s")
+    parser.add_argument("--teeth", type=int, required=True, help="number of teeth of the cutter")
+    parser.add_argument("--map", metavar="MAP",
+                        help="stability map: listen around its predicted chatter frequencies")
+    parser.add_argument("--threshold-db", type=float, default=DetectorSettings.threshold_db,
+                        help=f"indicator threshold, dB above the noise floor; default "
+                             f"{DetectorSettings.threshold_db:g}")
+    parser.add_argument("--release-db", type=float, default=DetectorSettings.release_db,
+                        help=f"the indicator must fall below this to clear; default "
+                             f"{DetectorSettings.release_db:g}")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.sample_rate_hz) and args.sample_rate_hz > 0):
+        raise ConfigError(f"--sample-rate-hz: must be a positive number of Hz, got {args.sample_rate_hz}")
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise ConfigError(f"--speed: must be a positive number of rad/s, got {args.speed}")
+    if args.teeth < 1:
+        raise ConfigError(f"--teeth: must be a positive integer, got {args.teeth}")
+    x, file_rate = read_signal(args.signal)
+    if file_rate is not None and abs(file_rate - args.sample_rate_hz) > 0.5:
+        raise ConfigError(f"--sample-rate-hz: {args.sample_rate_hz:g} Hz, but {args.signal} says "
+                          f"{file_rate:g} Hz")
+    try:
+        settings = DetectorSettings(sample_rate_hz=args.sample_rate_hz, teeth=args.teeth,
+                                    threshold_db=args.threshold_db, release_db=args.release_db)
+    except ConfigError as exc:
+        key, _, rest = str(exc).partition(":")
+        raise ConfigError(f"--{key.replace('_', '-')}:{rest}") from None
+    freqs = None
+    if args.map:
+        from chatter_monitor.stability.stability_map import StabilityMap
+        freqs = ChatterFrequencies(StabilityMap.load(args.map))
+    det = detect_signal(x, settings, args.speed, freqs)
+    first = det.first_onset()
+    st = det.state
+    need = settings.needed_samples(args.speed)
+    result = {
+        "chatter": first is not None,
+        "onset_s": None if first is None else first.t_s,
+        "chatter_frequency_hz": None if first is None else first.chatter_frequency_hz,
+        "indicator": st.indicator_db,
+        "threshold": settings.threshold_db,
+        "release": settings.release_db,
+        "chatter_at_end": st.chatter,
+        "events": [{"kind": e.kind, "t_s": e.t_s, "chatter_frequency_hz": e.chatter_frequency_hz,
+                    "indicator": e.indicator_db} for e in det.events],
+        "duration_s": x.size / settings.sample_rate_hz,
+        "samples": int(x.size),
+        "needed_samples": need,
+        "needed_s": need / settings.sample_rate_hz,
+        "predicted_chatter_frequencies_hz": (freqs.at(args.speed).tolist() if freqs else []),
+        "tooth_passing_frequency_hz": args.teeth * args.speed / (2 * math.pi),
+        "status": st.status,
+        "reason": st.reason,
+    }
+    if args.json:
+        print_json(result)
+        return 0
+    if x.size < need:
+        print(f"too little signal: {x.size} samples ({result['duration_s'] * 1e3:.0f} ms), a decision "
+              f"at {args.speed:.0f} rad/s needs {need} ({result['needed_s'] * 1e3:.0f} ms)")
+        return 0
+    if first is None:
+        print(f"no chatter: final indicator {st.indicator_db:.1f} dB (threshold "
+              f"{settings.threshold_db:g} dB); {st.reason}")
+    else:
+        print(f"CHATTER from {first.t_s:.3f} s at {first.chatter_frequency_hz:.0f} Hz "
+              f"(indicator {first.indicator_db:.1f} dB, threshold {settings.threshold_db:g} dB); "
+              f"final indicator {st.indicator_db:.1f} dB")
+    for e in det.events[1:]:
+        print(f"  {e.kind} at {e.t_s:.3f} s", file=sys.stdout)
+    return 0

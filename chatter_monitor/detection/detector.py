@@ -1,0 +1,447 @@
+"""The chatter indicator and its decisions (no ROS).
+
+Indicator
+---------
+Every half segment the detector estimates the spectrum of the latest
+window (Welch: ``segments`` Hann segments of ``segment_revolutions`` spindle
+revolutions each, 50 % overlap), removes the spindle-harmonic comb
+(:mod:`.spectrum`: runout at every multiple of the spindle frequency, tooth
+passing at every S-th, widened for the speed's spread during the window and
+for leakage) and estimates the local noise floor from the median of the
+remaining bins.  The **indicator** is the strongest remaining line inside the
+listening bands (the map's predicted chatter frequencies +-``band_fraction``,
+:mod:`.listening`; the whole band without a map), in dB above that floor.
+Its frequency (parabolic interpolation) is the measured chatter frequency.
+
+Why this choice: the energy ratio of non-synchronous to synchronous content
+depends on how strong the forced vibration is -- heavy tooth-passing
+vibration hides chatter, a light cut exaggerates it -- and on the broadband
+noise; a line above the local floor does not.  White noise alone gives a
+peak-over-median of a few dB in a band of hundreds of bins (chi-square with
+~2 x segments degrees of freedom: P(> 15 dB) < 1e-20 per bin), a chatter
+line at the sensor's noise level per bin already stands ~10 dB above it.
+
+Decisions
+---------
+``chatter`` starts when the indicator has stayed at or above
+``threshold_db`` for ``min_duration`` (the longer of ``min_duration_s`` and
+``min_duration_revolutions`` revolutions) and ends when it has stayed below
+``release_db`` that long (hysteresis: between the two nothing changes).
+
+Minimum data
+------------
+No decision before the detector holds one full window of contiguous
+samples at a known spindle speed: ``segment_revolutions x (segments + 1) / 2``
+revolutions (16 with the defaults: 8-revolution segments, 3 of them), at least
+``(segments + 1) / 2 x 256`` samples -- e.g. 1393 rad/s (221.7 Hz): 72 ms;
+500 rad/s: 200 ms.  After a gap the window fills again before the next
+decision; the last decision is held meanwhile.
+
+Units: s, Hz, rad/s; the signal in any unit (only ratios are used).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
+from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
+from chatter_monitor.detection.spectrum import (averaged_psd, harmonic_comb, noise_floor,
+                                                peak_frequency, segment_length, window_samples)
+
+WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
+
+
+@dataclass(frozen=True)
+class DetectorSettings:
+    """Detector settings (SI).  See the module docstring for their roles."""
+
+    sample_rate_hz: float
+    teeth: int
+    threshold_db: float = 15.0
+    release_db: float = 10.0
+    min_duration_s: float = 0.02
+    min_duration_revolutions: float = 3.0
+    segment_revolutions: float = 16.0
+    min_segment_s: float = 0.04
+    long_factor: int = 4                  # second, finer analysis (0 or 1: off)
+    segments: int = 2
+    band_fraction: float = 0.15
+    speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
+    gap_tolerance_s: float = 0.02
+    min_frequency_hz: float = 20.0
+    max_frequency_fraction: float = 0.45  # of the sample rate (anti-alias roll-off)
+    min_spindle_hz: float = 1.0           # below: spindle stopped, no decision
+
+    def __post_init__(self):
+        checks = (("sample_rate_hz", self.sample_rate_hz, 100.0, 1e7),
+                  ("threshold_db", self.threshold_db, 3.0, 60.0),
+                  ("release_db", self.release_db, 0.0, 60.0),
+                  ("min_duration_s", self.min_duration_s, 0.0, 10.0),
+                  ("min_duration_revolutions", self.min_duration_revolutions, 0.0, 1000.0),
+                  ("segment_revolutions", self.segment_revolutions, 2.0, 200.0),
+                  ("min_segment_s", self.min_segment_s, 0.0, 10.0),
+                  ("band_fraction", self.band_fraction, 0.01, 1.0),
+                  ("speed_tolerance", self.speed_tolerance, 0.0, 0.1),
+                  ("gap_tolerance_s", self.gap_tolerance_s, 1e-4, 10.0),
+                  ("min_frequency_hz", self.min_frequency_hz, 0.0, 1e6),
+                  ("max_frequency_fraction", self.max_frequency_fraction, 0.05, 0.5))
+        for name, v, lo, hi in checks:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                    or not (lo <= v <= hi):
+                raise ConfigError(f"{name}: must be a number in [{lo:g}, {hi:g}], got {v!r}")
+        if isinstance(self.teeth, bool) or not isinstance(self.teeth, (int, np.integer)) \
+                or not (1 <= self.teeth <= 1000):
+            raise ConfigError(f"teeth: must be an integer in [1, 1000], got {self.teeth!r}")
+        if isinstance(self.long_factor, bool) or not isinstance(self.long_factor, (int, np.integer)) \
+                or not (0 <= self.long_factor <= 16):
+            raise ConfigError(f"long_factor: must be an integer in [0, 16], got {self.long_factor!r}")
+        if isinstance(self.segments, bool) or not isinstance(self.segments, (int, np.integer)) \
+                or not (1 <= self.segments <= 32):
+            raise ConfigError(f"segments: must be an integer in [1, 32], got {self.segments!r}")
+        if self.release_db > self.threshold_db:
+            raise ConfigError(f"release_db: must not exceed threshold_db ({self.threshold_db:g}), "
+                              f"got {self.release_db:g}")
+
+    def segment(self, speed_rad_s: float) -> int:
+        """Samples per spectral segment at ``speed_rad_s``: ``segment_revolutions``
+        revolutions, at least ``min_segment_s`` and 256 samples."""
+        f = speed_rad_s / (2 * math.pi)
+        return max(segment_length(self.sample_rate_hz, f, self.segment_revolutions),
+                   int(math.ceil(self.min_segment_s * self.sample_rate_hz)))
+
+    def window_revolutions(self) -> float:
+        return self.segment_revolutions * (self.segments + 1) / 2.0
+
+    def needed_samples(self, speed_rad_s: float) -> int:
+        """Samples of contiguous signal needed for a decision at ``speed_rad_s``."""
+        f = speed_rad_s / (2 * math.pi)
+        return window_samples(self.segment(speed_rad_s), self.segments)
+
+    def needed_s(self, speed_rad_s: float) -> float:
+        return self.needed_samples(speed_rad_s) / self.sample_rate_hz
+
+    def min_duration(self, speed_rad_s: float) -> float:
+        f = speed_rad_s / (2 * math.pi)
+        revs = self.min_duration_revolutions / f if f > 0 else 0.0
+        return max(self.min_duration_s, revs)
+
+
+@dataclass(frozen=True)
+class Detection:
+    """The detector's state after an analysis (times in signal seconds).
+
+    ``status``: 'waiting' (not enough data, no speed, spindle stopped), 'clean'
+    or 'chatter'; ``chatter`` is the decision (held through a wait after a gap);
+    ``onset_s`` when the current chatter episode was decided; ``indicator_db``
+    and ``chatter_frequency_hz`` from the last analysis (None while waiting).
+    """
+
+    t_s: float
+    status: str
+    chatter: bool
+    indicator_db: float | None
+    threshold_db: float
+    release_db: float
+    chatter_frequency_hz: float | None
+    onset_s: float | None
+    spindle_speed_rad_s: float | None
+    reason: str = ""
+    listening_from_model: bool = False
+    gaps: int = 0
+
+    def to_dict(self) -> dict:
+        from dataclasses import asdict
+        return asdict(self)
+
+
+@dataclass
+class Spectrum:
+    """The last analysis, for plots (Rerun) and tests."""
+
+    t_s: float
+    freqs_hz: np.ndarray
+    psd: np.ndarray
+    floor: np.ndarray
+    comb: np.ndarray           # bool per bin (synchronous)
+    listen: np.ndarray         # bool per bin
+    harmonics_hz: np.ndarray   # spindle harmonics k f_spin in the band
+    tooth_harmonics_hz: np.ndarray
+    predicted_hz: np.ndarray   # the map's chatter frequencies at this speed
+    peak_hz: float | None
+    indicator_db: float | None
+
+
+@dataclass
+class Event:
+    """A decision change: 'onset' or 'cleared' at signal time t_s."""
+
+    kind: str
+    t_s: float
+    chatter_frequency_hz: float | None
+    indicator_db: float | None
+    spindle_speed_rad_s: float | None
+
+
+class ChatterDetector:
+    """Feeds on signal chunks and spindle speeds, decides chatter / clean.
+
+    Times: ``add_chunk(samples, t_end_s)`` takes the time of the chunk's last
+    sample on the same clock as ``set_speed(speed, t_s)``; offline callers can
+    omit it (sample count / rate from 0).  ``stamp_s`` (the chunk's source
+    stamp) drives the gap check when given, else ``t_end_s``.
+    """
+
+    def __init__(self, settings: DetectorSettings, frequencies: ChatterFrequencies | None = None,
+                 *, keep_spectrum: bool = True):
+        self.settings = settings
+        self.frequencies = frequencies or ChatterFrequencies(None)
+        self.keep_spectrum = keep_spectrum
+        self.clock = ChunkClock(settings.sample_rate_hz, settings.gap_tolerance_s)
+        self.ring = SampleRing(4096)
+        self.events: list[Event] = []
+        self.gap_log: list[Gap] = []
+        self.spectrum: Spectrum | None = None
+        self.analyses = 0
+        self.samples_in = 0
+        self._speeds: list[tuple[float, float]] = []
+        self._since_analysis = 0
+        self._t_end: float | None = None
+        self._offline_t = 0.0
+        self.chatter = False
+        self.onset_s: float | None = None
+        self._above_since: float | None = None
+        self._below_since: float | None = None
+        self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
+                               threshold_db=settings.threshold_db, release_db=settings.release_db,
+                               chatter_frequency_hz=None, onset_s=None, spindle_speed_rad_s=None,
+                               reason="no signal yet")
+
+    # ------------------------------------------------------------------ inputs
+    def set_speed(self, speed_rad_s: float, t_s: float | None = None) -> None:
+        """A spindle speed reading (rad/s) at time ``t_s`` (default: now on the signal clock)."""
+        t = self._offline_t if t_s is None else float(t_s)
+        if not math.isfinite(speed_rad_s):
+            return
+        self._speeds.append((t, float(speed_rad_s)))
+        if len(self._speeds) > 4096:
+            del self._speeds[:2048]
+
+    def _speed_range(self, t0: float, t1: float) -> tuple[float, float] | None:
+        sp = self._speeds
+        if not sp:
+            return None
+        inside = [v for t, v in sp if t0 <= t <= t1]
+        before = [v for t, v in sp if t < t0]
+        if before:
+            inside.append(before[-1])
+        if not inside:        # only readings after the window: take the first
+            inside.append(sp[0][1])
+        return min(inside), max(inside)
+
+    def latest_speed(self) -> float | None:
+        return self._speeds[-1][1] if self._speeds else None
+
+    def add_chunk(self, samples, t_end_s: float | None = None,
+                  stamp_s: float | None = None) -> Detection:
+        """Add consecutive samples; analyse as often as the hop allows; returns the state."""
+        x = np.asarray(samples, dtype=float).ravel()
+        fs = self.settings.sample_rate_hz
+        if t_end_s is None:
+            self._offline_t += x.size / fs
+            t_end_s = self._offline_t
+        else:
+            self._offline_t = float(t_end_s)
+        if x.size == 0:
+            return self.state
+        gap = self.clock.check(x.size, t_end_s if stamp_s is None else stamp_s)
+        if gap is not None:
+            self.gap_log.append(gap)
+            self.ring.clear()
+            self._since_analysis = 0
+        if not np.all(np.isfinite(x)):
+            # a NaN from the DAQ is a hole in the signal, like a gap
+            self.gap_log.append(Gap(at_s=t_end_s, missing_s=x.size / fs, sample_rate_hz=fs))
+            self.clock.gaps += 1
+            self.ring.clear()
+            self._since_analysis = 0
+            self.state = replace(self.state, t_s=t_end_s, status=WAITING, indicator_db=None,
+                                 reason="non-finite samples in the chunk (treated as a gap)",
+                                 gaps=self.clock.gaps)
+            return self.state
+        self.samples_in += x.size
+        # analyse at every hop boundary inside this chunk (decision times are exact)
+        speed = self.latest_speed()
+        hop = self._hop(speed)
+        pos = 0
+        while pos < x.size:
+            take = min(x.size - pos, max(1, hop - self._since_analysis))
+            self._append(x[pos:pos + take], speed)
+            pos += take
+            self._since_analysis += take
+            if self._since_analysis >= hop:
+                self._since_analysis = 0
+                t = t_end_s - (x.size - pos) / fs
+                self._analyse(t)
+                speed = self.latest_speed()
+                hop = self._hop(speed)
+        if gap is not None:
+            self.state = replace(self.state, gaps=self.clock.gaps)
+        return self.state
+
+    def _hop(self, speed: float | None) -> int:
+        s = self.settings
+        if speed is None or speed <= 0:
+            return 1024
+        return max(64, s.segment(speed) // 4)
+
+    def _append(self, x: np.ndarray, speed: float | None) -> None:
+        need = self.settings.needed_samples(speed) if speed and speed > 0 else 8192
+        cap = max(4096, 2 * need * max(1, self.settings.long_factor))
+        if cap > self.ring.capacity or cap < self.ring.capacity // 4:
+            self.ring.resize(cap)
+        self.ring.append(x)
+
+    # ------------------------------------------------------------------ analysis
+    def _wait(self, t: float, speed, reason: str) -> Detection:
+        self.state = replace(self.state, t_s=t, status=WAITING, indicator_db=None,
+                             chatter_frequency_hz=self.state.chatter_frequency_hz if self.chatter
+                             else None, spindle_speed_rad_s=speed, reason=reason,
+                             gaps=self.clock.gaps, chatter=self.chatter, onset_s=self.onset_s)
+        return self.state
+
+    def _analyse(self, t: float) -> Detection:
+        s = self.settings
+        fs = s.sample_rate_hz
+        speed = self.latest_speed()
+        if speed is None:
+            return self._wait(t, None, "no spindle speed yet")
+        f_spin = speed / (2 * math.pi)
+        if f_spin < s.min_spindle_hz:
+            return self._wait(t, speed, f"spindle stopped ({speed:.1f} rad/s)")
+        seg = s.segment(speed)
+        need = window_samples(seg, s.segments)
+        if len(self.ring) < need:
+            return self._wait(t, speed, f"collecting {need / fs * 1e3:.0f} ms of signal "
+                                        f"({s.window_revolutions():g} revolutions at "
+                                        f"{speed:.0f} rad/s): {len(self.ring) / fs * 1e3:.0f} ms so far")
+        predicted = self.frequencies.at(speed)
+        self.analyses += 1
+        short = self._line(t, speed, seg, predicted, keep=self.keep_spectrum)
+        best = short
+        # the fine resolution: chatter close to a spindle harmonic (closer than the short
+        # window resolves) is seen in a window long_factor times longer, when there is one
+        if s.long_factor > 1:
+            seg_l = seg * s.long_factor
+            if len(self.ring) >= window_samples(seg_l, s.segments):
+                fine = self._line(t, speed, seg_l, predicted, keep=False)
+                if fine is not None and (best is None or fine[0] > best[0]):
+                    best = fine
+        if best is None:
+            return self._wait(t, speed, "the harmonic comb covers every listening band "
+                                        "(speed changing too fast for a spectrum)")
+        indicator, peak, from_model = best
+        self._decide(t, indicator, peak, speed)
+        self.state = Detection(
+            t_s=t, status=CHATTER if self.chatter else CLEAN, chatter=self.chatter,
+            indicator_db=indicator, threshold_db=s.threshold_db, release_db=s.release_db,
+            chatter_frequency_hz=peak if (self.chatter or indicator >= s.threshold_db) else None,
+            onset_s=self.onset_s, spindle_speed_rad_s=speed,
+            reason=(f"line at {peak:.0f} Hz, {indicator:.1f} dB above the noise floor "
+                    f"(threshold {s.threshold_db:g} dB)"),
+            listening_from_model=from_model, gaps=self.clock.gaps)
+        return self.state
+
+    def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, keep: bool):
+        """(indicator dB, peak Hz, listening from the model) of the strongest
+        non-synchronous line in the window of ``seg``-sample segments ending at t;
+        None if the comb leaves nothing to listen to."""
+        s = self.settings
+        fs = s.sample_rate_hz
+        need = window_samples(seg, s.segments)
+        lo, hi = self._speed_range(t - need / fs, t)
+        f_lo = lo / (2 * math.pi) * (1 - s.speed_tolerance)
+        f_hi = hi / (2 * math.pi) * (1 + s.speed_tolerance)
+        freqs, psd = averaged_psd(self.ring.last(need), fs, seg, s.segments)
+        f_max = s.max_frequency_fraction * fs
+        f_min = max(s.min_frequency_hz, 0.5 * f_lo)
+        comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), f_hi, f_min_hz=f_min, f_max_hz=f_max)
+        free = ~comb.mask
+        floor = noise_floor(psd, free)
+        listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
+        cand = listen & free
+        if not cand.any():
+            return None
+        ratio = np.where(cand, psd / floor, 0.0)
+        i = int(np.argmax(ratio))
+        indicator = 10.0 * math.log10(max(ratio[i], 1e-30))
+        peak = peak_frequency(freqs, psd, i)
+        if keep:
+            self.spectrum = Spectrum(
+                t_s=t, freqs_hz=freqs, psd=psd, floor=floor, comb=comb.mask, listen=listen,
+                harmonics_hz=comb.harmonics_hz,
+                tooth_harmonics_hz=comb.harmonics_hz[s.teeth - 1::s.teeth],
+                predicted_hz=predicted, peak_hz=peak, indicator_db=indicator)
+        return indicator, peak, from_model
+
+    def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:
+        s = self.settings
+        hold = s.min_duration(speed)
+        if indicator >= s.threshold_db:
+            self._below_since = None
+            if self._above_since is None:
+                self._above_since = t
+        elif indicator < s.release_db:
+            self._above_since = None
+            if self._below_since is None:
+                self._below_since = t
+        else:   # inside the hysteresis band: neither timer runs
+            if self.chatter:
+                self._below_since = None
+            else:
+                self._above_since = None
+        if not self.chatter and self._above_since is not None and t - self._above_since >= hold:
+            self.chatter = True
+            self.onset_s = t
+            self.events.append(Event("onset", t, peak, indicator, speed))
+        elif self.chatter and self._below_since is not None and t - self._below_since >= hold:
+            self.chatter = False
+            self.onset_s = None
+            self.events.append(Event("cleared", t, None, indicator, speed))
+
+    # ------------------------------------------------------------------ offline helper
+    def first_onset(self) -> Event | None:
+        return next((e for e in self.events if e.kind == "onset"), None)
+
+
+def detect_signal(x: np.ndarray, settings: DetectorSettings, speed_rad_s,
+                  frequencies: ChatterFrequencies | None = None, chunk: int = 1024,
+                  speed_times_s: np.ndarray | None = None) -> ChatterDetector:
+    """Run a detector over a whole signal (offline).  ``speed_rad_s`` is a constant
+    or an array of readings at ``speed_times_s`` (s from the first sample)."""
+    det = ChatterDetector(settings, frequencies, keep_spectrum=False)
+    fs = settings.sample_rate_hz
+    x = np.asarray(x, dtype=float).ravel()
+    if speed_times_s is None:
+        det.set_speed(float(speed_rad_s), 0.0)
+        for i in range(0, x.size, chunk):
+            det.add_chunk(x[i:i + chunk], t_end_s=min(i + chunk, x.size) / fs)
+        return det
+    speeds = np.asarray(speed_rad_s, dtype=float)
+    times = np.asarray(speed_times_s, dtype=float)
+    k = 0
+    for i in range(0, x.size, chunk):
+        t_end = min(i + chunk, x.size) / fs
+        while k < times.size and times[k] <= t_end:
+            det.set_speed(float(speeds[k]), float(times[k]))
+            k += 1
+        det.add_chunk(x[i:i + chunk], t_end_s=t_end)
+    return det
+
+
+__all__ = ["DetectorSettings", "Detection", "Spectrum", "Event", "ChatterDetector",
+           "detect_signal", "WAITING", "CLEAN", "CHATTER"]

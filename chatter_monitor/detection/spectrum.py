@@ -1,0 +1,194 @@
+"""Averaged spectrum, the spindle-harmonic comb and the noise floor (no ROS).
+
+Why a spectrum with the harmonics removed (and not once-per-revolution
+sampling or a time-synchronous average): both of those need the shaft angle
+to a small fraction of a revolution over the whole analysis window.  The
+monitor only gets the spindle speed as a ~100 Hz topic with encoder noise and
+no once-per-revolution pulse; at the 40th harmonic a 2e-4 speed error over a
+100-revolution average is already most of a cycle.  A spectrum tolerates it:
+the comb removes, around every multiple k f_spin of the spindle frequency
+(runout: every harmonic; tooth passing: every S-th), a band that covers the
+speed's uncertainty and its change during the window (k times the spindle
+frequency's spread) plus the window's main lobe and as much of its leakage
+as stands above the noise floor.  What remains is non-synchronous content:
+broadband noise and -- when the cut chatters -- a line near a structural mode
+that is not locked to the harmonics.
+
+Units: Hz, s; power spectral density in (signal unit)^2/Hz (one-sided).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Kaiser window parameter: power 74 dB down 4 bins from a line, 82 dB at 5 (a forced
+#: line 75 dB above the noise floor leaks nothing beyond 5 bins); first null at 3.3 bins
+KAISER_BETA = 10.0
+#: the largest comb half-width, bins, however strong a harmonic
+MAX_LEAKAGE_BINS = 40
+
+
+def segment_length(sample_rate_hz: float, spindle_hz: float, revolutions: float,
+                   min_samples: int = 256) -> int:
+    """Samples per spectral segment: ``revolutions`` spindle revolutions (so that
+    ``revolutions`` bins lie between two spindle harmonics), at least ``min_samples``."""
+    if spindle_hz <= 0:
+        return int(min_samples)
+    return int(max(min_samples, math.ceil(revolutions * sample_rate_hz / spindle_hz)))
+
+
+def window_samples(segment: int, segments: int) -> int:
+    """Samples spanned by ``segments`` window segments of ``segment`` samples at 50 % overlap."""
+    return int(segment + (segments - 1) * (segment // 2))
+
+
+def averaged_psd(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
+    """Welch estimate from the last :func:`window_samples` samples of ``x``.
+
+    Kaiser window (beta :data:`KAISER_BETA`), 50 % overlap, mean removed per
+    segment; returns (freqs Hz, psd (unit^2/Hz), one-sided).
+    """
+    n = window_samples(segment, segments)
+    x = np.asarray(x, dtype=float)[-n:]
+    hop = segment // 2
+    w = _window(segment)
+    starts = np.arange(segments) * hop
+    frames = np.stack([x[s:s + segment] for s in starts])
+    frames = frames - frames.mean(axis=1, keepdims=True)
+    spec = np.fft.rfft(frames * w, axis=1)
+    psd = (np.abs(spec) ** 2).mean(axis=0) / (sample_rate_hz * np.sum(w ** 2))
+    psd[1:] *= 2.0
+    if segment % 2 == 0:
+        psd[-1] /= 2.0
+    freqs = np.fft.rfftfreq(segment, 1.0 / sample_rate_hz)
+    return freqs, psd
+
+
+_WINDOWS: dict[int, np.ndarray] = {}
+
+
+def _window(segment: int) -> np.ndarray:
+    w = _WINDOWS.get(segment)
+    if w is None:
+        w = np.kaiser(segment, KAISER_BETA)
+        if len(_WINDOWS) > 64:
+            _WINDOWS.clear()
+        _WINDOWS[segment] = w
+    return w
+
+
+def _leakage_table(max_bins: int = MAX_LEAKAGE_BINS, pad: int = 64) -> tuple[np.ndarray, float]:
+    """Envelope of the window's power spectrum relative to its peak at d = 0..max_bins
+    bins (worst case over the bin offset), and the main-lobe half-width in bins."""
+    m = 512
+    w = np.kaiser(m, KAISER_BETA)
+    spec = np.abs(np.fft.rfft(w, m * pad)) ** 2
+    spec /= spec[0]
+    d = np.arange(spec.size) / pad
+    main = float(d[np.argmax(np.diff(spec) > 0)])      # first null
+    env = np.array([spec[(d >= k - 0.5) & (d <= k + 0.5)].max() if k < d[-1] else 0.0
+                    for k in range(max_bins + 1)])
+    return env, main
+
+
+_LEAKAGE, MAIN_LOBE_BINS = _leakage_table()
+MAIN_LOBE_BINS += 0.5          # plus half a bin: the harmonic sits anywhere inside a bin
+
+
+@dataclass
+class Comb:
+    """Bins claimed by the spindle harmonics.
+
+    ``mask`` (bool, per bin) is True for synchronous (forced) bins;
+    ``harmonics_hz`` the nominal harmonic frequencies k f_spin below the top of
+    the analysed band.
+    """
+
+    mask: np.ndarray
+    harmonics_hz: np.ndarray
+    coverage: float          # fraction of the analysed band claimed by the comb
+
+
+def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spindle_hz_hi: float,
+                  *, f_min_hz: float, f_max_hz: float, floor_level: float | None = None) -> Comb:
+    """The comb for a spindle frequency between ``spindle_hz_lo`` and ``spindle_hz_hi``.
+
+    Around harmonic k the comb covers [k f_lo, k f_hi] widened by the window's
+    main lobe and by the leakage of that harmonic's own peak down to half the noise
+    floor ``floor_level`` (default: the median of the band).  Bins below
+    ``f_min_hz`` (DC, very low frequency) and above ``f_max_hz`` (the
+    anti-alias filter's roll-off) are claimed too.
+    """
+    df = float(freqs[1] - freqs[0])
+    n = freqs.size
+    mask = (freqs < f_min_hz) | (freqs > f_max_hz)
+    band = ~mask
+    if floor_level is None:
+        floor_level = float(np.median(psd[band])) if band.any() else float(np.median(psd))
+    floor_level = max(floor_level, 1e-300)
+    k_max = int(math.floor((f_max_hz + MAX_LEAKAGE_BINS * df) / spindle_hz_lo)) if spindle_hz_lo > 0 else 0
+    ks = np.arange(1, k_max + 1)
+    lo_c = ks * spindle_hz_lo
+    hi_c = ks * spindle_hz_hi
+    for k, a, b in zip(ks, lo_c, hi_c):
+        i0 = max(0, int(math.floor(a / df - MAIN_LOBE_BINS)))
+        i1 = min(n - 1, int(math.ceil(b / df + MAIN_LOBE_BINS)))
+        if i0 > n - 1:
+            break
+        peak = float(psd[i0:i1 + 1].max()) if i1 >= i0 else 0.0
+        ratio = peak / floor_level
+        # leakage distance: first d where peak x envelope falls below half the floor
+        # (a weak harmonic claims only the bins where its main lobe stands above the
+        # floor, at least 1.5 bins; a strong one its main lobe and visible leakage)
+        over = np.nonzero(ratio * _LEAKAGE > 0.5)[0]
+        extra = max(1.5, float(over[-1]) + 1.0 if over.size else 0.0)
+        j0 = max(0, int(math.floor(a / df - extra)))
+        j1 = min(n - 1, int(math.ceil(b / df + extra)))
+        mask[j0:j1 + 1] = True
+    # DC leakage (mean removed per segment, but a drifting offset still leaks)
+    dc_ratio = float(psd[0]) / floor_level
+    over = np.nonzero(dc_ratio * _LEAKAGE > 0.5)[0]
+    if over.size:
+        mask[:int(over[-1]) + 2] = True
+    harm = lo_c[lo_c <= f_max_hz]
+    coverage = float(mask[band].mean()) if band.any() else 1.0
+    return Comb(mask=mask, harmonics_hz=harm, coverage=coverage)
+
+
+def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.ndarray:
+    """Local noise floor per bin: the median of the non-comb bins (``free``) in
+    blocks of about ``block_bins`` free bins, interpolated between block centres.
+
+    The median ignores a few strong lines (chatter itself) and follows a
+    coloured floor (sensor transfer function, structural resonances excited by
+    process noise).
+    """
+    idx = np.nonzero(free)[0]
+    n = psd.size
+    if idx.size == 0:
+        return np.full(n, np.inf)
+    nblocks = max(1, idx.size // block_bins)
+    centres, levels = [], []
+    for part in np.array_split(idx, nblocks):
+        centres.append(float(part.mean()))
+        levels.append(float(np.median(psd[part])))
+    floor = np.interp(np.arange(n), centres, levels)
+    return np.maximum(floor, 1e-300)
+
+
+def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
+    """Frequency of the peak at bin ``i`` by parabolic interpolation of log power (Hz)."""
+    if 0 < i < psd.size - 1:
+        a, b, c = np.log(np.maximum(psd[i - 1:i + 2], 1e-300))
+        den = a - 2 * b + c
+        if den < 0:
+            delta = 0.5 * (a - c) / den
+            return float(freqs[i] + np.clip(delta, -0.5, 0.5) * (freqs[1] - freqs[0]))
+    return float(freqs[i])
+
+
+__all__ = ["segment_length", "window_samples", "averaged_psd", "Comb", "harmonic_comb",
+           "noise_floor", "peak_frequency", "MAIN_LOBE_BINS"]

@@ -1,0 +1,352 @@
+"""Synthetic vibration-sensor signals for stable and chattering cuts (no ROS).
+
+No public chatter recordings can be fetched here, so the test and benchmark
+signals are made from the project's own models, with everything a real
+sensor adds:
+
+1. **Regenerative part** -- from the time-domain simulation
+   (:func:`chatter_monitor.stability.timedomain.simulate`, eq. 29 with the full
+   A(t)) at the operating points of the cut: its **growth rate** sigma (1/s)
+   and its **frequency content** (the dominant non-synchronous frequency f_c
+   and its tooth-passing sidebands f_c + k f_T, |k| <= 3, with the relative
+   amplitudes and phases the simulation shows).  Between the knots of the
+   speed/depth profile sigma is interpolated linearly in time.  The chatter
+   amplitude A(t) follows the logistic law dA/dt = sigma A (1 - A/A_sat)
+   while sigma > 0 (exponential growth, then the limit cycle A_sat of a
+   tool that leaves the cut -- the linear model has no saturation) and
+   relaxes to the seed level a0 while sigma <= 0.  a0 is the vibration of the
+   least-damped mode that process noise keeps alive in a stable cut,
+   ``seed_db`` relative to the sensor-noise RMS (default -20 dB: below what
+   a spectrum sees).  **Onset** (ground truth): the first time sigma(t) > 0,
+   i.e. when the time-domain model starts to grow -- not the map's boundary.
+2. **Forced response** -- the static cutting force of eq. (16) with chip
+   thickness c_j sin(phi_j) over one revolution, tooth j's feed per tooth
+   c_j = c (1 + runout cos(2 pi j / S)) (spindle runout: a once-per-revolution
+   modulation, so the force has every spindle harmonic, the tooth-passing
+   ones strongest), Fourier-analysed and passed through the structure's tip
+   receptance Phi(k Omega, Omega) at each harmonic (eq. 37): the tooth-passing
+   forced vibration, resonant where a harmonic meets a mode.
+3. **Sensor** -- acceleration (default; -(2 pi f)^2 times displacement) or
+   displacement, an optional mounted resonance and high-pass, an anti-alias
+   filter (components above ``max_frequency_fraction`` x fs are removed), and
+   white sensor noise at ``snr_db``: forced-response power / noise power.
+
+Deterministic: the same :class:`SyntheticCut` (with its ``seed``) gives the
+same samples.  Units: SI (s, rad/s, m, Hz); the signal in m/s^2 (or m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.model.config import CuttingConfig
+from chatter_monitor.stability.cutting import in_cut, tooth_matrix
+from chatter_monitor.stability.receptance import Structure
+from chatter_monitor.stability.timedomain import growth_rate, simulate
+
+SIDEBANDS = 3                 # f_c + k f_T, |k| <= SIDEBANDS
+CONTROL_DT = 1e-3             # s, grid of the amplitude law and of the forced amplitudes
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """What the sensor measures: ``kind`` 'acceleration' or 'displacement' of the tip
+    (y direction), optional mounted resonance (Hz, damping ratio) and high-pass (Hz)."""
+
+    kind: str = "acceleration"
+    resonance_hz: float | None = None
+    resonance_damping: float = 0.05
+    highpass_hz: float | None = None
+
+    def gain(self, f_hz) -> np.ndarray:
+        f = np.asarray(f_hz, dtype=float)
+        g = -(2 * np.pi * f) ** 2 + 0j if self.kind == "acceleration" else np.ones_like(f) + 0j
+        if self.resonance_hz:
+            r = f / self.resonance_hz
+            g = g / (1 - r ** 2 + 2j * self.resonance_damping * r)
+        if self.highpass_hz:
+            h = 1j * f / self.highpass_hz
+            g = g * h / (1 + h)
+        return g
+
+
+@dataclass(frozen=True)
+class ChatterPoint:
+    """The regenerative part at one (speed, depth) by the time-domain simulation."""
+
+    speed_rad_s: float
+    depth_m: float
+    growth_rate_per_s: float
+    frequency_hz: float
+    sidebands: tuple[complex, ...]    # relative complex amplitudes of f_c + k f_T, k = -3..3
+
+
+def chatter_points(structure: Structure, cutting: CuttingConfig, speed_rad_s: float,
+                   depths_m, duration_s: float = 0.25) -> list[ChatterPoint]:
+    """Growth rate and frequency content at ``speed_rad_s`` for each depth (one simulation).
+
+    The tip's y motion over the second half of the run, flattened by its growth
+    rate, is projected on the dominant frequency and its tooth-passing sidebands.
+    """
+    depths = np.atleast_1d(np.asarray(depths_m, dtype=float))
+    r = simulate(structure, cutting, float(speed_rad_s), depths, duration=duration_s)
+    f_t = cutting.teeth * speed_rad_s / (2 * np.pi)
+    tau = 2 * np.pi / (cutting.teeth * speed_rad_s)
+    rates = growth_rate(r.times, r.tip, window=max(4 * tau, 0.004), skip=0.5, log_scale=r.log_scale)
+    n = r.times.size
+    half = slice(n // 2, None)
+    t = r.times[half] - r.times[n // 2]
+    w = np.hanning(t.size)
+    out = []
+    for p, depth in enumerate(depths):
+        y = r.tip[half, 0, p] * np.exp(r.log_scale[half, p] - r.log_scale[n // 2, p]
+                                       - rates[p] * t)
+        y = y - y.mean()
+        spec = np.abs(np.fft.rfft(y * w))
+        f = np.fft.rfftfreq(y.size, r.time_step_s)
+        spec[f < 20.0] = 0.0
+        i = int(np.argmax(spec))
+        # refine the frequency by a fine search of the projection around the peak
+        df = f[1] - f[0]
+        grid = f[i] + np.linspace(-df, df, 41)
+        proj = np.abs(np.exp(-2j * np.pi * np.outer(grid, t)) @ (y * w))
+        fc = float(grid[int(np.argmax(proj))])
+        amps = []
+        for k in range(-SIDEBANDS, SIDEBANDS + 1):
+            fk = fc + k * f_t
+            amps.append(complex(np.exp(-2j * np.pi * abs(fk) * t) @ (y * w)) if fk > 0 else 0j)
+        ref = amps[SIDEBANDS] if abs(amps[SIDEBANDS]) > 0 else 1.0
+        out.append(ChatterPoint(float(speed_rad_s), float(depth), float(rates[p]), fc,
+                                tuple(a / ref for a in amps)))
+    return out
+
+
+def static_force_harmonics(cutting: CuttingConfig, runout: float, harmonics: int,
+                           samples: int = 4096) -> np.ndarray:
+    """Complex Fourier coefficients F_k (k = 0..harmonics) of the static cutting force
+    per unit depth and unit feed per tooth over one revolution, shape (harmonics+1, 2) (y, z).
+
+    Eq. (16) with chip c_j sin(phi_j): F = (K_t b / 2) sum_j g_j a(phi_j) u_j c_j sin(phi_j),
+    u_j = (sin phi_j, cos phi_j); c_j = 1 + runout cos(2 pi j / S).
+    """
+    s = cutting.teeth
+    theta = np.arange(samples) * (2 * np.pi / samples)
+    j = np.arange(s)
+    phi = theta[:, None] + 2 * np.pi * j / s                     # (M, S)
+    g = in_cut(phi, math.radians(cutting.entry_angle_deg), math.radians(cutting.exit_angle_deg))
+    a = tooth_matrix(phi, cutting.Kr)                            # (M, S, 2, 2)
+    u = np.stack([np.sin(phi), np.cos(phi)], axis=-1)            # (M, S, 2)
+    chip = (1 + runout * np.cos(2 * np.pi * j / s)) * np.sin(phi)
+    force = 0.5 * cutting.Kt * np.einsum("ms,msab,msb->ma", g * chip, a, u)   # (M, 2)
+    coef = np.fft.rfft(force, axis=0) / samples
+    return coef[:harmonics + 1]
+
+
+@dataclass
+class SyntheticCut:
+    """A cut to synthesise.  Profiles are piecewise linear through their knots
+    (``speed_knots``/``depth_knots``: sequences of (t_s, value)); the chatter
+    model is evaluated at every distinct (speed, depth) knot pair."""
+
+    sample_rate_hz: float
+    duration_s: float
+    speed_knots: list[tuple[float, float]]
+    depth_knots: list[tuple[float, float]]
+    snr_db: float = 20.0
+    feed_per_tooth_m: float = 5e-5
+    runout: float = 0.05
+    chatter_to_forced_db: float = 10.0
+    seed_db: float = -20.0
+    sensor: Sensor = field(default_factory=Sensor)
+    max_frequency_fraction: float = 0.45
+    speed_reading_rate_hz: float = 100.0
+    speed_reading_noise: float = 2e-4
+    seed: int = 1
+    simulation_s: float = 0.25
+
+    def __post_init__(self):
+        if not (self.sample_rate_hz > 0 and math.isfinite(self.sample_rate_hz)):
+            raise ConfigError(f"sample_rate_hz: must be positive, got {self.sample_rate_hz}")
+        if not (self.duration_s > 0):
+            raise ConfigError(f"duration_s: must be positive, got {self.duration_s}")
+        for name in ("speed_knots", "depth_knots"):
+            k = np.asarray(getattr(self, name), dtype=float)
+            if k.ndim != 2 or k.shape[1] != 2 or k.shape[0] < 1 or np.any(np.diff(k[:, 0]) < 0):
+                raise ConfigError(f"{name}: expected increasing (t_s, value) pairs")
+        if min(v for _, v in self.speed_knots) <= 0:
+            raise ConfigError("speed_knots: spindle speeds must be positive (rad/s)")
+
+
+@dataclass
+class SyntheticSignal:
+    """Samples and ground truth.
+
+    ``x`` (float64, sensor units) at ``sample_rate_hz`` from t = 0; ``speed_times_s``
+    / ``speed_readings`` the spindle-speed topic (rad/s, noisy); ``onset_s`` the first
+    time the time-domain growth rate is positive (None: the cut never chatters);
+    ``control_t``, ``growth_rate``, ``chatter_amplitude``, ``chatter_frequency_hz``
+    on the 1 ms control grid; ``points`` the simulated knots.
+    """
+
+    cut: SyntheticCut
+    x: np.ndarray
+    sample_rate_hz: float
+    speed_times_s: np.ndarray
+    speed_readings: np.ndarray
+    onset_s: float | None
+    control_t: np.ndarray
+    growth_rate: np.ndarray
+    chatter_amplitude: np.ndarray
+    chatter_frequency_hz: np.ndarray
+    forced_rms: float
+    noise_rms: float
+    seed_amplitude: float
+    saturation_amplitude: float
+    points: list[ChatterPoint]
+
+    @property
+    def chatters(self) -> bool:
+        return self.onset_s is not None
+
+
+def _interp_profile(knots, t):
+    k = np.asarray(knots, dtype=float)
+    return np.interp(t, k[:, 0], k[:, 1])
+
+
+def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
+               point_cache: dict | None = None) -> SyntheticSignal:
+    """Generate the signal of ``cut`` for ``structure`` and ``cutting`` (deterministic).
+
+    ``point_cache`` ((speed, depth) -> ChatterPoint) lets callers reuse simulations
+    across cuts (benchmarks)."""
+    fs = float(cut.sample_rate_hz)
+    n = int(round(cut.duration_s * fs))
+    t = np.arange(n) / fs
+    rng = np.random.default_rng(cut.seed)
+    f_max = cut.max_frequency_fraction * fs
+
+    # ---- knots: every (speed, depth) at a knot time of either profile
+    knot_t = np.unique(np.concatenate([np.asarray(cut.speed_knots, dtype=float)[:, 0],
+                                       np.asarray(cut.depth_knots, dtype=float)[:, 0],
+                                       [0.0, cut.duration_s]]))
+    knot_t = knot_t[(knot_t >= 0) & (knot_t <= cut.duration_s)]
+    ks = _interp_profile(cut.speed_knots, knot_t)
+    kd = _interp_profile(cut.depth_knots, knot_t)
+    cache = {} if point_cache is None else point_cache
+    todo: dict[float, list[float]] = {}
+    for s, d in zip(ks, kd):
+        key = (round(float(s), 6), round(float(d), 12))
+        if key not in cache:
+            todo.setdefault(key[0], []).append(key[1])
+    for s, ds in todo.items():
+        ds = sorted(set(ds))
+        for p in chatter_points(structure, cutting, s, ds, cut.simulation_s):
+            cache[(s, round(p.depth_m, 12))] = p
+    pts = [cache[(round(float(s), 6), round(float(d), 12))] for s, d in zip(ks, kd)]
+
+    # ---- control grid: growth rate, frequencies, amplitude law
+    ct = np.arange(0.0, cut.duration_s + CONTROL_DT, CONTROL_DT)
+    sigma = np.interp(ct, knot_t, [p.growth_rate_per_s for p in pts])
+    fc = np.interp(ct, knot_t, [p.frequency_hz for p in pts])
+    speed_c = _interp_profile(cut.speed_knots, ct)
+    depth_c = _interp_profile(cut.depth_knots, ct)
+    # sidebands: nearest knot's relative amplitudes
+    nearest = np.clip(np.searchsorted(knot_t, ct), 0, len(pts) - 1)
+    positive = np.nonzero(sigma > 0)[0]
+    onset = None
+    if positive.size:
+        i = int(positive[0])
+        if i == 0:
+            onset = 0.0
+        else:   # linear crossing between control points
+            s0, s1 = sigma[i - 1], sigma[i]
+            onset = float(ct[i - 1] + CONTROL_DT * (-s0) / (s1 - s0))
+
+    # ---- forced response through the receptance
+    speed = _interp_profile(cut.speed_knots, t)
+    theta = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) / fs)])
+    f_spin_min = float(np.min(speed_c)) / (2 * np.pi)
+    k_max = max(1, int(f_max // f_spin_min))
+    coef = static_force_harmonics(cutting, cut.runout, k_max)          # per unit depth, feed
+    ctrl_stride = 10                                                    # every 10 ms
+    cs = speed_c[::ctrl_stride]
+    cd = depth_c[::ctrl_stride]
+    ctt = ct[::ctrl_stride]
+    harm = np.arange(1, k_max + 1)
+    omega = np.outer(cs, harm)                                          # (C, K) rad/s
+    rec = structure.receptance(omega, cs)
+    fy, fz = coef[1:, 0], coef[1:, 1]
+    xy = (rec.yy * fy + rec.yz * fz) * (cd * cut.feed_per_tooth_m)[:, None]   # (C, K) m
+    gain = cut.sensor.gain(omega / (2 * np.pi))
+    amp = np.where(omega / (2 * np.pi) <= f_max, xy * gain, 0.0)
+    forced = np.zeros(n)
+    for j, k in enumerate(harm):
+        a = amp[:, j]
+        if not np.any(a):
+            continue
+        ar = np.interp(t, ctt, a.real)
+        ai = np.interp(t, ctt, a.imag)
+        forced += 2 * (ar * np.cos(k * theta) - ai * np.sin(k * theta))
+    forced_rms = float(np.sqrt(np.mean(forced ** 2)))
+    if not forced_rms > 0:
+        raise ConfigError("synthetic cut: no forced vibration in the band (depth 0 everywhere?)")
+    noise_rms = forced_rms / 10 ** (cut.snr_db / 20)
+
+    # ---- chatter amplitude law (sensor units)
+    a_sat = forced_rms * 10 ** (cut.chatter_to_forced_db / 20) * math.sqrt(2)   # peak of unit-RMS line
+    a0 = noise_rms * 10 ** (cut.seed_db / 20) * math.sqrt(2)
+    amp_c = np.empty(ct.size)
+    a = a0
+    for i, s in enumerate(sigma):
+        amp_c[i] = a
+        if s > 0:
+            a = a * math.exp(s * CONTROL_DT * (1 - a / a_sat))
+        else:
+            a = a0 + (a - a0) * math.exp(s * CONTROL_DT)
+
+    # ---- chatter carrier: f_c and its tooth-passing sidebands, unit RMS at the sensor
+    amp_t = np.interp(t, ct, amp_c)
+    fc_t = np.interp(t, ct, fc)
+    f_t_t = cutting.teeth * speed / (2 * np.pi)
+    phase_c = 2 * np.pi * np.concatenate([[0.0], np.cumsum(0.5 * (fc_t[1:] + fc_t[:-1]) / fs)])
+    phase_t = cutting.teeth * theta
+    near_t = np.interp(t, ct, nearest).astype(int)
+    carrier = np.zeros(n)
+    norm = np.zeros(n)
+    for idx in np.unique(near_t):
+        sel = near_t == idx
+        side = pts[int(idx)].sidebands
+        g0 = cut.sensor.gain(pts[int(idx)].frequency_hz)
+        for j, rel in enumerate(side):
+            k = j - SIDEBANDS
+            f_k = fc_t[sel] + k * f_t_t[sel]
+            ok = (f_k > 0) & (f_k <= f_max)
+            if rel == 0 or not ok.any():
+                continue
+            gk = cut.sensor.gain(np.abs(f_k)) / g0 * rel
+            comp = np.where(ok, np.real(gk * np.exp(1j * (phase_c[sel] + k * phase_t[sel]))), 0.0)
+            carrier[sel] += comp
+            norm[sel] += np.where(ok, np.abs(gk) ** 2, 0.0)
+    carrier /= np.sqrt(np.maximum(norm, 1e-30))        # peak of the main line ~ 1
+    chatter = amp_t * carrier
+
+    noise = noise_rms * rng.standard_normal(n)
+    x = forced + chatter + noise
+
+    # ---- the spindle-speed topic: readings with noise
+    n_sp = int(cut.duration_s * cut.speed_reading_rate_hz) + 1
+    st = np.arange(n_sp) / cut.speed_reading_rate_hz
+    sp = _interp_profile(cut.speed_knots, st) * (1 + cut.speed_reading_noise * rng.standard_normal(n_sp))
+    return SyntheticSignal(cut=cut, x=x, sample_rate_hz=fs, speed_times_s=st, speed_readings=sp,
+                           onset_s=onset, control_t=ct, growth_rate=sigma, chatter_amplitude=amp_c,
+                           chatter_frequency_hz=fc, forced_rms=forced_rms, noise_rms=noise_rms,
+                           seed_amplitude=a0, saturation_amplitude=a_sat, points=pts)
+
+
+__all__ = ["Sensor", "ChatterPoint", "chatter_points", "static_force_harmonics", "SyntheticCut",
+           "SyntheticSignal", "synthesise", "SIDEBANDS"]
