@@ -28,7 +28,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- mcap, mcap-ros2-support, rerun-sdk, zstandard and lz4 have no rosdep key in rosdistro
+  <!-- mcap, mcap-ros2-support, rosbags, rerun-sdk, zstandard and lz4 have no rosdep key in rosdistro
        (looked up in rosdep/python.yaml: no python3-mcap*, python3-rerun*, python3-zstandard):
        they are installed from PyPI with requirements.txt, see README "Installing in a ROS
        workspace".  Declaring invented keys would make `rosdep install` fail. -->

@@ -27,12 +27,13 @@ setup(
         "PyYAML>=6.0",
         "mcap>=1.2",
         "mcap-ros2-support>=0.5",
+        "rosbags>=0.10",            # bags/rosbag2.py writes bags with rosbags.rosbag2.Writer
         "rerun-sdk>=0.20",
     ],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels; on a full ROS install these come from rosdep.
         "ros": ["ros-jazzy-rclpy[fastrtps]>=7.1", "ros-jazzy-common-interfaces>=5.3"],
-        "test": ["pytest>=8", "rosbags>=0.10", "colcon-core>=0.17", "colcon-ros>=0.5",
+        "test": ["pytest>=8", "colcon-core>=0.17", "colcon-ros>=0.5",
                  "colcon-python-setup-py>=0.2"],
     },
     zip_safe=True,
@@ -45,6 +46,7 @@ setup(
         "console_scripts": [
             "chatter-monitor = chatter_monitor.cli.main:main",
             "monitor = chatter_monitor.ros.node:main",
+            "monitor_managed = chatter_monitor.ros.node:main_managed",
         ],
     },
 )

@@ -16,6 +16,7 @@ import yaml
 
 from chatter_monitor.bags import rosbag2, scenarios
 from chatter_monitor.core.errors import BagError
+from chatter_monitor.recording.schemas import TYPE_HASHES
 from chatter_monitor.stability.stability_map import StabilityMap
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,15 +68,14 @@ def test_bundled_bag_metadata_is_rosbag2_jazzy(name):
 
     meta = yaml.safe_load((BAGS / name / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"
-    assert meta["ros_distro"] == "jazzy"
-    assert meta["relative_file_paths"] == [f"{name}_0.mcap"]
+    assert meta["relative_file_paths"] == [f"{name}.mcap"]     # rosbags' writer names it so
     for entry in meta["topics_with_message_count"]:
         tm = entry["topic_metadata"]
         assert tm["serialization_format"] == "cdr"
         assert isinstance(tm["offered_qos_profiles"], list)            # v9: a list, not a string
-        assert tm["type_description_hash"] == rosbag2.KNOWN_TYPES[tm["type"]][1]
+        assert tm["type_description_hash"] == TYPE_HASHES[tm["type"]]
     assert meta["custom_data"]["chatter_monitor.scenario"] == name
-    with open(BAGS / name / f"{name}_0.mcap", "rb") as fh:
+    with open(BAGS / name / f"{name}.mcap", "rb") as fh:
         reader = make_reader(fh)
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
@@ -83,7 +83,6 @@ def test_bundled_bag_metadata_is_rosbag2_jazzy(name):
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
         for channel in summary.channels.values():
             assert yaml.safe_load(channel.metadata["offered_qos_profiles"])[0]["reliability"] == "reliable"
-            assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
         assert summary.statistics.message_count == meta["message_count"]
         assert any(m.name == "rosbag2" for m in reader.iter_metadata())
 
@@ -106,7 +105,7 @@ def test_bundled_bags_are_what_the_generator_makes(tmp_path, bag_map):
     scenarios.make_bags(bag_map, tmp_path / "b", map_label="bags/stability_map.json.gz")
     for r in first:
         name = r["name"]
-        for f in (f"{name}_0.mcap", "metadata.yaml"):
+        for f in (f"{name}.mcap", "metadata.yaml"):
             a = (tmp_path / "a" / name / f).read_bytes()
             assert a == (tmp_path / "b" / name / f).read_bytes(), f"{name}/{f} is not deterministic"
             assert a == (BAGS / name / f).read_bytes(), f"bags/{name}/{f} is out of date; {REGENERATE}"
@@ -163,17 +162,47 @@ def test_high_speed_needs_a_threshold(tmp_path):
 
 # --------------------------------------------------------------------------- reader / writer
 def _write_bag(path: Path, n: int = 2000, type_name: str = "std_msgs/msg/Float64",
-               chunk_size: int = 4096) -> None:
-    with rosbag2.BagWriter(path, overwrite=True, chunk_size=chunk_size) as bag:
-        bag.add_topic("/spindle_speed", type_name)
-        bag.add_topic("/depth_of_cut", "std_msgs/msg/Float64")
-        for i in range(n):
-            t = 1_000_000_000_000 + i * 10_000_000
-            data = rosbag2.float64_cdr(1000.0 + i) if type_name.endswith("Float64") \
-                else rosbag2.string_cdr(str(i))
-            bag.write("/spindle_speed", data, t)
-            if i % 10 == 0:
-                bag.write("/depth_of_cut", rosbag2.float64_cdr(1e-3), t + 5_000_000)
+               chunk_size: int = 4096) -> Path:
+    """A bag as the node's recordings become one (McapRecorder with small chunks, then
+    metadata.yaml); returns the .mcap file."""
+    from chatter_monitor.recording.mcap_log import McapRecorder
+    from chatter_monitor.recording.mcap_read import write_rosbag2_metadata
+
+    rec = McapRecorder(path, prefix="b", chunk_size=chunk_size, chunk_interval_s=None,
+                       clock_ns=lambda: 1_000_000_000_000)
+    for i in range(n):
+        t = 1_000_000_000_000 + i * 10_000_000
+        rec.write("/spindle_speed", type_name,
+                  {"data": 1000.0 + i if type_name.endswith("Float64") else str(i)}, t)
+        if i % 10 == 0:
+            rec.write("/depth_of_cut", "std_msgs/msg/Float64", {"data": 1e-3}, t + 5_000_000)
+    rec.close()
+    write_rosbag2_metadata(path)
+    (mcap,) = rec.paths
+    return mcap
+
+
+def test_bag_writer_round_trip(tmp_path):
+    """BagWriter (rosbags) -> BagReader, and the independent rosbags reader agrees."""
+    from rosbags.rosbag2 import Reader
+
+    with rosbag2.BagWriter(tmp_path / "w", custom_data={"k": "v"}) as bag:
+        bag.add_topic("/spindle_speed", "std_msgs/msg/Float64",
+                      (rosbag2.QosProfile(depth=1000, durability="transient_local"),))
+        for i in range(50):
+            bag.write("/spindle_speed", rosbag2.float64_cdr(1000.0 + i), 10**18 + i * 10**7)
+    info = rosbag2.open_bag(tmp_path / "w")
+    assert info.custom_data == {"k": "v"} and info.message_count == 50
+    (q,) = info.topics["/spindle_speed"].offered_qos_profiles
+    assert (q.depth, q.durability, q.reliability) == (1000, "transient_local", "reliable")
+    assert info.topics["/spindle_speed"].type_description_hash == TYPE_HASHES[
+        "std_msgs/msg/Float64"]
+    msgs = list(rosbag2.BagReader(info).messages())
+    assert [rosbag2.decode_float64(m.data) for m in msgs] == [1000.0 + i for i in range(50)]
+    with Reader(tmp_path / "w") as reader:
+        assert reader.message_count == 50
+    with pytest.raises(BagError, match="already exists"):
+        rosbag2.BagWriter(tmp_path / "w")
 
 
 def test_writer_reader_round_trip(tmp_path):
@@ -191,8 +220,7 @@ def test_writer_reader_round_trip(tmp_path):
 
 
 def test_truncated_mcap_reads_up_to_last_complete_chunk(tmp_path):
-    _write_bag(tmp_path / "b")
-    mcap = tmp_path / "b" / "b_0.mcap"
+    mcap = _write_bag(tmp_path / "b")
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) * 6 // 10])
     reader = rosbag2.BagReader(tmp_path / "b")
@@ -210,8 +238,7 @@ def test_truncated_mcap_reads_up_to_last_complete_chunk(tmp_path):
 def test_corrupt_chunk_stops_reading(tmp_path):
     from mcap.reader import make_reader
 
-    _write_bag(tmp_path / "b")
-    mcap = tmp_path / "b" / "b_0.mcap"
+    mcap = _write_bag(tmp_path / "b")
     with open(mcap, "rb") as fh:
         chunks = make_reader(fh).get_summary().chunk_indexes
     assert len(chunks) > 3
@@ -233,13 +260,13 @@ def test_corrupt_chunk_stops_reading(tmp_path):
     ("no_info", "no rosbag2_bagfile_information"),
     ("missing_key", "missing key 'starting_time'"),
     ("sqlite", "storage 'sqlite3' is not supported"),
-    ("missing_mcap", "storage file b_0.mcap listed in metadata.yaml is missing"),
+    ("missing_mcap", "storage file b_.*mcap listed in metadata.yaml is missing"),
     ("not_mcap", "not an MCAP file"),
     ("mcap_file", "is an MCAP file; give the bag directory"),
 ])
 def test_damaged_bags_raise_bag_error(tmp_path, damage, match):
     bag = tmp_path / "b"
-    _write_bag(bag, n=50)
+    mcap = _write_bag(bag, n=50)
     meta = bag / "metadata.yaml"
     target = bag
     if damage == "nothing":
@@ -258,11 +285,11 @@ def test_damaged_bags_raise_bag_error(tmp_path, damage, match):
             doc["rosbag2_bagfile_information"]["storage_identifier"] = "sqlite3"
         meta.write_text(yaml.safe_dump(doc))
     elif damage == "missing_mcap":
-        (bag / "b_0.mcap").unlink()
+        mcap.unlink()
     elif damage == "not_mcap":
-        (bag / "b_0.mcap").write_bytes(b"SQLite format 3\x00" + bytes(100))
+        mcap.write_bytes(b"SQLite format 3\x00" + bytes(100))
     elif damage == "mcap_file":
-        target = bag / "b_0.mcap"
+        target = mcap
     with pytest.raises(BagError, match=match):
         list(rosbag2.BagReader(target).messages())
 
@@ -300,7 +327,7 @@ def test_qos_from_older_metadata_versions():
 def test_copy_of_bundled_bag_is_still_a_bag(tmp_path):
     shutil.copytree(BAGS / "depth_step", tmp_path / "renamed")
     info = rosbag2.open_bag(tmp_path / "renamed")
-    assert info.files[0].name == "depth_step_0.mcap"
+    assert info.files[0].name == "depth_step.mcap"
     assert sum(1 for _ in rosbag2.BagReader(info).messages()) == info.message_count
 
 
@@ -313,7 +340,7 @@ def test_bundled_bag_opens_in_rerun(tmp_path, name):
     exe = exe if exe.exists() else shutil.which("rerun")
     if not exe:
         pytest.skip("no rerun CLI")
-    mcap = BAGS / name / f"{name}_0.mcap"
+    mcap = BAGS / name / f"{name}.mcap"
     check = subprocess.run([str(exe), "mcap", "check", str(mcap)], capture_output=True, text=True,
                            timeout=60)
     assert check.returncode == 0, check.stderr

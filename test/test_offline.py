@@ -85,9 +85,9 @@ def test_evaluate_bag_writes_the_node_recordings(capsys, tmp_path):
 
 
 def test_truncated_bag_evaluates_what_is_readable(capsys, tmp_path):
+    from bag_helpers import recorded_copy
     bag = tmp_path / "cut"
-    shutil.copytree(BAGS / "speed_sweep", bag)
-    mcap = bag / "speed_sweep_0.mcap"
+    mcap = recorded_copy(BAGS / "speed_sweep", bag)
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])
     status, out, err = run_cli(capsys, "evaluate-bag", bag, "--map", MAP, "--json")

@@ -76,7 +76,7 @@ def test_bad_input_is_one_line_exit_2(capsys, tmp_path, case, args, match):
     elif case == "unknown_type":
         with rosbag2.BagWriter(bag) as w:
             w.add_topic("/spindle_speed", "std_msgs/msg/Float64")
-            w.add_topic("/custom", "my_msgs/msg/Thing", msgdef="int32 x\n", type_hash="")
+            w.add_topic("/custom", "my_msgs/msg/Thing", msgdef="int32 x\n")
             w.write("/custom", b"\x00\x01\x00\x00\x01\x00\x00\x00", 10**18)
             w.write("/spindle_speed", rosbag2.float64_cdr(1.0), 10**18)
     else:
@@ -202,9 +202,9 @@ def test_replay_topics_remap_and_start_offset(ros_env):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_truncated_bag_replays_what_is_readable(ros_env, tmp_path):
+    from bag_helpers import recorded_copy
     bag = tmp_path / "cut"
-    shutil.copytree(BAGS / "depth_step", bag)
-    mcap = bag / "depth_step_0.mcap"
+    mcap = recorded_copy(BAGS / "depth_step", bag)
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) // 2])
     listener = Listener(["/spindle_speed", "/depth_of_cut"])

@@ -1,23 +1,27 @@
-"""rosbag2 bag directories with MCAP storage: write and read, without ROS.
+"""rosbag2 bag directories with MCAP storage, without ROS.
 
-A bag is a directory holding ``metadata.yaml`` (rosbag2 metadata, version 9 as
-written by ROS 2 Jazzy) and one or more ``.mcap`` files in the ``ros2`` MCAP
-profile: ``ros2msg`` schemas, ``cdr`` message encoding, and per channel the
-``offered_qos_profiles`` and ``topic_type_hash`` metadata that ``ros2 bag
-play`` uses.  Messages are kept as serialised CDR bytes: replay publishes them
-as they are and the offline tools decode the few types they need.
+A bag is a directory holding ``metadata.yaml`` (rosbag2 metadata, version 9)
+and ``.mcap`` files in the ``ros2`` MCAP profile (``ros2msg`` schemas, ``cdr``
+messages, per-channel ``offered_qos_profiles``).  Messages are kept as
+serialised CDR bytes: replay publishes them as they are and the offline tools
+decode the few types they need.
 
-Reading is sequential and tolerant: a truncated file (recorder killed, copy cut
-short) yields every message of its complete chunks, and the reader reports
-where it stopped in :attr:`BagReader.stopped`.  Everything else that is wrong
-(no directory, no ``metadata.yaml``, unreadable YAML, missing keys, a storage
-other than MCAP, a file that is not MCAP) raises :class:`BagError` with a
-message naming the file.
+Writing is :class:`rosbags.rosbag2.Writer` (MCAP storage, zstd chunks).
+Reading stays partly hand-written, for one measured reason: a file cut short
+(recorder killed by SIGKILL, copy interrupted, disk full) has no summary and
+no footer, and both libraries refuse it -- on ``bags/speed_sweep`` cut to 60 %,
+``rosbags.rosbag2.Reader`` raises "File end magic is invalid" (0 of 2037
+messages) and ``mcap.reader.make_reader(...).iter_messages()`` raises
+RecordLengthLimitExceeded, while mcap's ``StreamReader`` (used through
+:func:`chatter_monitor.recording.mcap_read.read_messages`) yields the 1313
+messages of the complete chunks.  So :class:`BagReader` reads the MCAP files
+with that stream reader, and :func:`open_bag` reads ``metadata.yaml`` itself
+(rosbags reads it only when it can open every storage file, and its errors
+are multi-line), with one-line :class:`BagError` messages naming the file.
 """
 
 from __future__ import annotations
 
-import io
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,22 +30,10 @@ from typing import Any, Iterable, Iterator
 import yaml
 
 from chatter_monitor.core.errors import BagError
+from chatter_monitor.recording.schemas import FAST_ENCODERS, FLOAT64, STRING
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9          # rosbag2 in ROS 2 Jazzy
-ROS_DISTRO = "jazzy"
-MCAP_MAGIC = b"\x89MCAP0\r\n"
-
-#: Types this package writes: ros2msg definition and Jazzy type hash (RIHS01).
-KNOWN_TYPES: dict[str, tuple[str, str]] = {
-    "std_msgs/msg/Float64": (
-        "float64 data\n",
-        "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a"),
-    "std_msgs/msg/String": (
-        "string data\n",
-        "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"),
-}
-
 _INFINITE_SEC, _INFINITE_NSEC = 9223372036, 854775807   # RMW_DURATION_INFINITE as rosbag2 writes it
 
 
@@ -73,6 +65,16 @@ class QosProfile:
                 "liveliness": self.liveliness,
                 "liveliness_lease_duration": dur(self.liveliness_lease_duration),
                 "avoid_ros_namespace_conventions": bool(self.avoid_ros_namespace_conventions)}
+
+    def to_rosbags(self):
+        """The same profile as a :class:`rosbags.interfaces.Qos` (for the writer)."""
+        from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                        QosReliability, QosTime)
+        return Qos(QosHistory[self.history.upper()], self.depth,
+                   QosReliability[self.reliability.upper()], QosDurability[self.durability.upper()],
+                   QosTime(*self.deadline), QosTime(*self.lifespan),
+                   QosLiveliness[self.liveliness.upper()],
+                   QosTime(*self.liveliness_lease_duration), self.avoid_ros_namespace_conventions)
 
     @classmethod
     def from_dict(cls, d: Any, source: str) -> "QosProfile":
@@ -128,11 +130,6 @@ def parse_qos_list(value: Any, source: str) -> list[QosProfile]:
     if not isinstance(value, list):
         raise BagError(f"{source}: offered_qos_profiles must be a list")
     return [QosProfile.from_dict(d, source) for d in value]
-
-
-def _qos_yaml(profiles: Iterable[QosProfile]) -> str:
-    return yaml.safe_dump([p.to_dict() for p in profiles], sort_keys=False,
-                          default_flow_style=False).strip()
 
 
 # --------------------------------------------------------------------------- bag model
@@ -204,8 +201,8 @@ class Stop:
         when = ""
         if self.last_log_time_ns is not None and bag is not None:
             when = f", up to t={(self.last_log_time_ns - bag.starting_time_ns) / 1e9:.3f} s"
-        return (f"{self.file}: {self.reason} at byte {self.offset} of {self.file_size}; "
-                f"read {self.messages_read}{total} messages{when}")
+        return (f"{self.file}: truncated or damaged at byte {self.offset} of {self.file_size} "
+                f"({self.reason}); read {self.messages_read}{total} messages{when}")
 
 
 # --------------------------------------------------------------------------- metadata.yaml
@@ -302,110 +299,47 @@ class BagReader:
                 return
 
     def _file_messages(self, file: Path, wanted, start_time_ns) -> Iterator[BagMessage]:
-        from mcap.data_stream import ReadDataStream
-        from mcap.records import Channel, Chunk, Message, Schema
-        from mcap.stream_reader import breakup_chunk
+        from chatter_monitor.recording.mcap_read import read_messages
 
-        schemas: dict[int, str] = {}
-        channels: dict[int, tuple[str, str]] = {}   # id -> (topic, type)
-        size = file.stat().st_size
-        count = 0
+        stream = read_messages(file, decode=False)   # BagError: unreadable, not MCAP
+        checked: set[str] = set()
         last_time: int | None = None
-
-        def stop(offset: int, reason: str) -> None:
-            self.stopped = Stop(file=file, offset=offset, file_size=size, reason=reason,
-                                messages_read=count, last_log_time_ns=last_time)
-
-        def handle(record) -> Iterator[BagMessage]:
-            nonlocal count, last_time
-            if isinstance(record, Schema):
-                schemas[record.id] = record.name
-            elif isinstance(record, Channel):
-                type_name = schemas.get(record.schema_id, "")
-                declared = self.info.topics.get(record.topic)
+        for topic, type_name, log_time, data in stream:
+            last_time = log_time
+            if topic not in checked:
+                checked.add(topic)
+                declared = self.info.topics.get(topic)
                 if declared is not None and type_name and type_name != declared.type:
-                    raise BagError(f"{file}: topic {record.topic} carries {type_name} messages "
+                    raise BagError(f"{file}: topic {topic} carries {type_name} messages "
                                    f"but {METADATA_FILE} declares {declared.type}")
-                if record.message_encoding != "cdr":
-                    raise BagError(f"{file}: topic {record.topic} uses message encoding "
-                                   f"{record.message_encoding!r}, expected cdr")
-                channels[record.id] = (record.topic, type_name or
-                                       (declared.type if declared else ""))
-            elif isinstance(record, Message):
-                topic, type_name = channels.get(record.channel_id, (None, None))
-                if topic is None:
-                    raise BagError(f"{file}: message on unknown channel {record.channel_id}")
-                count += 1
-                last_time = record.log_time
-                if (wanted is None or topic in wanted) and (
-                        start_time_ns is None or record.log_time >= start_time_ns):
-                    yield BagMessage(topic=topic, type=type_name, log_time_ns=record.log_time,
-                                     publish_time_ns=record.publish_time, data=bytes(record.data))
-
-        try:
-            fh = file.open("rb")
-        except OSError as exc:
-            raise BagError(f"{file}: cannot read: {exc.strerror}") from None
-        with fh:
-            magic = fh.read(8)
-            if magic != MCAP_MAGIC:
-                if not magic:
-                    raise BagError(f"{file}: empty file, no MCAP data")
-                raise BagError(f"{file}: not an MCAP file (bad magic)")
-            offset = 8
-            while True:
-                head = fh.read(9)
-                if len(head) < 9:
-                    stop(offset, "file ends without MCAP footer (truncated)")
-                    return
-                opcode, length = struct.unpack("<BQ", head)
-                if opcode == 0x00:          # reserved: not a record, the data is damaged
-                    stop(offset, "corrupt record (opcode 0)")
-                    return
-                if offset + 9 + length > size:
-                    stop(offset, "truncated record")
-                    return
-                body = fh.read(length)
-                try:
-                    if opcode == 0x01:      # header
-                        from mcap.records import Header
-                        header = Header.read(ReadDataStream(io.BytesIO(body)))
-                        if header.profile not in ("ros2", ""):
-                            raise BagError(f"{file}: MCAP profile {header.profile!r}, expected ros2")
-                    elif opcode in (0x03, 0x04, 0x05):
-                        cls = {0x03: Schema, 0x04: Channel, 0x05: Message}[opcode]
-                        yield from handle(cls.read(ReadDataStream(io.BytesIO(body))))
-                    elif opcode == 0x06:
-                        chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
-                        records = breakup_chunk(chunk, validate_crc=True)
-                        for record in records:
-                            yield from handle(record)
-                    elif opcode in (0x0F, 0x02):  # data end, footer: no messages after
-                        return
-                except BagError:
-                    raise
-                except Exception as exc:  # noqa: BLE001 - any decoding failure is corruption
-                    stop(offset, f"corrupt record ({type(exc).__name__})")
-                    return
-                offset += 9 + length
+            if (wanted is None or topic in wanted) and (
+                    start_time_ns is None or log_time >= start_time_ns):
+                yield BagMessage(topic=topic, type=type_name, log_time_ns=log_time,
+                                 publish_time_ns=log_time, data=bytes(data))
+        if stream.truncated:
+            self.stopped = Stop(file=file, offset=stream.stopped_at, file_size=stream.file_size,
+                                reason=stream.reason or "truncated",
+                                messages_read=stream.message_count, last_log_time_ns=last_time)
 
 
 # --------------------------------------------------------------------------- writing
 class BagWriter:
-    """Write a rosbag2 (Jazzy, version 9) MCAP bag directory.
+    """Write a rosbag2 (version 9) MCAP bag directory with :class:`rosbags.rosbag2.Writer`.
 
     >>> with BagWriter("bags/x", overwrite=True) as bag:
     ...     bag.add_topic("/spindle_speed", "std_msgs/msg/Float64")
     ...     bag.write("/spindle_speed", float64_cdr(1000.0), 1_700_000_000_000_000_000)
 
-    The directory is created (it must not exist unless ``overwrite``); the MCAP
-    file is ``<name>_0.mcap``; ``metadata.yaml`` is written on :meth:`close`.
+    The directory must not exist unless ``overwrite`` (then it may hold only a
+    bag: ``metadata.yaml`` and ``.mcap`` files).  Definitions and type hashes
+    come from rosbags' Jazzy typestore unless given.  Chunks are zstd-compressed
+    (rosbags' fixed 1 MiB chunks: for a file that must survive SIGKILL with
+    small chunks, use :class:`~chatter_monitor.recording.mcap_log.McapRecorder`).
     """
 
     def __init__(self, directory: str | Path, *, overwrite: bool = False,
-                 chunk_size: int = 8 * 1024, compression: str = "zstd",
-                 custom_data: dict[str, str] | None = None):
-        from mcap.writer import CompressionType, Writer
+                 compression: str = "zstd", custom_data: dict[str, str] | None = None):
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
         self.path = Path(directory)
         if self.path.exists():
@@ -415,102 +349,49 @@ class BagWriter:
                 raise BagError(f"{self.path}: exists and is not a directory")
             for old in list(self.path.glob("*.mcap")) + [self.path / METADATA_FILE]:
                 old.unlink(missing_ok=True)
-        self.path.mkdir(parents=True, exist_ok=True)
-        self.file = self.path / f"{self.path.name}_0.mcap"
-        self._fh = self.file.open("wb")
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}[compression]
-        self._writer = Writer(self._fh, chunk_size=chunk_size, compression=comp)
-        self._writer.start(profile="ros2", library="chatter_monitor.bagtools.rosbag2")
-        self._schemas: dict[str, int] = {}
-        self._topics: dict[str, TopicInfo] = {}
-        self._channels: dict[str, int] = {}
-        self._counts: dict[str, int] = {}
-        self._sequence: dict[str, int] = {}
-        self._first: int | None = None
-        self._last: int | None = None
-        self.custom_data = dict(custom_data or {})
+            try:
+                self.path.rmdir()
+            except OSError:
+                raise BagError(f"{self.path}: holds files that are not part of a bag") from None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = Writer(self.path, version=METADATA_VERSION, storage_plugin=StoragePlugin.MCAP)
+        if compression == "zstd":
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        elif compression != "none":
+            raise BagError(f"compression {compression!r}: not one of zstd, none")
+        for key, value in (custom_data or {}).items():
+            self._writer.set_custom_data(key, str(value))
+        self._writer.open()
+        self.file = self.path / f"{self.path.name}.mcap"
+        self._connections: dict[str, Any] = {}
         self._closed = False
 
     def add_topic(self, name: str, type_name: str, qos: Iterable[QosProfile] = (QosProfile(),),
-                  msgdef: str | None = None, type_hash: str | None = None) -> None:
-        if name in self._topics:
+                  msgdef: str | None = None) -> None:
+        """A topic of a Jazzy type, or of any type whose ros2msg text ``msgdef`` is given."""
+        from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+        if name in self._connections:
             raise BagError(f"{self.path}: topic {name} added twice")
-        if msgdef is None:
-            if type_name not in KNOWN_TYPES:
-                raise BagError(f"{type_name}: unknown message type, give its msgdef")
-            msgdef, known_hash = KNOWN_TYPES[type_name]
-            type_hash = known_hash if type_hash is None else type_hash
-        if type_name not in self._schemas:
-            self._schemas[type_name] = self._writer.register_schema(
-                name=type_name, encoding="ros2msg", data=msgdef.encode())
-        profiles = tuple(qos)
-        metadata = {"offered_qos_profiles": _qos_yaml(profiles),
-                    "topic_type_hash": type_hash or ""}
-        self._channels[name] = self._writer.register_channel(
-            topic=name, message_encoding="cdr", schema_id=self._schemas[type_name],
-            metadata=metadata)
-        self._topics[name] = TopicInfo(name=name, type=type_name, offered_qos_profiles=profiles,
-                                       type_description_hash=type_hash or "")
-        self._counts[name] = 0
-        self._sequence[name] = 0
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        if msgdef is not None:
+            typestore.register(get_types_from_msg(msgdef, type_name))
+        elif type_name not in typestore.types:
+            raise BagError(f"{type_name}: unknown message type, give its msgdef")
+        self._connections[name] = self._writer.add_connection(
+            name, type_name, typestore=typestore,
+            offered_qos_profiles=[q.to_rosbags() for q in qos])
 
-    def write(self, topic: str, data: bytes, log_time_ns: int,
-              publish_time_ns: int | None = None) -> None:
-        if topic not in self._channels:
+    def write(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        conn = self._connections.get(topic)
+        if conn is None:
             raise BagError(f"{self.path}: topic {topic} was not added")
-        t = int(log_time_ns)
-        self._writer.add_message(channel_id=self._channels[topic], log_time=t, data=data,
-                                 publish_time=t if publish_time_ns is None else int(publish_time_ns),
-                                 sequence=self._sequence[topic])
-        self._sequence[topic] += 1
-        self._counts[topic] += 1
-        self._first = t if self._first is None else min(self._first, t)
-        self._last = t if self._last is None else max(self._last, t)
-
-    def metadata(self) -> dict[str, Any]:
-        start = self._first or 0
-        duration = (self._last - self._first) if self._first is not None else 0
-        total = sum(self._counts.values())
-        return {"rosbag2_bagfile_information": {
-            "version": METADATA_VERSION,
-            "storage_identifier": "mcap",
-            "duration": {"nanoseconds": duration},
-            "starting_time": {"nanoseconds_since_epoch": start},
-            "message_count": total,
-            "topics_with_message_count": [
-                {"topic_metadata": {
-                    "name": t.name, "type": t.type,
-                    "serialization_format": t.serialization_format,
-                    "offered_qos_profiles": [q.to_dict() for q in t.offered_qos_profiles],
-                    "type_description_hash": t.type_description_hash},
-                 "message_count": self._counts[t.name]}
-                for t in self._topics.values()],
-            "compression_format": "",
-            "compression_mode": "",
-            "relative_file_paths": [self.file.name],
-            "files": [{"path": self.file.name,
-                       "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration},
-                       "message_count": total}],
-            "custom_data": self.custom_data or None,
-            "ros_distro": ROS_DISTRO,
-        }}
+        self._writer.write(conn, int(log_time_ns), data)
 
     def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        meta = self.metadata()
-        text = yaml.safe_dump(meta, sort_keys=False, default_flow_style=False)
-        inner = yaml.safe_dump(meta["rosbag2_bagfile_information"], sort_keys=False,
-                               default_flow_style=False)
-        self._writer.add_metadata("rosbag2", {"serialized_metadata": inner})
-        self._writer.finish()
-        self._fh.close()
-        tmp = self.path / (METADATA_FILE + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(self.path / METADATA_FILE)
+        if not self._closed:
+            self._closed = True
+            self._writer.close()
 
     def __enter__(self) -> "BagWriter":
         return self
@@ -520,12 +401,9 @@ class BagWriter:
 
 
 # --------------------------------------------------------------------------- CDR helpers
-_CDR_LE = b"\x00\x01\x00\x00"
-
-
 def float64_cdr(value: float) -> bytes:
-    """std_msgs/msg/Float64 as little-endian CDR (encapsulation header + float64)."""
-    return _CDR_LE + struct.pack("<d", float(value))
+    """std_msgs/msg/Float64 as little-endian CDR."""
+    return FAST_ENCODERS[FLOAT64]({"data": float(value)})
 
 
 def decode_float64(data: bytes, topic: str = "") -> float:
@@ -539,8 +417,7 @@ def decode_float64(data: bytes, topic: str = "") -> float:
 
 def string_cdr(text: str) -> bytes:
     """std_msgs/msg/String as little-endian CDR."""
-    raw = text.encode() + b"\x00"
-    return _CDR_LE + struct.pack("<I", len(raw)) + raw
+    return FAST_ENCODERS[STRING]({"data": str(text)})
 
 
 __all__ = ["BagError", "BagInfo", "BagMessage", "BagReader", "BagWriter", "QosProfile", "Stop",
