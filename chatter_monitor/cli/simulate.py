@@ -25,7 +25,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
+#: Edge limits of the command line (SI): plausible spindle speeds and depths, and a duration
+#: that, with timedomain.MAX_STEPS, keeps one run to a few minutes.
+SPEED_RANGE_RAD_S = (1.0, 1e6)
+DEPTH_RANGE_M = (0.0, 0.5)
+MAX_DURATION_S = 10.0
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    for flag, value, (lo, hi), unit in (("--speed", args.speed, SPEED_RANGE_RAD_S, "rad/s"),
+                                        ("--depth", args.depth, DEPTH_RANGE_M, "m"),
+                                        ("--duration", args.duration, (0.0, MAX_DURATION_S), "s")):
+        if not (lo <= value <= hi) or (flag == "--duration" and not value > 0):
+            raise ConfigError(f"{flag}: must be within {lo:g} to {hi:g} {unit}"
+                              f"{' (and > 0)' if flag == '--duration' else ''}, got {value:g}")
+
+
 def run(args: argparse.Namespace) -> int:
+    _check_arguments(args)
     cfg = load_config(args)
     res = simulate(build_structure(cfg), cfg.cutting, args.speed, [args.depth], duration=args.duration,
                    progress=None if args.quiet else ProgressPrinter())

@@ -26,6 +26,11 @@ from chatter_monitor.stability.cutting import directional_matrix
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.stability.receptance import FrfStructure, Structure
 
+#: Most time steps of one simulation (about 25 us each with N = 12: ~2 min) and per tooth
+#: period (the history buffer); a near-zero speed or a huge duration is refused up front.
+MAX_STEPS = 4_000_000
+MAX_STEPS_PER_TOOTH = 1_000_000
+
 
 @dataclass(frozen=True)
 class SimulationResult:
@@ -83,7 +88,12 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
         max_step = 2 * np.pi / max(w_max, 1.0) / 20.0
     m = steps_per_tooth or max(16, int(np.ceil(tau / max_step)))
     dt = tau / m
-    steps = int(np.ceil(duration / dt))
+    n_steps = duration / dt
+    if m > MAX_STEPS_PER_TOOTH or not n_steps <= MAX_STEPS:
+        raise ConfigError(f"simulate: {n_steps:.3g} time steps of {dt:.3g} s ({m:.3g} per tooth "
+                          f"period) exceed the {MAX_STEPS:.0e} allowed (about 2 min); shorten the "
+                          f"duration or raise the speed")
+    steps = int(np.ceil(n_steps))
     e, g0, g1 = _discretise(a, bmat, dt)
     ctip = np.hstack([psi.T, np.zeros((2, n))])
 
