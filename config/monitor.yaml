@@ -20,16 +20,19 @@
     # "". Start-up only.
     base_dir: ""
     # Stability map file (JSON, .json.gz); computed from cutter_config and
-    # cached here when missing or stale. Relative to base_dir. Read again by
-    # the ~/reload_map service. Default: "". Start-up only.
+    # cached here when missing or stale. Relative to base_dir. A change takes
+    # effect at the ~/reload_map service (which only loads: a map that needs
+    # computing is refused). Default: "".
     stability_map: bags/stability_map.json.gz
     # Cutter configuration (YAML) the map must belong to; empty: use the map
-    # file as it is. Relative to base_dir. Default: "". Start-up only.
+    # file as it is. Relative to base_dir. A change takes effect at
+    # ~/reload_map. Default: "".
     cutter_config: config/example2_sigma05.yaml
     # Tool library (YAML: tool number -> cutter_config and stability_map, see
     # config/tools.yaml); empty: one map, no tool changes. Every map is loaded
     # or computed at start-up (configure); the tool_number topic switches
-    # between them. Relative to base_dir. Default: "". Start-up only.
+    # between them. Relative to base_dir. A change takes effect at
+    # ~/reload_map. Default: "".
     tools_file: ""
     # Message type of the spindle_speed topic: float64, float32, int32
     # (std_msgs) or joint_state (sensor_msgs/JointState: velocity of

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 import time
 from pathlib import Path
 
@@ -22,33 +21,16 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from conftest import isolated_domain_id  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from std_msgs.msg import Float64, String  # noqa: E402
+from std_msgs.msg import Float64  # noqa: E402
 
 from chatter_monitor.core.errors import ConfigError, MapFileError  # noqa: E402
+from chatter_monitor.monitor.outputs import DIAGNOSTIC_KEYS  # noqa: E402
 
+from ros_harness import MM, RECORDING, STABILITY, Harness, wait_for  # noqa: E402
 from synthetic_maps import make_map  # noqa: E402
 
 pytestmark = pytest.mark.ros
-MM = 1e-3
-STABILITY = "chatter_monitor: cutting stability"
-RECORDING = "chatter_monitor: recording"
-
-
-
-
-def wait_for(predicate, timeout=5.0, what="condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.002)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
 # --------------------------------------------------------------------------- fixtures
@@ -64,100 +46,6 @@ def context():
 @pytest.fixture(scope="module")
 def map_file(tmp_path_factory) -> Path:
     return make_map().save(tmp_path_factory.mktemp("map") / "map.json")
-
-
-class Status:
-    """One received DiagnosticStatus, decoded."""
-
-    def __init__(self, stamp_ns, status):
-        self.stamp_ns = stamp_ns
-        self.level = status.level[0] if isinstance(status.level, bytes) else int(status.level)
-        self.name = status.name
-        self.message = status.message
-        self.hardware_id = status.hardware_id
-        self.values = {kv.key: kv.value for kv in status.values}
-
-    @property
-    def verdict(self):
-        return self.values.get("verdict")
-
-    def number(self, key):
-        text = self.values[key]
-        return None if text == "none" else float(text)
-
-    def __repr__(self):
-        return f"Status({self.level}, {self.verdict}, {self.message!r})"
-
-
-class Harness:
-    """The monitor node plus a test node (publishers and listeners) on one executor thread."""
-
-    def __init__(self, context, map_file, **params):
-        from chatter_monitor.ros.monitor_node import MonitorNode
-        values = {"stability_map": str(map_file), "stale_timeout_s": 5.0, **params}
-        overrides = [Parameter(k, value=v) for k, v in values.items()]
-        self.monitor = MonitorNode(context=context, parameter_overrides=overrides)
-        self.tester = Node("monitor_tester", context=context)
-        reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_speed = self.tester.create_publisher(Float64, "spindle_speed", reliable)
-        self.pub_depth = self.tester.create_publisher(Float64, "depth_of_cut", reliable)
-        self.stability: list[Status] = []
-        self.recording: list[Status] = []
-        self.warnings: list[str] = []
-        self.margins: list[float] = []
-        self.recommended: list[float] = []
-        self._lock = threading.Lock()
-        self.tester.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, reliable)
-        self.tester.create_subscription(
-            String, "/chatter_monitor/warning", lambda m: self.warnings.append(m.data),
-            QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self.tester.create_subscription(Float64, "/chatter_monitor/stability_margin",
-                                        lambda m: self.margins.append(m.data), reliable)
-        self.tester.create_subscription(Float64, "/chatter_monitor/recommended_spindle_speed",
-                                        lambda m: self.recommended.append(m.data), reliable)
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(self.monitor)
-        self.executor.add_node(self.tester)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-        wait_for(lambda: self.pub_speed.get_subscription_count() >= 1
-                 and self.pub_depth.get_subscription_count() >= 1
-                 and self.monitor.output_publishers.by_role["diagnostics"].get_subscription_count() >= 1, what="discovery")
-
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:  # context shut down at teardown
-            pass
-
-    def _on_diag(self, msg):
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        for st in msg.status:
-            s = Status(stamp, st)
-            with self._lock:
-                (self.stability if s.name == STABILITY else self.recording).append(s)
-
-    def send(self, speed=None, depth=None) -> Status:
-        """Publish speed and/or depth; the diagnostics of the last resulting evaluation."""
-        target = self.monitor.input_count
-        if speed is not None:
-            self.pub_speed.publish(Float64(data=float(speed)))
-            target += 1
-        if depth is not None:
-            self.pub_depth.publish(Float64(data=float(depth)))
-            target += 1
-        wait_for(lambda: self.monitor.input_count >= target, what="inputs received")
-        stamp = self.monitor.evaluation.stamp_ns
-        return wait_for(lambda: next((s for s in reversed(self.stability) if s.stamp_ns == stamp),
-                                     None), what="diagnostics of the evaluation")
-
-    def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(2.0)
-        self.monitor.close()
-        self.monitor.destroy_node()
-        self.tester.destroy_node()
 
 
 @pytest.fixture
@@ -180,10 +68,10 @@ def harness(harness_factory):
 
 # --------------------------------------------------------------------------- verdicts
 def test_waiting_for_inputs_is_stale(harness):
-    first = wait_for(lambda: harness.stability, what="first diagnostics")[0]   # (1 Hz heartbeat)
+    first = wait_for(lambda: harness.diagnostics, what="first diagnostics")[0]   # (1 Hz heartbeat)
     assert first.level == 3 and first.verdict == "stale"
     assert "waiting for spindle_speed and depth_of_cut" in first.message
-    assert first.hardware_id == "cutter_bar"
+    assert first.hardware_id == "chatter_monitor"      # the node's name (root namespace)
     s = harness.send(speed=500.0)
     assert s.verdict == "stale" and s.message == "stale: waiting for depth_of_cut"
 
@@ -203,9 +91,8 @@ def test_every_verdict_on_diagnostics(harness):
         s = harness.send(depth=depth)
         assert (s.verdict, s.level) == (verdict, level), (speed, depth, s)
         assert s.name == STABILITY and "\n" not in s.message
-        assert list(s.values) == ["verdict", "spindle_speed_rad_s", "depth_of_cut_m",
-                                  "limit_depth_m", "depth_margin", "instability_threshold_rad_s",
-                                  "threshold_margin", "recommended_spindle_speed_rad_s"]
+        from chatter_monitor.ros.monitor_node import EXTRA_KEYS
+        assert tuple(s.values) == DIAGNOSTIC_KEYS + EXTRA_KEYS
         assert s.number("instability_threshold_rad_s") == 1800.0
 
 
@@ -217,9 +104,9 @@ def test_values_and_side_topics(harness):
     assert s.number("limit_depth_m") == pytest.approx(0.85 * MM)
     assert s.number("depth_margin") == pytest.approx((0.85 - 1.2) / 0.85)
     assert s.number("threshold_margin") == pytest.approx(300 / 1800)
-    assert s.number("recommended_spindle_speed_rad_s") == 1200.0
+    assert s.number("recommended_spindle_speed_rad_s") == 1100.0      # centre of the pocket
     assert s.message.startswith("chatter: depth 1.20 mm is inside the unstable band 0.850-3.10 mm")
-    wait_for(lambda: harness.recommended and harness.recommended[-1] == 1200.0, what="recommended")
+    wait_for(lambda: harness.recommended and harness.recommended[-1] == 1100.0, what="recommended")
     wait_for(lambda: harness.margins and harness.margins[-1] == pytest.approx((0.85 - 1.2) / 0.85),
              what="stability margin")
     s = harness.send(speed=500.0, depth=0.3 * MM)
@@ -231,7 +118,7 @@ def test_values_and_side_topics(harness):
     (-500.0, 0.3 * MM, "spindle speed -500 rad/s is negative"),
     (500.0, -1 * MM, "depth of cut -1.00 mm is negative"),
     (500.0, -math.inf, "depth of cut -inf m"),
-    (1e308, 0.3 * MM, "outside the map's range"),
+    (1e308, 0.3 * MM, "above the map's highest speed"),
     (500.0, 1e9, "beyond the map's maximum depth"),
 ])
 def test_bad_inputs_are_invalid_input_and_the_node_survives(harness, speed, depth, fragment):
@@ -258,7 +145,7 @@ def test_warnings_on_transitions_only(harness):
     time.sleep(0.05)
     assert len(harness.warnings) == 3, harness.warnings
     near, chatter, above = harness.warnings
-    assert near.startswith("near limit: depth 0.900 mm") and "move to 1000 rad/s" in near
+    assert near.startswith("near limit: depth 0.900 mm") and "move to 1100 rad/s" in near
     assert chatter.startswith("chatter: depth 2.00 mm") and "reduce depth below" in chatter
     assert above.startswith("above threshold: spindle speed 1900 rad/s") and "reduce speed" in above
 
@@ -300,9 +187,9 @@ def test_stale_and_idle_heartbeat(harness_factory):
     assert 0.25 <= time.monotonic() - t0 < 1.0
     assert stale.level == 3 and "no spindle_speed for" in stale.message \
         and "no depth_of_cut for" in stale.message
-    n = len(h.stability)
-    wait_for(lambda: len(h.stability) >= n + 2, timeout=3.5, what="two idle heartbeats")
-    beats = h.stability[n:]
+    n = len(h.diagnostics)
+    wait_for(lambda: len(h.diagnostics) >= n + 2, timeout=3.5, what="two idle heartbeats")
+    beats = h.diagnostics[n:]
     assert all(b.verdict == "stale" for b in beats)
     assert (beats[1].stamp_ns - beats[0].stamp_ns) / 1e9 == pytest.approx(1.0, abs=0.3)
     assert h.send(speed=500.0).verdict == "stale"          # depth still old
@@ -422,7 +309,7 @@ def test_corrupt_map_file(context, tmp_path):
     from chatter_monitor.ros.monitor_node import MonitorNode
     bad = tmp_path / "map.json"
     bad.write_text('{"format": "chatter_monitor.stability_map", "version": 1}')
-    with pytest.raises(MapFileError, match="corrupt stability map"):
+    with pytest.raises(MapFileError, match="refused"):
         MonitorNode(context=context, parameter_overrides=[Parameter("stability_map", value=str(bad))])
 
 
@@ -492,7 +379,7 @@ def test_map_computed_from_cutter_config_and_cached(context, tmp_path, monkeypat
 def test_best_effort_publisher_is_reported(harness, context):
     from rclpy.qos import qos_profile_sensor_data
     sensor = harness.tester.create_publisher(Float64, "spindle_speed", qos_profile_sensor_data)
-    wait_for(lambda: "spindle_speed" in harness.monitor._qos_problems, what="incompatible QoS")
+    wait_for(lambda: "spindle_speed" in harness.monitor._problems, what="incompatible QoS")
     sensor.publish(Float64(data=500.0))
     harness.pub_depth.publish(Float64(data=0.3 * MM))
     st = wait_for(lambda: [s for s in harness.stability if "input_reliability:=best_effort"

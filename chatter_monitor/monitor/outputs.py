@@ -81,6 +81,9 @@ TOPICS: tuple[Topic, ...] = (
     Topic("warning", "~/warning", STRING, Qos(durability="transient_local")),
     Topic("stability_margin", "~/stability_margin", FLOAT64, Qos()),
     Topic("recommended_spindle_speed", "~/recommended_spindle_speed", FLOAT64, Qos()),
+    # the live node's stability status of EVERY evaluation (/diagnostics carries it at
+    # diagnostics_period_s and on every change of level or verdict)
+    Topic("status", "~/status", DIAGNOSTIC_ARRAY, Qos(depth=100)),
 )
 BY_ROLE: dict[str, Topic] = {t.role: t for t in TOPICS}
 INPUT_ROLES = ("spindle_speed", "depth_of_cut")
@@ -155,16 +158,22 @@ def status_array(*, level: int, name: str, message: str, hardware_id: str,
 
 
 def diagnostic_array(evaluation: Evaluation, *, name: str = STATUS_NAME, hardware_id: str,
-                     stamp_ns: int | None = None, frame_id: str = "") -> dict:
+                     stamp_ns: int | None = None, frame_id: str = "",
+                     extra_values: list[tuple[str, str]] | None = None) -> dict:
     """The stability status of ``evaluation``, exactly as the node publishes it.
 
     ``stamp_ns`` is the header stamp (default: ``evaluation.stamp_ns``); the
-    values follow :data:`DIAGNOSTIC_KEYS` and :func:`format_value`.
+    values follow :data:`DIAGNOSTIC_KEYS` and :func:`format_value`, then
+    ``extra_values`` (the live node's context: active tool, input pairing,
+    speed override).
     """
+    values = [(key, format_value(getattr(evaluation, key))) for key in DIAGNOSTIC_KEYS]
+    if extra_values:
+        values += list(extra_values)
     return status_array(
         level=evaluation.level, name=name, message=evaluation.message, hardware_id=hardware_id,
-        values=[(key, format_value(getattr(evaluation, key))) for key in DIAGNOSTIC_KEYS],
-        stamp_ns=evaluation.stamp_ns if stamp_ns is None else stamp_ns, frame_id=frame_id)
+        values=values, stamp_ns=evaluation.stamp_ns if stamp_ns is None else stamp_ns,
+        frame_id=frame_id)
 
 
 # --------------------------------------------------------------------------- fan-out
@@ -188,9 +197,12 @@ class Outputs:
     stale, waiting for input).
     """
 
-    def __init__(self, hardware_id: str = "cutter_bar", names: dict[str, str] | None = None):
+    def __init__(self, hardware_id: str = "cutter_bar", names: dict[str, str] | None = None, *,
+                 stability_name: str = STATUS_NAME, recording_name: str = RECORDING_STATUS_NAME):
         self.hardware_id = hardware_id
         self.names = {t.role: (names or {}).get(t.role) or resolve(t.name) for t in TOPICS}
+        self.stability_name = stability_name      # status names (the node: <fqn>: <task>)
+        self.recording_name = recording_name
         self.last_verdict = STALE_INPUT
 
     def qos_profiles(self) -> dict[str, Qos]:
@@ -201,18 +213,21 @@ class Outputs:
         """An input as received (in its topic's unit)."""
         return Output(self.names[role], FLOAT64, float64(value))
 
-    def stability_status(self, ev: Evaluation, stamp_ns: int | None = None) -> Output:
+    def stability_status(self, ev: Evaluation, stamp_ns: int | None = None,
+                         extra_values: list[tuple[str, str]] | None = None) -> Output:
         return Output(self.names["diagnostics"], DIAGNOSTIC_ARRAY,
-                      diagnostic_array(ev, hardware_id=self.hardware_id, stamp_ns=stamp_ns))
+                      diagnostic_array(ev, name=self.stability_name, hardware_id=self.hardware_id,
+                                       stamp_ns=stamp_ns, extra_values=extra_values))
 
-    def evaluation(self, ev: Evaluation) -> Step:
+    def evaluation(self, ev: Evaluation,
+                   extra_values: list[tuple[str, str]] | None = None) -> Step:
         """The stability status, ``~/stability_margin``, ``~/recommended_spindle_speed``
         and, on a change of verdict into WARN or ERROR, ``~/warning``."""
         changed = ev.verdict != self.last_verdict
         self.last_verdict = ev.verdict
         rec = ev.recommended_spindle_speed_rad_s
         n = self.names
-        out = [self.stability_status(ev),
+        out = [self.stability_status(ev, extra_values=extra_values),
                Output(n["stability_margin"], FLOAT64, float64(stability_margin(ev))),
                Output(n["recommended_spindle_speed"], FLOAT64,
                       float64(math.nan if rec is None else rec))]
@@ -225,7 +240,7 @@ class Outputs:
         """The ``chatter_monitor: recording`` status from ``Recorders.status()``
         (level, message, values)."""
         return Output(self.names["diagnostics"], DIAGNOSTIC_ARRAY, status_array(
-            level=status["level"], name=RECORDING_STATUS_NAME, message=status["message"],
+            level=status["level"], name=self.recording_name, message=status["message"],
             hardware_id=self.hardware_id, values=status["values"], stamp_ns=stamp_ns))
 
 

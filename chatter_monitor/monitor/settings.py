@@ -74,16 +74,16 @@ SETTINGS: tuple[Setting, ...] = (
             "relative to the working directory.", read_only=True),
     Setting("stability_map", "", "string",
             "Stability map file (JSON, .json.gz); computed from cutter_config and cached "
-            "here when missing or stale. Relative to base_dir. Read again by the "
-            "~/reload_map service.", read_only=True),
+            "here when missing or stale. Relative to base_dir. A change takes effect at the "
+            "~/reload_map service (which only loads: a map that needs computing is refused)."),
     Setting("cutter_config", "", "string",
             "Cutter configuration (YAML) the map must belong to; empty: use the map file "
-            "as it is. Relative to base_dir.", read_only=True),
+            "as it is. Relative to base_dir. A change takes effect at ~/reload_map."),
     Setting("tools_file", "", "string",
             "Tool library (YAML: tool number -> cutter_config and stability_map, see "
             "config/tools.yaml); empty: one map, no tool changes. Every map is loaded or "
             "computed at start-up (configure); the tool_number topic switches between them. "
-            "Relative to base_dir.", read_only=True),
+            "Relative to base_dir. A change takes effect at ~/reload_map."),
     Setting("speed_message_type", "float64", "string",
             "Message type of the spindle_speed topic: float64, float32, int32 (std_msgs) or "
             "joint_state (sensor_msgs/JointState: velocity of speed_joint_name, rad/s).",

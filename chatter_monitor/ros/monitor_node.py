@@ -1,68 +1,80 @@
 """The ``chatter_monitor`` node: an rclpy adapter over :class:`~chatter_monitor.monitor.evaluator.Evaluator`.
 
-Topics (relative names, remappable with ``--ros-args -r``)
------------------------------------------------------------
-in   ``spindle_speed``  std_msgs/Float64, ``speed_unit`` rad_s | rpm
-in   ``depth_of_cut``   std_msgs/Float64, ``depth_unit`` m | mm
-out  ``/diagnostics``   diagnostic_msgs/DiagnosticArray
-         status ``chatter_monitor: cutting stability`` on every input update and
-         at 1 Hz while idle (OK / WARN / ERROR / STALE, key-values in
-         :data:`~chatter_monitor.monitor.outputs.DIAGNOSTIC_KEYS`);
-         status ``chatter_monitor: recording`` at 1 Hz and on every change:
-         OK (recording, or recording off), ERROR when MCAP recording failed
-         (unwritable directory, full disk), WARN when the Rerun sink is
-         unhealthy (viewer unreachable).  Monitoring goes on either way.
-out  ``~/warning``      std_msgs/String: the verdict's message (with the
-         recommended action) on every change of verdict into a WARN or ERROR
-         verdict (e.g. stable -> near_limit, near_limit -> chatter).
-out  ``~/stability_margin``  std_msgs/Float64: min(depth_margin,
-         threshold_margin) -- the fractional distance to the nearest
-         instability, <= 0 inside a lobe or above the threshold; NaN for
-         stale or invalid input.
-out  ``~/recommended_spindle_speed``  std_msgs/Float64, rad/s; NaN when there
-         is no recommendation.
+Two node classes share everything here (:class:`MonitorCore`):
+:class:`MonitorNode` (a plain node: configured and active from construction)
+and :class:`~chatter_monitor.ros.lifecycle_node.ManagedMonitorNode` (a
+managed node: configure loads the maps, activate starts evaluating and
+publishing, deactivate stops publishing and keeps recording files open,
+cleanup and shutdown finalise them).
+
+Topics (relative names, remappable with ``--ros-args -r``; types and QoS in
+:data:`chatter_monitor.monitor.outputs.TOPICS`)
+----------------------------------------------------------------------------
+in   ``spindle_speed``    ``speed_message_type``: std_msgs/Float64 | Float32 | Int32
+                          (``speed_unit``) or sensor_msgs/JointState (velocity of
+                          ``speed_joint_name``, rad/s) -- :mod:`.input_types`
+in   ``depth_of_cut``     std_msgs/Float64, ``depth_unit``
+in   ``operating_point``  geometry_msgs/Vector3Stamped: x = speed (``speed_unit``),
+                          y = depth (``depth_unit``), sampled together (optional)
+in   ``spindle_speed_override``  std_msgs/Float64, fraction (1.0 = 100 %) that scales
+                          the commanded speed (optional; 1.0 until received)
+in   ``tool_number``      std_msgs/Int32 (MTConnect ToolNumber): selects the tool's map
+                          (only with ``tools_file``)
+out  ``/diagnostics``     diagnostic_msgs/DiagnosticArray, as diagnostic_updater does:
+                          every ``diagnostics_period_s`` (1 s) and at once on every
+                          change of level or verdict.  Statuses
+                          ``<node>: cutting stability`` and ``<node>: recording``,
+                          ``<node>`` the fully qualified node name without its leading
+                          '/' (:mod:`.naming`); ``hardware_id`` default: the same name.
+out  ``~/status``         the stability status of EVERY evaluation (per-input data)
+out  ``~/warning``        std_msgs/String on every change of verdict into WARN or ERROR
+out  ``~/stability_margin``, ``~/recommended_spindle_speed``  std_msgs/Float64 per evaluation
+srv  ``~/query_operating_point``, ``~/reload_map``  (:mod:`.services`)
+
+Every stability status carries, after the evaluation's keys: ``active_tool``
+(tool number or ``none``), ``speed_override``, ``input`` (``separate`` or
+``operating_point``), ``other_input_age_s`` -- for the two plain topics, how
+long before this evaluation the *other* input was received (0 for the
+combined input) -- and ``paired`` (``true`` when that age is within
+``pairing_window_s``).  A transition published on the two plain topics is
+first evaluated with the new value of one and the held value of the other;
+``paired: false`` says so, and ``operating_point`` avoids it.
+
+Time.  Stamps (statuses, recordings) come from the node's ROS clock, so with
+``use_sim_time:=true`` they follow ``/clock`` (``replay --clock``).  Input
+ages and the diagnostics period are measured on the ROS clock under sim time
+and on the steady clock otherwise; the timers run on the steady clock, so a
+node on sim time without a clock reports STALE ("no /clock") instead of
+falling silent, and so does one whose clock stopped for ``stale_timeout_s``.
 
 Unit conversion happens here, on receipt, and nowhere else; everything
 downstream (evaluator, diagnostics, recordings) is SI.  The MCAP records the
-inputs as received (in the topic's own unit) and every output as published.
+inputs as received and every output as published; the recorded
+``offered_qos_profiles`` of an input are those its publishers offer, as the
+ROS graph reports them (``get_publishers_info_by_topic``) at its first message.
 
 QoS (chosen on purpose)
 -----------------------
 Inputs: RELIABLE (parameter ``input_reliability``), VOLATILE, KEEP_LAST 1000.
-    Reliable, because these are low-rate, safety-relevant samples and a
-    best-effort reader loses the samples that race discovery (seen: the
-    first ``depth_of_cut`` of a replayed bag, so the monitor ran without a
-    depth); a reliable writer re-sends them once the reader has matched.
-    It matches default-QoS publishers, ``ros2 bag play`` and our replay.  A
-    reliable reader does not match a best-effort (SensorDataQoS) publisher:
-    the node sees that through the incompatible-QoS event, logs it and names
-    ``input_reliability:=best_effort`` in the STALE message.  The queue holds
-    one second of a 1 kHz stream while Python is held up (garbage
-    collection, an MCAP chunk being compressed, a busy machine): with 100 the
-    benchmark lost ~0.7 % of a 1 kHz stream on a loaded 2-CPU host, with 1000
-    none.  Every queued sample is still evaluated and recorded.  Old data is
-    never wanted, hence volatile.
-``/diagnostics``: RELIABLE, VOLATILE, KEEP_LAST 100 -- compatible with every
-    diagnostics consumer (the aggregator and ``ros2 topic echo`` use the
-    default reliable profile); the depth lets a reliable reader keep up with
-    one status per input at 1 kHz.
-``~/warning``: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10 -- warnings are rare
-    and must not be missed; an HMI that starts late still receives the last
-    ten (a transient-local publisher also serves volatile readers).
-``~/stability_margin``, ``~/recommended_spindle_speed``: RELIABLE, VOLATILE,
-    KEEP_LAST 10 (the default profile: compatible with any reader).
-The recorder stores these profiles as ``offered_qos_profiles`` (inputs as
-reliable, KEEP_LAST 1000: what a replay should offer, whatever
-``input_reliability`` is), so a replay republishes with them.
+    Reliable, because these are safety-relevant samples and a best-effort
+    reader loses the samples that race discovery; it matches default-QoS
+    publishers, ``ros2 bag play`` and our replay.  A reliable reader does not
+    match a best-effort (SensorDataQoS) publisher: the incompatible-QoS event
+    names ``input_reliability:=best_effort`` in the STALE message.  The queue
+    holds one second of a 1 kHz stream while Python is held up.  A publisher
+    of another message type on an input topic never matches either; the node
+    looks it up in the graph and names it (node and type) on the STALE status.
+    ``tool_number`` and ``spindle_speed_override`` are reliable, volatile, depth 10
+    (compatible with volatile and transient-local publishers).
+``/diagnostics``: RELIABLE, VOLATILE, KEEP_LAST 100 (the aggregator's profile).
+``~/status``: RELIABLE, VOLATILE, KEEP_LAST 100 (one status per input at 1 kHz).
+``~/warning``: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 10 (a late HMI still gets them).
+Margins: RELIABLE, VOLATILE, KEEP_LAST 10.
 
-MCAP chunks are 64 KiB (the recorder's default is 256 KiB): a chunk is
-compressed and written inside the input callback, so smaller chunks mean
-shorter stalls (~1 ms instead of several) and less data at risk after a
-SIGKILL, for a slightly lower compression ratio.
-
-Threads: every callback runs in the node's default (mutually exclusive)
-callback group, so the evaluator's hysteresis state needs no lock.  No
-callback raises: an unexpected exception is logged (throttled), counted on
+MCAP chunks are 64 KiB: a chunk is compressed inside the input callback, so
+smaller chunks mean shorter stalls.  Threads: every callback runs in the
+node's default (mutually exclusive) callback group, so no state needs a lock.
+No callback raises: an unexpected exception is logged (throttled), counted on
 the recording status and the node goes on.
 """
 
@@ -74,30 +86,38 @@ import time
 from typing import Any, Callable
 
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from std_msgs.msg import Float64
 
+from chatter_monitor.core.errors import ChatterMonitorError, ConfigError
 from chatter_monitor.monitor import mapcache
 from chatter_monitor.monitor import outputs as O
-from chatter_monitor.core.errors import ConfigError
-from chatter_monitor.monitor.evaluation import ERROR, STALE, WARN, Evaluation, stability_margin
+from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
+                                                stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
+from chatter_monitor.ros import input_types as IT
+from chatter_monitor.ros import msgdefs, naming
 from chatter_monitor.ros import params as P
+from chatter_monitor.ros import paths
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
 from chatter_monitor.ros.recorders import Recorders
 
 NODE_NAME = "chatter_monitor"
-STABILITY_STATUS = O.STATUS_NAME                  # "chatter_monitor: cutting stability"
-RECORDING_STATUS = O.RECORDING_STATUS_NAME        # "chatter_monitor: recording"
-HEARTBEAT_PERIOD_S = 1.0                          # idle diagnostics rate (1 Hz)
-HOUSEKEEPING_PERIOD_S = 0.05                      # stale check, Rerun flush (20 Hz)
+STABILITY_STATUS = O.STATUS_NAME                  # name of a node /chatter_monitor
+RECORDING_STATUS = O.RECORDING_STATUS_NAME
+HOUSEKEEPING_PERIOD_S = 0.05                      # stale check, diagnostics period, flush (20 Hz)
+GRAPH_CHECK_PERIOD_S = 1.0                        # wrong-type publishers on the inputs
 MCAP_CHUNK_BYTES = 64 * 1024                      # see the module docstring
+EXTRA_KEYS = ("active_tool", "speed_override", "input", "other_input_age_s", "paired")
+OPERATING_POINT, TOOL_NUMBER, OVERRIDE = "operating_point", "tool_number", "spindle_speed_override"
+_STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
 
 def input_qos(reliability: str = "reliable") -> QoSProfile:
     """QoS of the two input subscriptions (see the module docstring)."""
@@ -109,96 +129,42 @@ INPUT_QOS = input_qos()
 DIAGNOSTICS_QOS = qos_profile(O.BY_ROLE["diagnostics"].qos)
 WARNING_QOS = qos_profile(O.BY_ROLE["warning"].qos)
 VALUE_QOS = qos_profile(O.BY_ROLE["stability_margin"].qos)
+STATE_QOS = qos_profile(O.Qos(depth=10))          # tool_number, spindle_speed_override
 
 
-class MonitorNode(Node):
-    """Evaluates every spindle-speed / depth-of-cut update against the stability map.
+def invalid(why: str, stamp_ns: int, threshold: float | None) -> Evaluation:
+    """An ``invalid_input`` evaluation for a reason the evaluator does not see
+    (unknown tool, unusable override or JointState)."""
+    return Evaluation(verdict=INVALID_INPUT, level=ERROR, message=f"invalid input: {why}",
+                      spindle_speed_rad_s=None, depth_of_cut_m=None, limit_depth_m=None,
+                      depth_margin=None, instability_threshold_rad_s=threshold,
+                      threshold_margin=None, recommended_spindle_speed_rad_s=None,
+                      stamp_ns=int(stamp_ns))
 
-    ``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``parameter_overrides``,
-    ``context``, ``cli_args``).  Construction raises
-    :class:`~chatter_monitor.core.errors.ConfigError` for an invalid parameter and
-    :class:`~chatter_monitor.core.errors.MapFileError` when there is no usable map.
+
+class MonitorCore:
+    """The monitor's behaviour, for a :class:`rclpy.node.Node` or a lifecycle node.
+
+    Call :meth:`_declare` in the constructor, then :meth:`_configure`,
+    :meth:`_activate`, :meth:`_deactivate` and :meth:`_cleanup` as the node's
+    life goes.  Nothing is published before :meth:`_activate`.
     """
 
-    def __init__(self, *, progress: Callable[[float, str], None] | None = None, **node_kwargs):
-        super().__init__(NODE_NAME, **node_kwargs)
-        self.recorders: Recorders | None = None
-        try:
-            self._setup(progress)
-        except BaseException:
-            try:                       # no half-built node left in the context
-                self.close(quiet=True)
-                super().destroy_node()
-            except Exception:
-                pass
-            raise
+    recorders: Recorders | None = None
+    active = False
+    configured = False
 
-    def _setup(self, progress) -> None:
+    # ================================================================ parameters
+    def _declare(self) -> None:
         self._log = self.get_logger()
-        self.settings = self._declare_parameters()
-
-        self.stability_map = mapcache.load_or_compute(
-            self.settings["stability_map"] or None, self.settings["cutter_config"] or None,
-            progress=progress or self._log_progress, log=self._log.info)
-        m = self.stability_map
-        self._log.info(
-            f"stability map: {m.speeds.size} speeds {m.speed_range[0]:.0f}-{m.speed_range[1]:.0f} rad/s, "
-            f"depth up to {m.depth_max * 1e3:.2f} mm, system threshold "
-            + (f"{m.system_threshold:.0f} rad/s" if m.system_threshold else "none"))
-        self.evaluator = self._make_evaluator(self.settings)
-        self._speed_factor = P.SPEED_UNITS[self.settings["speed_unit"]]
-        self._depth_factor = P.DEPTH_UNITS[self.settings["depth_unit"]]
-        self._hardware_id = self.settings["hardware_id"]
-        self.inputs = InputState(self.settings["stale_timeout_s"])   # monotonic receipt times
-
-        # ---- state (touched only from this node's callbacks: one callback group)
-        self._last_stability_pub_ns = 0          # monotonic
-        self.evaluation: Evaluation = self.evaluator.stale(
-            self._stamp_ns(), detail="waiting for spindle_speed and depth_of_cut")
         self.callback_errors = 0
         self.input_count = 0
         self.warning_count = 0
-        self._recording_signature: tuple | None = None
-
-        # ---- publishers and subscriptions (names, types, QoS: monitor.outputs.TOPICS)
-        self.output_publishers = OutputPublishers(self)
-        qos_in = input_qos(self.settings["input_reliability"])
-        self._qos_problems: dict[str, str] = {}
-        self._sub_speed = self.create_subscription(
-            Float64, "spindle_speed", self._on_speed, qos_in,
-            event_callbacks=self._input_events("spindle_speed"))
-        self._sub_depth = self.create_subscription(
-            Float64, "depth_of_cut", self._on_depth, qos_in,
-            event_callbacks=self._input_events("depth_of_cut"))
-        self.outputs = O.Outputs(self._hardware_id, names={
-            **self.output_publishers.names, SPEED: self._sub_speed.topic_name,
-            DEPTH: self._sub_depth.topic_name})
-
-        # ---- recorders (never fatal after start-up: failures are reported on /diagnostics)
-        self.recorders = Recorders(
-            self.settings, self.stability_map, chunk_size=MCAP_CHUNK_BYTES, say=self._say,
-            qos_profiles={topic: qos_profile_yaml(**q.as_dict())
-                          for topic, q in self.outputs.qos_profiles().items()})
-        self._record = self.recorders.record
-
-        # ---- parameter callbacks (after the declarations: start-up is validated above)
+        self.settings = self._declare_parameters()
         self.add_pre_set_parameters_callback(self._pre_set_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
-        # ---- timers
-        self._housekeeping = self.create_timer(HOUSEKEEPING_PERIOD_S, self._on_housekeeping)
-        self._heartbeat = self.create_timer(HEARTBEAT_PERIOD_S, self._on_heartbeat)
-        self._publish_stability(self.evaluation)
-        self._publish_recording_status()
-        self._log.info(
-            f"monitoring {self.outputs.names[SPEED]} [{self.settings['speed_unit']}] and "
-            f"{self.outputs.names[DEPTH]} [{self.settings['depth_unit']}]; warn_margin "
-            f"{self.settings['warn_margin']:g}, threshold_warn_fraction "
-            f"{self.settings['threshold_warn_fraction']:g}, stale after "
-            f"{self.settings['stale_timeout_s']:g} s")
-
-    # ================================================================ parameters
     def _declare_parameters(self) -> dict[str, Any]:
         overrides = getattr(self, "_parameter_overrides", {}) or {}
         values = {}
@@ -226,16 +192,13 @@ class MonitorNode(Node):
         for name in sorted(set(overrides) - known):
             self.get_logger().warning(f"unknown parameter {name!r} ignored "
                                       f"(known: {', '.join(s.name for s in P.PARAMETERS)})")
-        return P.validate_all(values)
-
-    @staticmethod
-    def _make_evaluator_for(stability_map, settings) -> Evaluator:
-        return Evaluator(stability_map, warn_margin=settings["warn_margin"],
-                         threshold_warn_fraction=settings["threshold_warn_fraction"],
-                         hysteresis=settings["hysteresis"])
-
-    def _make_evaluator(self, settings) -> Evaluator:
-        return self._make_evaluator_for(self.stability_map, settings)
+        values = dict(values)
+        if not values.get("tools_file"):
+            return P.validate_all(values)
+        # with a tool library the single map is optional
+        checked = P.validate_all({**values, "stability_map": values["stability_map"] or "-"})
+        checked["stability_map"] = values["stability_map"]
+        return checked
 
     def _pre_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
         """Integers for floating-point parameters become floats (``ros2 param set ... 2``)."""
@@ -250,11 +213,9 @@ class MonitorNode(Node):
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
         """Validate a run-time change; reject it with the reason."""
         try:
-            new = dict(self.settings)
             for p in parameters:
-                if p.name not in P.BY_NAME:
-                    continue          # use_sim_time etc.: rclpy's business
-                new[p.name] = P.validate_value(p.name, p.value)
+                if p.name in P.BY_NAME:
+                    P.validate_value(p.name, p.value)
         except ConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         except Exception as exc:  # never let a bad value crash the parameter service
@@ -262,30 +223,207 @@ class MonitorNode(Node):
         return SetParametersResult(successful=True)
 
     def _post_set_parameters(self, parameters: list[Parameter]) -> None:
-        """Apply an accepted change (hysteresis state restarts with a new evaluator)."""
+        """Apply an accepted change (hysteresis state restarts with new evaluators)."""
         try:
             changed = {p.name: P.validate_value(p.name, p.value)
                        for p in parameters if p.name in P.BY_NAME}
             if not changed:
                 return
             self.settings.update(changed)
-            if {"warn_margin", "threshold_warn_fraction", "hysteresis"} & set(changed):
-                self.evaluator = self._make_evaluator(self.settings)
-            self._hardware_id = self.outputs.hardware_id = self.settings["hardware_id"]
-            self.inputs.set_timeout(self.settings["stale_timeout_s"])
+            if self.configured:
+                if {"warn_margin", "threshold_warn_fraction", "hysteresis"} & set(changed):
+                    self._evaluators = {k: self._make_evaluator(m) for k, m in self._maps.items()}
+                    self._select_evaluator()
+                self._apply_settings()
             self._log.info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changed.items()))
         except Exception as exc:  # pragma: no cover - validated in _on_set_parameters
             self._callback_failed("parameter update", exc)
 
-    def _log_verdict(self, ev: Evaluation) -> None:
-        # (rclpy fixes the severity per call site: one call per severity)
-        if ev.level == ERROR:
-            self._log.error(ev.message)
-        elif ev.level == WARN:
-            self._log.warning(ev.message)
-        else:
-            self._log.info(ev.message)
+    def _apply_settings(self) -> None:
+        s = self.settings
+        self._hardware_id = s["hardware_id"] or naming.default_hardware_id(self._fqn)
+        self.outputs.hardware_id = self._hardware_id
+        self.inputs.set_timeout(s["stale_timeout_s"])
+        self._period_ns = int(s["diagnostics_period_s"] * 1e9)
+        self._pairing_ns = int(s["pairing_window_s"] * 1e9)
 
+    def _make_evaluator(self, stability_map) -> Evaluator:
+        s = self.settings
+        return Evaluator(stability_map, warn_margin=s["warn_margin"],
+                         threshold_warn_fraction=s["threshold_warn_fraction"],
+                         hysteresis=s["hysteresis"])
+
+    # ================================================================ maps
+    def load_maps(self, progress=None, *, compute: bool = True) -> tuple[dict, Any]:
+        """The maps the current parameters name: ({tool or None: map}, tool library or None).
+        Raises ConfigError / MapFileError; with ``compute=False`` a map that is not current
+        is an error instead of being computed (the reload service)."""
+        s = self.settings
+        base = paths.base_directory(s["base_dir"])
+        if s["tools_file"]:
+            from chatter_monitor.monitor.tools import _is_current, load_library, load_maps
+            library = load_library(paths.resolve(s["tools_file"], base))
+            if not compute:
+                stale = [t.label() for t in library.tools.values() if not _is_current(t)]
+                if stale:
+                    raise ConfigError(f"tools_file: the maps of {', '.join(stale)} are not "
+                                      f"current; compute them first (chatter-monitor lobes "
+                                      f"--tools {library.path})")
+            return load_maps(library, log=self._log.info), library
+        map_path = paths.resolve(s["stability_map"], base)
+        config_path = paths.resolve(s["cutter_config"], base)
+        if not compute:
+            from chatter_monitor.monitor.tools import Tool, _is_current
+            if not _is_current(Tool(-1, config_path, map_path)):
+                raise ConfigError(f"stability_map: {map_path or '(none)'} is missing or not "
+                                  f"current for {config_path or 'its configuration'}; compute it "
+                                  f"first (chatter-monitor lobes)")
+        smap = mapcache.load_or_compute(map_path or None, config_path or None,
+                                        progress=progress or self._log_progress, log=self._log.info)
+        return {None: smap}, None
+
+    def _install_maps(self, maps: dict, library) -> None:
+        """Make these maps the node's (evaluators built now: a tool change is a lookup)."""
+        previous = getattr(self, "active_tool", None)
+        self._maps = maps
+        self._library = library
+        self._evaluators = {k: self._make_evaluator(m) for k, m in maps.items()}
+        self._tool_error = None
+        self.active_tool = None if library is None else (
+            library.default_tool if previous is None else previous)
+        self._select_evaluator()
+        if library is not None and self.active_tool is not None:
+            self.switch_tool(self.active_tool)      # a tool no longer listed: invalid_input
+        for key, m in maps.items():
+            self._log.info(
+                (f"tool {key}: " if key is not None else "") +
+                f"stability map: {m.speeds.size} speeds {m.speed_range[0]:.0f}-"
+                f"{m.speed_range[1]:.0f} rad/s, depth up to {m.depth_max * 1e3:.2f} mm, system "
+                f"threshold " + (f"{m.system_threshold:.0f} rad/s" if m.system_threshold else "none"))
+
+    def _select_evaluator(self) -> None:
+        key = self.active_tool if self._library is not None else None
+        self.evaluator = self._evaluators.get(key) or next(iter(self._evaluators.values()))
+        self.stability_map = self._maps.get(key) or next(iter(self._maps.values()))
+
+    # ================================================================ configure
+    def _configure(self, progress=None) -> None:
+        """Load the maps, create subscriptions, publishers, services, timers and recorders.
+        Nothing is published yet."""
+        self._fqn = self.get_fully_qualified_name()
+        maps, library = self.load_maps(progress)
+        self.active_tool = None
+        self._install_maps(maps, library)
+        s = self.settings
+        self._speed_type = IT.SPEED_TYPES[s["speed_message_type"]]
+        self._speed_value = IT.speed_extractor(self._speed_type, s["speed_joint_name"])
+        self._speed_factor = 1.0 if self._speed_type.si else P.SPEED_UNITS[s["speed_unit"]]
+        self._op_speed_factor = P.SPEED_UNITS[s["speed_unit"]]
+        self._depth_factor = P.DEPTH_UNITS[s["depth_unit"]]
+        self.inputs = InputState(s["stale_timeout_s"])
+        self._override = 1.0
+        self._override_error: str | None = None
+        self._input_error: str | None = None
+        self._source = "separate"
+        self._problems: dict[str, str] = {}          # per input: incompatible QoS
+        self._type_problems: dict[str, str] = {}     # per input: publishers of another type
+        self._offered_recorded: set[str] = set()
+        self._last_extras: list[tuple[str, str]] = []
+        self._last_diag = (None, None)               # (level, verdict) last on /diagnostics
+        self._last_diag_ns = None                    # its time (see _age_now_ns)
+        self._last_diag_steady_ns = 0
+        self._clock_last = (None, 0)                 # (ROS time, steady time it was seen)
+        self._recording_signature: tuple | None = None
+        self._next_graph_check_ns = 0
+
+        # ---- publishers and subscriptions (names, types, QoS: monitor.outputs.TOPICS)
+        self.output_publishers = OutputPublishers(self)
+        qos_in = input_qos(s["input_reliability"])
+        self._subs = []
+
+        def sub(msg_class, topic, callback, qos, name):
+            handle = self.create_subscription(msg_class, topic, callback, qos,
+                                              event_callbacks=self._input_events(name))
+            self._subs.append(handle)
+            return handle
+        self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed", self._on_speed,
+                              qos_in, SPEED)
+        self._sub_depth = sub(IT.Float64, "depth_of_cut", self._on_depth, qos_in, DEPTH)
+        self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, self._on_operating_point,
+                           qos_in, OPERATING_POINT)
+        self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
+        self._sub_tool = (sub(IT.Int32, TOOL_NUMBER, self._on_tool, STATE_QOS, TOOL_NUMBER)
+                          if library is not None else None)
+        self._input_topics = {SPEED: (self._sub_speed.topic_name, self._speed_type.type_name),
+                              DEPTH: (self._sub_depth.topic_name, O.FLOAT64),
+                              OPERATING_POINT: (self._sub_op.topic_name, IT.OPERATING_POINT_TYPE),
+                              OVERRIDE: (self._sub_override.topic_name, IT.OVERRIDE_TYPE)}
+        if self._sub_tool is not None:
+            self._input_topics[TOOL_NUMBER] = (self._sub_tool.topic_name, IT.TOOL_NUMBER_TYPE)
+        self.outputs = O.Outputs(
+            "", names={**self.output_publishers.names, SPEED: self._sub_speed.topic_name,
+                       DEPTH: self._sub_depth.topic_name},
+            stability_name=naming.status_name(self._fqn, naming.STABILITY_TASK),
+            recording_name=naming.status_name(self._fqn, naming.RECORDING_TASK))
+        self._diag_topic = self.outputs.names["diagnostics"]
+        self._status_topic = self.outputs.names["status"]
+        self._apply_settings()
+
+        # ---- recorders (never fatal after start-up: failures are reported on /diagnostics)
+        qos = {topic: qos_profile_yaml(**q.as_dict()) for topic, q in self.outputs.qos_profiles().items()}
+        for topic, _ in self._input_topics.values():
+            qos.setdefault(topic, qos_profile_yaml(**O.INPUT_QOS.as_dict()))
+        self.recorders = Recorders(s, self.stability_map, chunk_size=MCAP_CHUNK_BYTES,
+                                   say=self._say, qos_profiles=qos)
+        for _, type_name in self._input_topics.values():
+            msgdefs.register(self.recorders.mcap, type_name)
+        self._record = self.recorders.record
+
+        from chatter_monitor.ros.services import MonitorServices
+        self.monitor_services = MonitorServices(self)
+        self._housekeeping = self.create_timer(HOUSEKEEPING_PERIOD_S, self._on_housekeeping,
+                                               clock=_STEADY)
+        self.evaluation = self.evaluator.stale(self._stamp_ns(), detail=self._waiting_text())
+        self.configured = True
+        self._log.info(
+            f"monitoring {self._sub_speed.topic_name} [{self._speed_type.type_name}, "
+            f"{'rad/s' if self._speed_type.si else s['speed_unit']}] and "
+            f"{self._sub_depth.topic_name} [{s['depth_unit']}] (or {self._sub_op.topic_name}); "
+            f"/diagnostics every {s['diagnostics_period_s']:g} s and on change; stale after "
+            f"{s['stale_timeout_s']:g} s" + (f"; tools {', '.join(map(str, sorted(maps)))}, "
+                                            f"active {self.active_tool}" if library else ""))
+
+    def _activate(self) -> None:
+        self.active = True
+        self.evaluation = self._evaluate_now(None)
+        self._emit(self.evaluation, force_diagnostics=True)
+        self._publish_recording_status()
+
+    def _deactivate(self) -> None:
+        self.active = False
+
+    def _cleanup(self) -> None:
+        """Finalise the recordings and remove every entity created by :meth:`_configure`."""
+        self.active = False
+        self.close()
+        if not self.configured:
+            return
+        self.configured = False
+        for handle in getattr(self, "_subs", []):
+            self.destroy_subscription(handle)
+        self._subs = []
+        if getattr(self, "_housekeeping", None) is not None:
+            self.destroy_timer(self._housekeeping)
+            self._housekeeping = None
+        if getattr(self, "monitor_services", None) is not None:
+            self.monitor_services.destroy()
+            self.monitor_services = None
+        if getattr(self, "output_publishers", None) is not None:
+            for pub in self.output_publishers.by_role.values():
+                self.destroy_publisher(pub)
+            self.output_publishers = None
+
+    # ================================================================ shutdown
     def _say(self, text: str, level: str = "info") -> None:
         """Log, also after the context is shut down (then rosout is gone: stderr only)."""
         if not self.context.ok():
@@ -298,17 +436,43 @@ class MonitorNode(Node):
             self._log.info(text)
 
     def close(self, quiet: bool = False) -> None:
-        """Finalise the recordings (idempotent); call before destroying the node."""
-        if not getattr(self, "_closed", False) and not quiet:
+        """Finalise the recordings (idempotent; MCAP footer and metadata.yaml)."""
+        if self.recorders is not None and not getattr(self, "_closed", False):
             self._closed = True
-            self._say(f"stopping: {self.input_count} inputs received, {self.warning_count} "
-                      f"warnings published, {self.callback_errors} callback errors")
+            if not quiet:
+                self._say(f"stopping: {self.input_count} inputs received, {self.warning_count} "
+                          f"warnings published, {self.callback_errors} callback errors")
         if self.recorders is not None:
             self.recorders.close()
 
-    def destroy_node(self):
-        self.close()
-        return super().destroy_node()
+    # ================================================================ time
+    def _stamp_ns(self) -> int:
+        """ROS time (sim time under use_sim_time): stamps of statuses and recordings."""
+        return self.get_clock().now().nanoseconds
+
+    def _sim(self) -> bool:
+        return bool(getattr(self.get_clock(), "ros_time_is_active", False))
+
+    def _age_now_ns(self) -> int:
+        """The clock input ages and the diagnostics period are measured on."""
+        return self._stamp_ns() if self._sim() else time.monotonic_ns()
+
+    def _clock_problem(self) -> str | None:
+        """Under sim time: why the ROS clock cannot be trusted (none yet, or stopped)."""
+        if not self._sim():
+            return None
+        now = self._stamp_ns()
+        steady = time.monotonic_ns()
+        last, since = self._clock_last
+        if now != last:
+            self._clock_last = (now, steady)
+            since = steady
+        if now == 0:
+            return "use_sim_time is true but no /clock has been received"
+        stopped_s = (steady - since) / 1e9
+        if stopped_s > self.settings["stale_timeout_s"]:
+            return f"use_sim_time is true and /clock has not advanced for {stopped_s:.1f} s"
+        return None
 
     # ================================================================ callbacks
     def _input_events(self, name: str) -> SubscriptionEventCallbacks:
@@ -321,88 +485,275 @@ class MonitorNode(Node):
                         and ours == "reliable" else "check the publisher's QoS")
                 text = (f"a publisher on {name} offers QoS incompatible with ours "
                         f"({policy}; input_reliability {ours}): {hint}")
-                if self._qos_problems.get(name) != text:
-                    self._qos_problems[name] = text
+                if self._problems.get(name) != text:
+                    self._problems[name] = text
                     self._log.warning(text)
             except Exception as exc:
                 self._callback_failed(f"{name} QoS event", exc)
         return SubscriptionEventCallbacks(incompatible_qos=incompatible)
 
-    def _on_speed(self, msg: Float64) -> None:
+    def _received(self, name: str, msg, type_name: str, record_value: dict | None = None) -> int:
+        """Book-keeping of one input message: count, offered QoS, recording. Its stamp."""
+        stamp = self._stamp_ns()
+        self.input_count += 1
+        topic = self._input_topics[name][0]
+        if topic not in self._offered_recorded:
+            self._offered_recorded.add(topic)
+            offered = IT.offered_qos_yaml(self, topic, type_name)
+            if offered:
+                self.recorders.set_offered_qos(topic, offered)
+        self._record(topic, type_name, msg if record_value is None else record_value, stamp)
+        return stamp
+
+    def _on_speed(self, msg) -> None:
+        if not self.active:
+            return
         try:
-            self.inputs.update(SPEED, msg.data, time.monotonic_ns())
-            self._on_input(SPEED, msg)
+            raw = msg.data if self._speed_type.key == "float64" else None
+            stamp = self._received(SPEED, msg, self._speed_type.type_name,
+                                   {"data": raw} if raw is not None else None)
+            try:
+                value = self._speed_value(msg)
+                self._input_error = None
+            except IT.InputError as exc:
+                value, self._input_error = float("nan"), str(exc)
+            self.inputs.update(SPEED, value, self._age_now_ns())
+            self._source = "separate"
+            self._emit(self._evaluate_now(SPEED, stamp))
         except Exception as exc:
             self._callback_failed("spindle_speed", exc)
 
-    def _on_depth(self, msg: Float64) -> None:
+    def _on_depth(self, msg) -> None:
+        if not self.active:
+            return
         try:
-            self.inputs.update(DEPTH, msg.data, time.monotonic_ns())
-            self._on_input(DEPTH, msg)
+            stamp = self._received(DEPTH, msg, O.FLOAT64, {"data": msg.data})
+            self.inputs.update(DEPTH, msg.data, self._age_now_ns())
+            self._source = "separate"
+            self._emit(self._evaluate_now(DEPTH, stamp))
         except Exception as exc:
             self._callback_failed("depth_of_cut", exc)
 
-    def _on_input(self, role: str, msg: Float64) -> None:
-        stamp = self._stamp_ns()
-        self.input_count += 1
-        ev = self._evaluate_now(stamp, time.monotonic_ns())
-        self._emit(ev)
-        self._record(*self.outputs.input(role, msg.data), stamp)
+    def _on_operating_point(self, msg) -> None:
+        if not self.active:
+            return
+        try:
+            stamp = self._received(OPERATING_POINT, msg, IT.OPERATING_POINT_TYPE)
+            now = self._age_now_ns()
+            # x in speed_unit even when spindle_speed is a JointState (documented)
+            speed = msg.vector.x * self._op_speed_factor / self._speed_factor
+            self.inputs.update(SPEED, speed, now)
+            self.inputs.update(DEPTH, msg.vector.y, now)
+            self._input_error = None
+            self._source = "operating_point"
+            self._emit(self._evaluate_now(OPERATING_POINT, stamp))
+        except Exception as exc:
+            self._callback_failed("operating_point", exc)
 
-    def _evaluate_now(self, stamp_ns: int, now_mono_ns: int) -> Evaluation:
-        why = self._staleness(now_mono_ns)
+    def _on_override(self, msg) -> None:
+        if not self.active:
+            return
+        try:
+            stamp = self._received(OVERRIDE, msg, IT.OVERRIDE_TYPE, {"data": msg.data})
+            self._override = float(msg.data)
+            self._override_error = IT.override_fraction(self._override)
+            if self.inputs.complete:
+                self._emit(self._evaluate_now(OVERRIDE, stamp))
+        except Exception as exc:
+            self._callback_failed("spindle_speed_override", exc)
+
+    def _on_tool(self, msg) -> None:
+        """Tool change: a dictionary lookup (evaluators are built at configure)."""
+        if not self.active:
+            return
+        try:
+            stamp = self._received(TOOL_NUMBER, msg, IT.TOOL_NUMBER_TYPE)
+            self.switch_tool(int(msg.data))
+            self._emit(self._evaluate_now(TOOL_NUMBER, stamp))
+        except Exception as exc:
+            self._callback_failed("tool_number", exc)
+
+    def switch_tool(self, number: int) -> None:
+        """Make ``number`` the active tool (unknown: invalid_input until a known one comes)."""
+        if number in self._evaluators:
+            if self.evaluator is not self._evaluators[number]:
+                self.evaluator = self._evaluators[number]
+                self.stability_map = self._maps[number]
+                self.evaluator.reset()
+            self.active_tool = number
+            self._tool_error = None
+        else:
+            self.active_tool = number
+            self._tool_error = (f"tool {number} is not in the tool library "
+                                f"{self._library.path} (tools: "
+                                f"{', '.join(map(str, sorted(self._evaluators)))})")
+
+    # ================================================================ evaluation
+    def _waiting_text(self) -> str:
+        return "waiting for spindle_speed and depth_of_cut (or operating_point)"
+
+    def _stale_reason(self, now_age_ns: int) -> str | None:
+        clock = self._clock_problem()
+        problems = {**self._problems, **self._type_problems}
+        why = self.inputs.staleness(now_age_ns, problems)
+        if why is not None and not self.inputs.complete and OPERATING_POINT in problems:
+            why += "; " + problems[OPERATING_POINT]
+        if why is not None and why.startswith("waiting for spindle_speed and depth_of_cut"):
+            why = why.replace("waiting for spindle_speed and depth_of_cut", self._waiting_text(), 1)
+        if self._library is not None and self.active_tool is None:
+            tool = f"waiting for {TOOL_NUMBER} (the tool library has no default_tool)"
+            why = tool if why is None else f"{why}; {tool}"
+        if clock is not None:
+            why = clock if why is None else f"{clock}; {why}"
+        return why
+
+    def _evaluate_now(self, trigger: str | None, stamp_ns: int | None = None) -> Evaluation:
+        stamp = self._stamp_ns() if stamp_ns is None else stamp_ns
+        now = self._age_now_ns()
+        self._last_extras = self._extras(trigger, now)
+        why = self._stale_reason(now)
+        threshold = self.evaluator.threshold
         if why is not None:
-            return self.evaluator.stale(stamp_ns, detail=why)
+            return self.evaluator.stale(stamp, detail=why)
+        if self._tool_error is not None:
+            return invalid(self._tool_error, stamp, None)
+        if self._input_error is not None:
+            return invalid(self._input_error, stamp, threshold)
+        if self._override_error is not None:
+            return invalid(self._override_error, stamp, threshold)
         v = self.inputs.values
-        return self.evaluator.evaluate(v[SPEED] * self._speed_factor,
-                                       v[DEPTH] * self._depth_factor, stamp_ns)
+        return self.evaluator.evaluate(v[SPEED] * self._speed_factor * self._override,
+                                       v[DEPTH] * self._depth_factor, stamp)
 
-    def _staleness(self, now_mono_ns: int) -> str | None:
-        """Why the inputs are stale (missing or older than stale_timeout_s), or None."""
-        return self.inputs.staleness(now_mono_ns, self._qos_problems)
+    def _extras(self, trigger: str | None, now_ns: int) -> list[tuple[str, str]]:
+        seen = self.inputs.seen_ns
+        if self._source == "operating_point" or trigger == OPERATING_POINT:
+            age = 0.0
+        elif None in seen.values():
+            age = None
+        elif trigger == SPEED:
+            age = (now_ns - seen[DEPTH]) / 1e9
+        elif trigger == DEPTH:
+            age = (now_ns - seen[SPEED]) / 1e9
+        else:
+            age = abs(seen[SPEED] - seen[DEPTH]) / 1e9
+        paired = "none" if age is None else ("true" if age * 1e9 <= self._pairing_ns else "false")
+        return [("active_tool", "none" if self.active_tool is None else str(self.active_tool)),
+                ("speed_override", O.format_value(self._override)),
+                ("input", self._source),
+                ("other_input_age_s", O.format_value(age)),
+                ("paired", paired)]
 
-    def _emit(self, ev: Evaluation) -> None:
-        """Publish, then record, every output of one evaluation (monitor.outputs)."""
+    def _emit(self, ev: Evaluation, *, force_diagnostics: bool = False) -> None:
+        """Publish, then record, every output of one evaluation (monitor.outputs);
+        the stability status goes to ~/status always and to /diagnostics when due."""
+        if not self.active:
+            return
         self.evaluation = ev
-        step = self.outputs.evaluation(ev)
+        step = self.outputs.evaluation(ev, self._last_extras)
+        publish = self.output_publishers.publish
+        diag = None
         for out in step.messages:
-            self.output_publishers.publish(out)
-        self._last_stability_pub_ns = time.monotonic_ns()
+            if out.topic == self._diag_topic:
+                diag = out
+                out = O.Output(self._status_topic, out.type_name, out.message)
+                publish(out)
+                if force_diagnostics or self._diagnostics_due(ev):
+                    publish(diag)
+                    self._diagnostics_published(ev)
+                else:
+                    diag = None
+                step_status = out
+            else:
+                publish(out)
         if step.changed:
             self._log_verdict(ev)
         if step.warning is not None:
             self.warning_count += 1
+        record = self._record
         for out in step.messages:      # recordings, after everything is on the wire
-            self._record(*out, ev.stamp_ns)
+            record(*(step_status if out.topic == self._diag_topic else out), ev.stamp_ns)
+        if diag is not None:
+            record(*diag, ev.stamp_ns)
         self.recorders.log_evaluation(ev, ev.stamp_ns)
         if step.warning is not None:
             self.recorders.log_warning(step.warning, ev.stamp_ns, ev.level)
 
+    def _diagnostics_due(self, ev: Evaluation) -> bool:
+        if (ev.level, ev.verdict) != self._last_diag:
+            return True
+        return self._period_elapsed()
+
+    def _period_elapsed(self) -> bool:
+        if self._last_diag_ns is None:
+            return True
+        if self._age_now_ns() - self._last_diag_ns >= self._period_ns:
+            return True
+        # sim time that does not advance: keep the steady heartbeat (the status says STALE)
+        return self._sim() and time.monotonic_ns() - self._last_diag_steady_ns >= self._period_ns \
+            and self._clock_problem() is not None
+
+    def _diagnostics_published(self, ev: Evaluation) -> None:
+        self._last_diag = (ev.level, ev.verdict)
+        self._last_diag_ns = self._age_now_ns()
+        self._last_diag_steady_ns = time.monotonic_ns()
+
+    def _log_verdict(self, ev: Evaluation) -> None:
+        # (rclpy fixes the severity per call site: one call per severity)
+        if ev.level == ERROR:
+            self._log.error(ev.message)
+        elif ev.level == WARN:
+            self._log.warning(ev.message)
+        else:
+            self._log.info(ev.message)
+
     def _on_housekeeping(self) -> None:
+        if not self.active:
+            return
         try:
-            now = time.monotonic_ns()
-            if self.evaluation.level != STALE and self._staleness(now) is not None:
-                self._emit(self._evaluate_now(self._stamp_ns(), now))
+            steady = time.monotonic_ns()
+            if steady >= self._next_graph_check_ns:
+                self._next_graph_check_ns = steady + int(GRAPH_CHECK_PERIOD_S * 1e9)
+                self._check_graph()
+            why = self._stale_reason(self._age_now_ns())
+            if why is not None and self.evaluation.level != STALE:
+                self._emit(self._evaluate_now(None))           # went stale: at once
+            elif self._period_elapsed():
+                self._heartbeat()
             self.recorders.flush()
             if self.recorders.state() != self._recording_signature:
                 self._publish_recording_status()
         except Exception as exc:
             self._callback_failed("housekeeping timer", exc)
 
-    def _on_heartbeat(self) -> None:
-        try:
-            now = time.monotonic_ns()
-            if now - self._last_stability_pub_ns >= 0.9 * HEARTBEAT_PERIOD_S * 1e9:
-                ev = self.evaluation
-                if ev.level == STALE:  # refresh the age in the message
-                    ev = self._evaluate_now(self._stamp_ns(), now)
-                    self.evaluation = ev
-                else:
-                    ev = dataclasses.replace(ev, stamp_ns=self._stamp_ns())
-                self._publish_stability(ev)
-            self._publish_recording_status()
-        except Exception as exc:
-            self._callback_failed("heartbeat timer", exc)
+    def _heartbeat(self) -> None:
+        """The periodic /diagnostics: the current status with a fresh stamp (a STALE one
+        re-evaluated, so its text says how long), and the recording status."""
+        ev = self.evaluation
+        if ev.level == STALE:
+            ev = self.evaluation = self._evaluate_now(None)
+        else:
+            ev = dataclasses.replace(ev, stamp_ns=self._stamp_ns())
+        out = self.outputs.stability_status(ev, extra_values=self._last_extras)
+        self.output_publishers.publish(out)
+        self._diagnostics_published(ev)
+        self._record(*out, ev.stamp_ns)
+        self._publish_recording_status()
+
+    def _check_graph(self) -> None:
+        """Publishers of another type on an input topic (DDS never matches them)."""
+        found = {}
+        for name, (topic, type_name) in self._input_topics.items():
+            others = IT.foreign_publishers(self, topic, type_name)
+            if others:
+                hint = (f" (speed_message_type {self.settings['speed_message_type']})"
+                        if name == SPEED else "")
+                found[name] = (f"publisher {', '.join(others)} on {topic}: wrong type, expected "
+                               f"{type_name}{hint}")
+        for name, text in found.items():
+            if self._type_problems.get(name) != text:
+                self._log.warning(text)
+        self._type_problems = found
 
     def _callback_failed(self, where: str, exc: BaseException) -> None:
         self.callback_errors += 1
@@ -412,23 +763,16 @@ class MonitorNode(Node):
         except Exception:
             pass
 
-    # ================================================================ diagnostics
-    def _stamp_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
-
-    def _publish_stability(self, ev: Evaluation) -> None:
-        out = self.outputs.stability_status(ev)
-        self.output_publishers.publish(out)
-        self._last_stability_pub_ns = time.monotonic_ns()
-        self._record(*out, ev.stamp_ns)
-
+    # ================================================================ recording status
     def recording_status(self) -> dict:
-        """The ``chatter_monitor: recording`` status as a dict (level, message, values)."""
+        """The ``<node>: recording`` status as a dict (level, message, values)."""
         return self.recorders.status({"inputs_received": str(self.input_count),
                                       "warnings_published": str(self.warning_count),
                                       "callback_errors": str(self.callback_errors)})
 
     def _publish_recording_status(self) -> None:
+        if not self.active:
+            return
         self._recording_signature = self.recorders.state()
         stamp_ns = self._stamp_ns()
         out = self.outputs.recording_status(self.recording_status(), stamp_ns)
@@ -444,5 +788,35 @@ class MonitorNode(Node):
             self._log.info(f"stability map: {100.0 * fraction:3.0f}% {text}")
 
 
-__all__ = ["MonitorNode", "NODE_NAME", "STABILITY_STATUS", "RECORDING_STATUS", "INPUT_QOS", "input_qos",
-           "DIAGNOSTICS_QOS", "WARNING_QOS", "VALUE_QOS", "stability_margin"]
+class MonitorNode(MonitorCore, Node):
+    """The monitor as a plain node: configured and active once constructed.
+
+    ``node_kwargs`` go to :class:`rclpy.node.Node` (e.g. ``parameter_overrides``,
+    ``context``, ``cli_args``; the node name ``chatter_monitor`` can be remapped).
+    Construction raises :class:`~chatter_monitor.core.errors.ConfigError` for an
+    invalid parameter and :class:`~chatter_monitor.core.errors.MapFileError`
+    when there is no usable map; no half-built node is left in the context.
+    """
+
+    def __init__(self, *, progress: Callable[[float, str], None] | None = None, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        try:
+            self._declare()
+            self._configure(progress)
+            self._activate()
+        except BaseException:
+            try:
+                self.close(quiet=True)
+                Node.destroy_node(self)
+            except Exception:
+                pass
+            raise
+
+    def destroy_node(self):
+        self.close()
+        return super().destroy_node()
+
+
+__all__ = ["MonitorCore", "MonitorNode", "NODE_NAME", "STABILITY_STATUS", "RECORDING_STATUS",
+           "INPUT_QOS", "input_qos", "DIAGNOSTICS_QOS", "WARNING_QOS", "VALUE_QOS", "EXTRA_KEYS",
+           "stability_margin", "invalid", "ChatterMonitorError"]

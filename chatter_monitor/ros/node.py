@@ -33,8 +33,10 @@ def add_arguments(parser) -> None:
 
 def usage() -> str:
     from chatter_monitor.ros.params import PARAMETERS
-    lines = [f"usage: {PROG} [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] "
+    lines = [f"usage: {PROG} [--managed] [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] "
              f"[-r FROM:=TO ...]]", "",
+             "--managed: the lifecycle (managed) node: configure / activate through the "
+             "lifecycle services.", "",
              "ROS 2 chatter monitor node 'chatter_monitor'.", "", "parameters:"]
     for spec in PARAMETERS:
         default = repr(spec.default)
@@ -62,13 +64,17 @@ def _check_params_files(ros_argv: list[str]) -> None:
                 raise ConfigError(f"--params-file {path}: cannot read: {exc.strerror}") from None
 
 
-def run_node(ros_argv: list[str]) -> int:
-    """Start rclpy, run the node until SIGINT/SIGTERM, finalise; the exit status."""
+def run_node(ros_argv: list[str], managed: bool = False) -> int:
+    """Start rclpy, run the node until SIGINT/SIGTERM, finalise; the exit status.
+    ``managed`` (or ``--managed`` before ``--ros-args``): the lifecycle variant."""
     ros_argv = list(ros_argv)
     for arg in _leading_args(ros_argv):
         if arg in ("-h", "--help"):
             sys.stdout.write(usage())
             return 0
+        if arg == "--managed":
+            managed = True
+            continue
         if arg != "--":
             raise ConfigError(f"unexpected argument {arg!r}: ROS arguments go after --ros-args "
                               f"(e.g. --ros-args -p NAME:=VALUE)")
@@ -94,7 +100,11 @@ def run_node(ros_argv: list[str]) -> int:
         raise ConfigError(f"ROS arguments: {text}") from None
     node = None
     try:
-        node = MonitorNode()
+        if managed:
+            from chatter_monitor.ros.lifecycle_node import ManagedMonitorNode
+            node = ManagedMonitorNode()
+        else:
+            node = MonitorNode()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         stopper.graceful()
@@ -183,16 +193,21 @@ def run(args) -> int:
     return run_node(list(getattr(args, "ros_argv", []) or []))
 
 
-def main(args: list[str] | None = None) -> int:
+def main(args: list[str] | None = None, managed: bool = False) -> int:
     """``monitor`` console script (``ros2 run chatter_monitor monitor [--ros-args ...]``)."""
     argv = list(sys.argv[1:] if args is None else args)
     try:
-        return run_node(argv)
+        return run_node(argv, managed=managed)
     except ChatterMonitorError as exc:
         print(f"chatter_monitor: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 0
+
+
+def main_managed(args: list[str] | None = None) -> int:
+    """``monitor_managed`` console script: the lifecycle (managed) node."""
+    return main(args, managed=True)
 
 
 def __getattr__(name):  # ``from chatter_monitor.ros.node import MonitorNode``

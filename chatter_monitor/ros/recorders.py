@@ -105,6 +105,12 @@ class Recorders:
             self._say(f"{directory}: cannot index the previous run: {type(exc).__name__}: "
                       f"{exc}", "warning")
 
+    def set_offered_qos(self, topic: str, profiles_yaml: str) -> None:
+        """Record ``topic`` with these offered QoS profiles (before its first message)."""
+        profiles = getattr(self.mcap, "qos_profiles", None)
+        if profiles is not None:
+            profiles[topic] = profiles_yaml
+
     def record(self, topic: str, type_name: str, message: Any, log_time_ns: int) -> None:
         """Write one message to the MCAP (if recording); never raises."""
         rec = self.mcap
