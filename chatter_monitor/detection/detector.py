@@ -337,7 +337,11 @@ class ChatterDetector:
         # window resolves) is seen in a window long_factor times longer, when there is one
         if s.long_factor > 1:
             seg_l = seg * s.long_factor
-            if len(self.ring) >= window_samples(seg_l, s.segments):
+            need_l = window_samples(seg_l, s.segments)
+            lo_l, hi_l = self._speed_range(t - need_l / fs, t)
+            # (only while the speed is steady: a long window of a speed ramp smears
+            # every harmonic into a chirp, and steadiness is what it is for)
+            if len(self.ring) >= need_l and hi_l - lo_l <= s.speed_tolerance * hi_l:
                 fine = self._line(t, speed, seg_l, predicted, keep=False)
                 if fine is not None and (best is None or fine[0] > best[0]):
                     best = fine

@@ -273,7 +273,8 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     f_spin_min = float(np.min(speed_c)) / (2 * np.pi)
     k_max = max(1, int(f_max // f_spin_min))
     coef = static_force_harmonics(cutting, cut.runout, k_max)          # per unit depth, feed
-    ctrl_stride = 10                                                    # every 10 ms
+    ctrl_stride = 1                      # every 1 ms (a coarser linear interpolation of
+    #                                     the complex amplitudes modulates the lines)
     cs = speed_c[::ctrl_stride]
     cd = depth_c[::ctrl_stride]
     ctt = ct[::ctrl_stride]

@@ -24,6 +24,14 @@ VERDICT_LEVEL = {STABLE: OK, NEAR_LIMIT: WARN, CHATTER: ERROR, NEAR_THRESHOLD: W
                  ABOVE_THRESHOLD: ERROR, STALE_INPUT: STALE, INVALID_INPUT: ERROR}
 VERDICTS = tuple(VERDICT_LEVEL)
 
+# From the vibration signal (issue 9, monitor/fusion.py): measured chatter is an ERROR
+# whatever the model says; it is not a verdict of the map, so VERDICTS keeps the model's.
+CHATTER_DETECTED = "chatter_detected"  # ERROR: the signal shows regenerative chatter
+SIGNAL_VERDICT_LEVEL = {CHATTER_DETECTED: ERROR}
+#: model_mismatch kinds (the flag on the vibration status)
+MISMATCH_UNPREDICTED = "chatter_measured_where_map_stable"
+MISMATCH_NOT_MEASURED = "clean_signal_inside_predicted_lobe"
+
 
 @dataclass(frozen=True)
 class Evaluation:

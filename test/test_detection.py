@@ -1,0 +1,295 @@
+"""Chatter detection (detection/): decisions against the synthetic generator's ground
+truth, the comb following the spindle speed, gaps, hysteresis, minimum data, and the
+generator's own physics against independent closed forms.
+
+The generator (detection/synthetic.py) takes growth rates and frequencies from the
+time-domain simulation, so every expectation here comes from its ground truth
+(``onset_s``: first time the simulated growth rate is positive), never from numbers
+pinned for one version of the solver or map.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.detection.buffer import ChunkClock
+from chatter_monitor.detection.detector import (CHATTER, CLEAN, WAITING, ChatterDetector,
+                                                DetectorSettings, detect_signal)
+from chatter_monitor.detection.listening import ChatterFrequencies
+from chatter_monitor.detection.synthetic import (SyntheticCut, static_force_harmonics,
+                                                 synthesise)
+from chatter_monitor.model.config import reconstruct
+from chatter_monitor.stability.cutting import alpha_for
+from chatter_monitor.stability.receptance import build_structure
+from chatter_monitor.stability.stability_map import StabilityMap
+
+ROOT = Path(__file__).resolve().parents[1]
+MAP = ROOT / "bags" / "stability_map.json.gz"
+FS = 20000.0
+
+
+@pytest.fixture(scope="module")
+def model():
+    m = StabilityMap.load(MAP)
+    cfg = reconstruct(m.config)
+    return m, cfg, build_structure(cfg), ChatterFrequencies(m), {}
+
+
+def _limit(m, speed):
+    return float(m.first_unstable_depth[np.searchsorted(m.speeds, speed)])
+
+
+def _harmonic_offset_hz(f, speed):
+    fs = speed / (2 * math.pi)
+    return abs(f / fs - round(f / fs)) * fs
+
+
+def _chatter_cut(model, speeds=(2600.0, 3900.0, 1450.0, 5700.0), snr_db=20.0, seed=3):
+    """A depth step (at 0.4 s) from half the map's limit into the lobe at the first
+    speed where the time-domain model chatters with a frequency clear of the spindle
+    harmonics (the detector's documented blind spot is a line within ~2 bins of one)."""
+    m, cfg, st, freqs, cache = model
+    for speed in speeds:
+        lim = _limit(m, speed)
+        for factor in (3.0, 5.0):
+            cut = SyntheticCut(FS, 1.2, [(0.0, speed)],
+                               [(0.0, 0.5 * lim), (0.4, 0.5 * lim), (0.41, factor * lim)],
+                               snr_db=snr_db, seed=seed)
+            sig = synthesise(cut, st, cfg.cutting, cache)
+            fc = sig.points[-1].frequency_hz
+            if sig.chatters and _harmonic_offset_hz(fc, speed) > 60.0:
+                return speed, sig
+    pytest.fail("no speed where the time-domain model chatters clear of the harmonics")
+
+
+def _detect(sig, freqs, **kw):
+    settings = DetectorSettings(FS, 8, **kw)
+    return detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                         speed_times_s=sig.speed_times_s)
+
+
+# ----------------------------------------------------------------- generator physics
+def test_static_force_mean_is_eq32_average():
+    """Mean static force over a revolution = (K_t/2)(S/2pi) alpha e_y per unit b and c
+    (eq. 31-32 closed form); without runout only tooth-passing harmonics remain."""
+    from chatter_monitor.model.config import CuttingConfig
+    cut = CuttingConfig(teeth=4, Kt=1.5e9, Kr=0.3, entry_angle_deg=0.0, exit_angle_deg=90.0)
+    f = static_force_harmonics(cut, runout=0.0, harmonics=12, samples=8192)
+    expect = 0.5 * cut.Kt * cut.teeth / (2 * math.pi) * alpha_for(cut)[:, 0]
+    assert np.allclose(f[0].real, expect, rtol=2e-3)
+    mag = np.abs(f).sum(axis=1)
+    ks = np.arange(13)
+    assert np.all(mag[(ks % 4 != 0)] < 1e-6 * mag[4])       # only multiples of S
+    assert mag[4] > 1e-3 * mag[0]
+    g = static_force_harmonics(cut, runout=0.1, harmonics=12, samples=8192)
+    assert np.abs(g[1]).sum() > 1e-3 * np.abs(g[0]).sum()   # runout: once per revolution
+
+
+def test_generator_sign_of_growth_agrees_with_map_far_from_boundary(model):
+    """Independent methods: the time-domain growth rate is negative at half the map's
+    limit and positive at 5x it (zero-order map vs full A(t) simulation)."""
+    m, cfg, st, freqs, cache = model
+    speed = 2600.0
+    lim = _limit(m, speed)
+    sig = synthesise(SyntheticCut(FS, 0.3, [(0.0, speed)], [(0.0, 0.5 * lim), (0.15, 5 * lim)]),
+                     st, cfg.cutting, cache)
+    assert sig.points[0].growth_rate_per_s < 0 < sig.points[-1].growth_rate_per_s
+    assert sig.onset_s is not None and 0.0 < sig.onset_s < 0.15
+    # the simulated chatter frequency lies inside one of the map's listening bands
+    pred = freqs.at(speed)
+    fc = sig.points[-1].frequency_hz
+    assert np.min(np.abs(pred - fc) / fc) < DetectorSettings.band_fraction
+
+
+def test_generator_noise_at_stated_snr(model):
+    m, cfg, st, freqs, cache = model
+    lim = _limit(m, 2600.0)
+    sig = synthesise(SyntheticCut(FS, 0.5, [(0.0, 2600.0)], [(0.0, 0.3 * lim)], snr_db=13.0,
+                                  seed=5), st, cfg.cutting, cache)
+    assert not sig.chatters
+    assert 20 * math.log10(sig.forced_rms / sig.noise_rms) == pytest.approx(13.0)
+    # the samples: total power = forced + noise (+ the seed line, 20 dB under the noise)
+    power = float(np.mean(sig.x ** 2))
+    assert power == pytest.approx(sig.forced_rms ** 2 + sig.noise_rms ** 2, rel=0.03)
+    again = synthesise(SyntheticCut(FS, 0.5, [(0.0, 2600.0)], [(0.0, 0.3 * lim)], snr_db=13.0,
+                                    seed=5), st, cfg.cutting, cache)
+    assert np.array_equal(sig.x, again.x)                    # deterministic
+
+
+# ----------------------------------------------------------------- decisions vs ground truth
+def test_detects_chatter_after_ground_truth_onset(model):
+    speed, sig = _chatter_cut(model)
+    det = _detect(sig, model[3])
+    first = det.first_onset()
+    assert first is not None, det.state.reason
+    latency = first.t_s - sig.onset_s
+    assert 0.0 < latency < 0.3
+    # the measured frequency is the simulated chatter line or one of its tooth-passing
+    # sidebands (f_c + k f_T), never a spindle harmonic
+    f_t = 8 * speed / (2 * math.pi)
+    fc = sig.points[-1].frequency_hz
+    lines = np.array([fc + k * f_t for k in range(-3, 4)])
+    assert np.min(np.abs(lines - first.chatter_frequency_hz)) < 0.02 * fc + 30.0
+    assert _harmonic_offset_hz(first.chatter_frequency_hz, speed) > 10.0
+    assert det.state.chatter and det.state.status == CHATTER
+    # the same signal before the onset: no decision
+    n_pre = int(sig.onset_s * FS)
+    pre = detect_signal(sig.x[:n_pre], DetectorSettings(FS, 8), speed, model[3])
+    assert pre.events == [] and pre.state.status == CLEAN
+
+
+def test_heavy_forced_vibration_no_chatter(model):
+    """A stable cut at the speed where a tooth-passing harmonic sits on a structural
+    mode (the strongest forced vibration the map offers), 40 dB SNR: no decision,
+    although the forced lines stand ~80 dB above the noise floor."""
+    m, cfg, st, freqs, cache = model
+    s_grid = m.speeds[(m.speeds > 1000) & (m.speeds < 6000)]
+    rec = st.receptance(np.outer(s_grid, 8 * np.arange(1, 4)), s_grid)
+    k = int(np.argmax(np.abs(rec.yy).max(axis=1)))
+    speed = float(s_grid[k])
+    lim = _limit(m, speed)
+    sig = synthesise(SyntheticCut(FS, 3.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0,
+                                  runout=0.1, seed=11), st, cfg.cutting, cache)
+    assert not sig.chatters
+    det = _detect(sig, freqs)
+    assert det.events == [], det.events
+    assert det.state.status == CLEAN and det.state.indicator_db < det.settings.threshold_db
+    assert det.analyses > 50
+
+
+def test_comb_follows_speed_change(model):
+    """Speed ramp 1450 -> 2600 rad/s in 0.5 s, heavy forced vibration, no chatter: no
+    false alarm while the detector follows the spindle_speed readings; fed only the
+    first reading (a comb that does not follow), the harmonics are taken for chatter."""
+    m, cfg, st, freqs, cache = model
+    lim = min(_limit(m, 1450.0), _limit(m, 2600.0), _limit(m, 2000.0))
+    cut = SyntheticCut(FS, 2.5, [(0.0, 1450.0), (1.0, 1450.0), (1.5, 2600.0)],
+                       [(0.0, 0.4 * lim)], snr_db=40.0, runout=0.1, seed=7)
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    det = _detect(sig, freqs)
+    assert det.events == [], [(e.kind, e.t_s, e.chatter_frequency_hz) for e in det.events]
+    stuck = detect_signal(sig.x, DetectorSettings(FS, 8), 1450.0, freqs)
+    assert stuck.first_onset() is not None and stuck.first_onset().t_s > 1.0
+
+
+# ----------------------------------------------------------------- decision mechanics
+def _line_signal(bursts, duration=2.0, f_line=1234.5, amp=2.0, seed=1):
+    """White noise (unit variance) plus a line switched on during ``bursts`` [(t0, t1)]."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration * FS)) / FS
+    on = np.zeros(t.size)
+    for a, b in bursts:
+        on[(t >= a) & (t < b)] = 1.0
+    return rng.standard_normal(t.size) + amp * on * np.sin(2 * np.pi * f_line * t)
+
+
+def test_minimum_duration_and_hysteresis():
+    settings = DetectorSettings(FS, 8, long_factor=0)
+    speed = 3000.0                          # 477 Hz spindle; the line at 1234.5 Hz is between
+    hold = settings.min_duration(speed)
+    hop = settings.segment(speed) // 4 / FS
+    # a burst shorter than the minimum duration (minus the window) never decides
+    short = detect_signal(_line_signal([(1.0, 1.0 + 0.2 * hold)], amp=2.0), settings, speed)
+    long = detect_signal(_line_signal([(1.0, 1.6)], amp=2.0), settings, speed)
+    assert short.events == []
+    kinds = [e.kind for e in long.events]
+    assert kinds == ["onset", "cleared"], kinds
+    on, off = long.events
+    assert 1.0 < on.t_s < 1.0 + settings.needed_s(speed) + hold + 2 * hop
+    assert on.chatter_frequency_hz == pytest.approx(1234.5, abs=5.0)
+    assert 1.6 < off.t_s < 1.6 + settings.needed_s(speed) + hold + 2 * hop
+    # a line between release and threshold after the onset keeps the decision
+    det = ChatterDetector(settings)
+    det.set_speed(speed, 0.0)
+    x = _line_signal([(0.0, 1.0)], amp=2.0, duration=1.0)
+    det.add_chunk(x)
+    assert det.chatter
+    weak = settings.release_db + 0.6 * (settings.threshold_db - settings.release_db)
+    # a line whose peak stands ~weak dB over the floor (per-bin noise power 2/fs*ENBW)
+    seg = settings.segment(speed)
+    w = np.kaiser(seg, 10.0)
+    enbw = seg * np.sum(w ** 2) / np.sum(w) ** 2
+    amp = math.sqrt(4 * enbw * 10 ** (weak / 10) * 0.84 / seg)   # 0.84: median/mean floor
+    weak_x = _line_signal([(0.0, 1.0)], amp=amp, duration=1.0, seed=2)
+    det.add_chunk(weak_x)
+    assert settings.release_db <= det.state.indicator_db < settings.threshold_db
+    assert det.chatter and [e.kind for e in det.events] == ["onset"]   # held by the band
+    fresh = ChatterDetector(settings)                   # the same weak line from clean: no onset
+    fresh.set_speed(speed, 0.0)
+    fresh.add_chunk(weak_x)
+    assert fresh.events == [] and not fresh.chatter
+
+
+def test_minimum_data_rule():
+    settings = DetectorSettings(FS, 8)
+    speed = 2000.0
+    need = settings.needed_samples(speed)
+    revs = need / FS * speed / (2 * math.pi)
+    assert revs == pytest.approx(settings.window_revolutions(), rel=0.02) or \
+        need / FS == pytest.approx(1.5 * settings.min_segment_s, rel=0.02)
+    x = _line_signal([(0.0, 5.0)], amp=0.5)
+    det = ChatterDetector(settings)
+    det.set_speed(speed, 0.0)
+    det.add_chunk(x[:need - 1])
+    assert det.state.status == WAITING and det.state.indicator_db is None
+    assert "collecting" in det.state.reason
+    det.add_chunk(x[need - 1:need + settings.segment(speed)])
+    assert det.state.indicator_db is not None
+    # no speed: no decision at all
+    blind = ChatterDetector(settings)
+    blind.add_chunk(x)
+    assert blind.state.status == WAITING and blind.events == []
+
+
+def test_gap_detection_chunk_clock():
+    clock = ChunkClock(FS, tolerance_s=0.02)
+    n = 1024
+    dt = n / FS
+    rng = np.random.default_rng(0)
+    stamps = 10.0 + dt * np.arange(1, 41) + rng.uniform(0, 0.008, 40)   # transport jitter
+    gaps = [clock.check(n, t) for t in stamps]
+    assert all(g is None for g in gaps) and clock.gaps == 0
+    # chunk 41 dropped: chunk 42 arrives one chunk duration late
+    g = clock.check(n, 10.0 + dt * 42 + 0.003)
+    assert g is not None and g.missing_s == pytest.approx(dt, abs=0.01)
+    assert g.missing_samples == pytest.approx(n, abs=200)
+    assert clock.gaps == 1
+    assert clock.check(n, 10.0 + dt * 43 + 0.002) is None        # stream re-anchored
+
+
+def test_detector_restarts_after_gap():
+    settings = DetectorSettings(FS, 8)
+    speed = 3000.0
+    det = ChatterDetector(settings)
+    det.set_speed(speed, 0.0)
+    x = _line_signal([], duration=1.0)
+    n = 1000
+    t = 0.0
+    for i in range(0, 10000, n):
+        t += n / FS
+        det.add_chunk(x[i:i + n], t_end_s=t)
+    assert det.state.status == CLEAN
+    t += 5 * n / FS                                         # five chunks lost
+    det.add_chunk(x[:n], t_end_s=t)
+    assert det.state.gaps == 1 and det.gap_log[0].missing_samples == pytest.approx(4 * n, abs=50)
+    assert len(det.ring) == n                               # nothing stitched across the gap
+    assert det.state.status == WAITING
+    nan = det.add_chunk(np.full(n, np.nan), t_end_s=t + n / FS)
+    assert nan.gaps == 2 and nan.status == WAITING
+
+
+def test_settings_errors_name_the_key():
+    with pytest.raises(ConfigError, match="threshold_db"):
+        DetectorSettings(FS, 8, threshold_db=100.0)
+    with pytest.raises(ConfigError, match="release_db"):
+        DetectorSettings(FS, 8, threshold_db=12.0, release_db=13.0)
+    with pytest.raises(ConfigError, match="teeth"):
+        DetectorSettings(FS, 0)
+    with pytest.raises(ConfigError, match="sample_rate_hz"):
+        DetectorSettings(float("nan"), 8)
