@@ -36,6 +36,7 @@ import numpy as np
 
 from chatter_monitor import __version__
 from chatter_monitor.model.config import CuttingConfig, ModelConfig, require_damped
+from chatter_monitor.stability import work_budget
 from chatter_monitor.stability.cutting import alpha_for
 from chatter_monitor.stability.receptance import Structure, build_structure
 from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
@@ -274,6 +275,7 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     (:func:`~chatter_monitor.model.config.require_damped`).
     """
     require_damped(cfg)
+    work_budget.check(cfg, "zoa", verify_every)   # refuse up front what would run for hours
     t0 = time.perf_counter()
     structure = build_structure(cfg)
     grid = cfg.map
