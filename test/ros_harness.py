@@ -67,7 +67,7 @@ class Harness:
     ``node_class`` defaults to MonitorNode; ``namespace`` puts the monitor there."""
 
     def __init__(self, context, map_file, *, namespace: str | None = None, node_class=None,
-                 tester_name: str = "monitor_tester", **params):
+                 tester_name: str = "monitor_tester", speed_msg_class=Float64, **params):
         from chatter_monitor.ros.monitor_node import MonitorNode
         node_class = node_class or MonitorNode
         values = {"stability_map": str(map_file), "stale_timeout_s": 5.0, **params}
@@ -79,7 +79,8 @@ class Harness:
         self.tester = Node(tester_name, context=context, namespace=ns)
         reliable = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self.reliable = reliable
-        self.pub_speed = self.tester.create_publisher(Float64, "spindle_speed", reliable)
+        # (one DDS participant per context: a topic has one type in it)
+        self.pub_speed = self.tester.create_publisher(speed_msg_class, "spindle_speed", reliable)
         self.pub_depth = self.tester.create_publisher(Float64, "depth_of_cut", reliable)
         self.stability: list[Status] = []       # ~/status: every evaluation
         self.diagnostics: list[Status] = []     # /diagnostics stability statuses

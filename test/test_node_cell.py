@@ -1,0 +1,311 @@
+"""Issue 11 in-process: the monitor as a good ROS 2 citizen in a cell (real rclpy, real DDS).
+
+Diagnostics rate and names, namespaces, sim time, input types, the combined
+input and pairing, speed override, tool changes, services and the lifecycle.
+Numbers come from the hand-built map of ``synthetic_maps`` (lobe from 1 mm at
+500 rad/s, pocket to 3 mm at 1000-1200 rad/s, threshold 1800 rad/s); a second
+map for tool changes is the same grid with the lobe from 2 mm.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from conftest import isolated_domain_id  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
+from rcl_interfaces.srv import SetParametersAtomically  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64, Int32, String  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
+
+from ros_harness import MM, Harness, wait_for  # noqa: E402
+from synthetic_maps import make_map  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture(scope="module")
+def context():
+    os.environ["ROS_DOMAIN_ID"] = str(isolated_domain_id(12))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def deep_map() -> StabilityMap:
+    """Tool 2: the lobe starts at 2 mm everywhere below the threshold."""
+    speeds = np.arange(100.0, 2001.0, 100.0)
+    return StabilityMap(speeds=speeds, depth_max=5 * MM, system_threshold=1800.0,
+                        intervals=[[[2 * MM, 5 * MM]]] * len(speeds), config_hash="deep")
+
+
+@pytest.fixture(scope="module")
+def maps(tmp_path_factory):
+    d = tmp_path_factory.mktemp("maps")
+    a, b = make_map().save(d / "a.json"), deep_map().save(d / "b.json")
+    (d / "tools.yaml").write_text("default_tool: 1\ntools:\n  1: {stability_map: a.json}\n"
+                                  "  2: {stability_map: b.json, name: deep}\n")
+    return d
+
+
+@pytest.fixture
+def make(context, maps):
+    made = []
+
+    def factory(**kw):
+        h = Harness(context, maps / "a.json", **kw)
+        made.append(h)
+        return h
+    yield factory
+    for h in made:
+        h.close()
+
+
+def param(name, value):
+    return Parameter(name, value=value).to_parameter_msg()
+
+
+# --------------------------------------------------------------------------- diagnostics
+def test_diagnostics_at_the_period_and_at_once_on_a_change(make):
+    h = make(diagnostics_period_s=0.5)
+    h.send(speed=500.0, depth=0.3 * MM)
+    first = wait_for(lambda: [d for d in h.diagnostics if d.verdict == "stable"],
+                     what="stable on /diagnostics")[0]
+    n_status, n_diag = len(h.stability), len(h.diagnostics)
+    t0 = time.monotonic()
+    for i in range(200):                           # 200 evaluations, verdict unchanged
+        h.pub_depth.publish(Float64(data=(0.3 + 1e-4 * i) * MM))
+    wait_for(lambda: len(h.stability) >= n_status + 200, what="200 statuses on ~/status")
+    elapsed = time.monotonic() - t0
+    periodic = h.diagnostics[n_diag:]
+    assert all(d.verdict == "stable" for d in periodic)
+    assert len(periodic) <= elapsed / 0.5 + 2          # the period, not one per input
+    # a change of verdict goes out at once: the /diagnostics status IS that evaluation
+    s = h.send(depth=2.0 * MM)
+    d = wait_for(lambda: [x for x in h.diagnostics if x.verdict == "chatter"], what="chatter")[0]
+    assert d.stamp_ns == s.stamp_ns and d.level == 2
+    assert first.name == "chatter_monitor: cutting stability"
+
+
+def test_namespaced_monitor_names_its_statuses_and_topics(make):
+    h = make(namespace="/cell_a/spindle_1")
+    s = h.send(speed=500.0, depth=0.3 * MM)
+    assert s.name == "cell_a/spindle_1/chatter_monitor: cutting stability"
+    assert s.hardware_id == "cell_a/spindle_1/chatter_monitor"
+    assert h.monitor._sub_speed.topic_name == "/cell_a/spindle_1/spindle_speed"
+    rec = wait_for(lambda: h.recording, what="recording status")[-1]
+    assert rec.name == "cell_a/spindle_1/chatter_monitor: recording"
+
+
+# --------------------------------------------------------------------------- input types
+@pytest.mark.parametrize("kind, msg, expected", [
+    ("float32", None, 500.0),
+    ("int32", Int32(data=500), 500.0),
+    ("joint_state", JointState(name=["x", "spindle"], velocity=[0.0, 500.0]), 500.0),
+])
+def test_speed_message_types(make, kind, msg, expected):
+    from std_msgs.msg import Float32
+    msg = Float32(data=500.0) if msg is None else msg
+    h = make(speed_message_type=kind, speed_unit="rad_s", speed_msg_class=type(msg))
+    pub = h.pub_speed
+    h.send(depth=0.3 * MM)
+    s = h.publish_and_wait(pub, msg)
+    assert s.verdict == "stable" and s.number("spindle_speed_rad_s") == pytest.approx(expected)
+    if kind == "joint_state":          # a JointState without the joint is an input error
+        s = h.publish_and_wait(pub, JointState(name=["x"], velocity=[1.0]))
+        assert s.verdict == "invalid_input" and "no joint 'spindle'" in s.message
+
+
+def test_publisher_of_another_type_is_named_on_stale(make):
+    from std_msgs.msg import Float32
+    h = make(speed_message_type="float32", speed_msg_class=Float32)
+    other = rclpy.Context()                  # another participant: a topic has one type in each
+    rclpy.init(context=other)
+    try:
+        bridge = rclpy.create_node("cnc_bridge", context=other)
+        bridge.create_publisher(String, "/spindle_speed", 10)
+        h.pub_depth.publish(Float64(data=0.3 * MM))
+        st = wait_for(lambda: [d for d in h.diagnostics if "wrong type" in d.message], timeout=6,
+                      what="wrong type on /diagnostics")[-1]
+        assert st.verdict == "stale" and "waiting for spindle_speed" in st.message
+        assert "/cnc_bridge (std_msgs/msg/String)" in st.message
+        assert "expected std_msgs/msg/Float32 (speed_message_type float32)" in st.message
+        bridge.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=other)
+
+
+# --------------------------------------------------------------------------- pairing, override
+def test_operating_point_is_paired_and_plain_topics_report_the_other_age(make):
+    h = make(pairing_window_s=0.05)
+    pub = h.publisher(Vector3Stamped, "operating_point")
+    msg = Vector3Stamped()
+    msg.vector.x, msg.vector.y = 500.0, 2.0 * MM
+    s = h.publish_and_wait(pub, msg)
+    assert s.verdict == "chatter" and s.values["input"] == "operating_point"
+    assert s.values["paired"] == "true" and s.number("other_input_age_s") == 0.0
+    h.send(speed=500.0)
+    t_speed = time.monotonic()
+    wait_for(lambda: time.monotonic() - t_speed > 0.2, what="0.2 s")   # the other input ages
+    s = h.send(depth=0.3 * MM)
+    assert s.values["input"] == "separate" and s.values["paired"] == "false"
+    assert 0.2 <= s.number("other_input_age_s") < 5.0
+
+
+def test_speed_override_scales_the_commanded_speed(make):
+    h = make()
+    pub = h.publisher(Float64, "spindle_speed_override")
+    h.send(speed=1000.0, depth=0.3 * MM)
+    s = h.publish_and_wait(pub, Float64(data=0.5))
+    assert s.number("spindle_speed_rad_s") == pytest.approx(500.0)
+    assert s.values["speed_override"] == "0.5"
+    s = h.publish_and_wait(pub, Float64(data=120.0))          # a percentage, not a fraction
+    assert s.verdict == "invalid_input" and "publish 1.2" in s.message
+
+
+# --------------------------------------------------------------------------- tools
+def test_tool_changes_switch_maps_and_unknown_tools_are_invalid(make, maps, tmp_path):
+    h = make(stability_map="", tools_file=str(maps / "tools.yaml"), mcap_dir=str(tmp_path))
+    tool = h.publisher(Int32, "tool_number")
+    s = h.send(speed=500.0, depth=1.5 * MM)
+    assert s.values["active_tool"] == "1" and s.verdict == "chatter"      # map a: lobe from 1 mm
+    s = h.publish_and_wait(tool, Int32(data=2))
+    assert s.values["active_tool"] == "2" and s.verdict == "stable"       # map b: lobe from 2 mm
+    assert s.number("limit_depth_m") == pytest.approx(2 * MM)
+    s = h.publish_and_wait(tool, Int32(data=42))
+    assert s.verdict == "invalid_input" and "tool 42 is not in the tool library" in s.message
+    assert s.values["active_tool"] == "42"
+    s = h.publish_and_wait(tool, Int32(data=1))
+    assert s.verdict == "chatter"
+    path = h.monitor.recorders.mcap.current_path
+    h.close()
+    from chatter_monitor.recording.mcap_read import read_messages
+    recorded = [m.message.data for m in read_messages(path) if m.topic == "/tool_number"]
+    assert recorded == [2, 42, 1]
+
+
+# --------------------------------------------------------------------------- services
+def test_query_operating_point_service(make):
+    h = make()
+    req = SetParametersAtomically.Request(parameters=[param("spindle_speed_rad_s", 500.0),
+                                                      param("depth_of_cut_m", 2.0 * MM)])
+    res = h.call(SetParametersAtomically, "/chatter_monitor/query_operating_point", req).result
+    assert res.successful, res.reason
+    answer = json.loads(res.reason)
+    assert answer["verdict"] == "chatter" and answer["level"] == 2
+    assert answer["limit_depth_m"] == pytest.approx(1 * MM)
+    assert answer["recommended_spindle_speed_rad_s"] == 1100.0
+    req = SetParametersAtomically.Request(parameters=[param("spindle_speed_rad_s", 500.0)])
+    res = h.call(SetParametersAtomically, "/chatter_monitor/query_operating_point", req).result
+    assert not res.successful and res.reason == "depth_of_cut_m: required"
+    assert h.monitor.input_count == 0          # the live evaluation is untouched
+
+
+def test_reload_map_validates_before_dropping_the_old(make, tmp_path):
+    live = tmp_path / "live.json"
+    make_map().save(live)
+    h = make(stability_map=str(live))
+    assert h.send(speed=500.0, depth=1.5 * MM).verdict == "chatter"
+    live.write_text("{ not a map")                                   # a broken new map
+    res = h.call(Trigger, "/chatter_monitor/reload_map", Trigger.Request())
+    assert not res.success and "the old map(s) stay" in res.message
+    assert h.send(depth=1.5 * MM).verdict == "chatter"               # still the old map
+    deep_map().save(live)
+    res = h.call(Trigger, "/chatter_monitor/reload_map", Trigger.Request())
+    assert res.success, res.message
+    assert h.send(depth=1.5 * MM).verdict == "stable"                # the new one
+
+
+# --------------------------------------------------------------------------- time
+def test_sim_time_without_clock_is_stale_and_stamps_follow_clock(make):
+    h = make(use_sim_time=True, stale_timeout_s=0.5)
+    st = wait_for(lambda: [d for d in h.diagnostics if "no /clock" in d.message], timeout=4,
+                  what="no /clock on /diagnostics")[-1]
+    assert st.verdict == "stale" and st.stamp_ns == 0
+    clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    t_sim = 1_000_000_000_000                               # 1000 s of sim time
+    msg = Clock()
+    msg.clock.sec = 1000
+    wait_for(lambda: (clock.publish(msg), h.monitor._stamp_ns() >= t_sim)[1], what="clock")
+    s = h.send(speed=500.0, depth=0.3 * MM)
+    assert s.verdict == "stable" and s.stamp_ns == t_sim     # stamps are the ROS clock
+    # the clock stops: STALE after stale_timeout_s of steady time
+    st = wait_for(lambda: [d for d in h.diagnostics if "/clock has not advanced" in d.message],
+                  timeout=4, what="stopped clock")[-1]
+    assert st.verdict == "stale"
+
+
+# --------------------------------------------------------------------------- lifecycle
+def test_lifecycle_nothing_before_activation_recordings_kept_until_cleanup(context, maps, tmp_path):
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState, GetState
+    from chatter_monitor.recording.mcap_read import read_summary
+    from chatter_monitor.ros.lifecycle_node import ManagedMonitorNode
+    h = Harness(context, maps / "a.json", node_class=ManagedMonitorNode, mcap_dir=str(tmp_path))
+    try:
+        def change(transition_id):
+            res = h.call(ChangeState, "/chatter_monitor/change_state",
+                         ChangeState.Request(transition=Transition(id=transition_id)))
+            assert res.success
+            return h.call(GetState, "/chatter_monitor/get_state", GetState.Request()).current_state.label
+        assert h.tester.count_publishers("/diagnostics") == 0     # unconfigured: no publisher
+        assert change(Transition.TRANSITION_CONFIGURE) == "inactive"
+        assert list(tmp_path.glob("*.mcap"))                       # the recording is open
+        h.pub_speed.publish(Float64(data=500.0))
+        t_active = time.monotonic()
+        assert change(Transition.TRANSITION_ACTIVATE) == "active"
+        h.wait_discovery()
+        assert h.diagnostics and all(d.received >= t_active for d in h.diagnostics + h.stability)
+        assert h.monitor.input_count == 0                          # inactive inputs ignored
+        assert h.send(speed=500.0, depth=2.0 * MM).verdict == "chatter"
+        assert change(Transition.TRANSITION_DEACTIVATE) == "inactive"
+        n = len(h.stability)
+        h.pub_depth.publish(Float64(data=0.3 * MM))
+        path = h.monitor.recorders.mcap.current_path
+        assert read_summary(path) is None                          # still recording
+        assert change(Transition.TRANSITION_CLEANUP) == "unconfigured"
+        assert len(h.stability) == n                               # nothing while inactive
+        assert read_summary(path) is not None                      # finalised
+        assert (tmp_path / "metadata.yaml").is_file()
+    finally:
+        h.executor.shutdown(timeout_sec=2.0)
+        h.thread.join(2.0)
+        h.monitor.destroy_node()
+        h.tester.destroy_node()
+
+
+# --------------------------------------------------------------------------- recorded QoS
+def test_recorded_offered_qos_is_the_publishers(make, tmp_path):
+    import yaml
+    from chatter_monitor.recording.mcap_read import read_messages
+    h = make(mcap_dir=str(tmp_path))
+    latched = QoSProfile(depth=7, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = h.publisher(Float64, "depth_of_cut", latched)
+    h.send(speed=500.0)
+    h.publish_and_wait(pub, Float64(data=0.3 * MM))
+    path = h.monitor.recorders.mcap.current_path
+    h.close()
+    stream = read_messages(path, decode=False)
+    list(stream)
+    channel = next(c for c in stream.channels.values() if c.topic == "/depth_of_cut")
+    offered = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+    assert {p["durability"] for p in offered} == {"transient_local", "volatile"}   # both publishers
+    assert all(p["reliability"] == "reliable" for p in offered)
