@@ -22,7 +22,6 @@ import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from conftest import isolated_domain_id
@@ -65,6 +64,10 @@ def _install_env(ws: Path, domain: int) -> dict:
 def test_colcon_install_layout(workspace):
     prefix = workspace / "install" / "chatter_monitor"
     for rel in ("lib/chatter_monitor/monitor", "lib/chatter_monitor/chatter-monitor",
+                "lib/chatter_monitor/monitor_managed", "share/chatter_monitor/LICENSE",
+                "share/chatter_monitor/config/tools.yaml",
+                "share/chatter_monitor/config/diagnostic_aggregator_cell.yaml",
+                "share/chatter_monitor/bags/stability_map.json.gz",
                 "share/chatter_monitor/package.xml",
                 "share/ament_index/resource_index/packages/chatter_monitor",
                 "share/chatter_monitor/config/monitor.yaml",
@@ -78,14 +81,6 @@ def test_colcon_install_layout(workspace):
     assert str(prefix) in where.stdout, where.stdout   # the installed copy, not the checkout
 
 
-def _tiny_map(path: Path) -> Path:
-    from chatter_monitor.stability.stability_map import StabilityMap
-    speeds = np.linspace(500.0, 5000.0, 10)
-    StabilityMap(speeds=speeds, depth_max=1e-2, intervals=[[[2e-3, 1e-2]]] * 10,
-                 system_threshold=4500.0).save(path)
-    return path
-
-
 @pytest.mark.slow
 @pytest.mark.ros
 def test_installed_monitor_entry_point_runs(workspace, tmp_path):
@@ -97,7 +92,7 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
     env = _install_env(workspace, domain)
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    map_path = _tiny_map(tmp_path / "tiny.json")
+    share = workspace / "install" / "chatter_monitor" / "share" / "chatter_monitor"
     monitor = workspace / "install" / "chatter_monitor" / "lib" / "chatter_monitor" / "monitor"
 
     context = rclpy.Context()
@@ -116,7 +111,11 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
 
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
-    proc = subprocess.Popen([str(monitor), "--ros-args", "-p", f"stability_map:={map_path}",
+    # ros2 run chatter_monitor monitor --ros-args --params-file <share>/config/monitor.yaml,
+    # from a directory that is not the source tree: the bundled map is found in the share
+    # directory (cutter_config:='' uses it as it is, whatever the current config hash)
+    proc = subprocess.Popen([str(monitor), "--ros-args", "--params-file",
+                             str(share / "config" / "monitor.yaml"), "-p", "cutter_config:=''",
                              "-p", "hardware_id:=colcon_smoke"], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -137,6 +136,7 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
         node.destroy_node()
         rclpy.shutdown(context=context)
     assert alive, log
+    assert str(share / "bags" / "stability_map.json.gz") in log, log
     stability = [s for s in statuses if s.name == "chatter_monitor: cutting stability"]
     assert stability, f"no stability status on /diagnostics\n{log}"
     assert {kv.key for kv in stability[0].values} >= {"verdict", "limit_depth_m"}

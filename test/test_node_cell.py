@@ -10,10 +10,8 @@ map for tool changes is the same grid with the lobe from 2 mm.
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +20,6 @@ rclpy = pytest.importorskip("rclpy")
 
 from conftest import isolated_domain_id  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
-from rcl_interfaces.msg import Parameter as ParameterMsg  # noqa: E402
 from rcl_interfaces.srv import SetParametersAtomically  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -58,7 +55,8 @@ def deep_map() -> StabilityMap:
 @pytest.fixture(scope="module")
 def maps(tmp_path_factory):
     d = tmp_path_factory.mktemp("maps")
-    a, b = make_map().save(d / "a.json"), deep_map().save(d / "b.json")
+    make_map().save(d / "a.json")
+    deep_map().save(d / "b.json")
     (d / "tools.yaml").write_text("default_tool: 1\ntools:\n  1: {stability_map: a.json}\n"
                                   "  2: {stability_map: b.json, name: deep}\n")
     return d

@@ -275,3 +275,35 @@ def test_signal_during_a_1khz_stream_finalises_everything(listener, tmp_path):
     assert received >= 300
     assert counts.get("/spindle_speed", 0) + counts.get("/depth_of_cut", 0) == received
     assert counts["/depth_of_cut"] == 1
+
+
+def test_params_file_keyed_for_every_node_applies_to_a_renamed_namespaced_node(listener, tmp_path):
+    """A '/**' params file reaches a node started with -r __ns:= and -r __node:=, and its
+    relative map path resolves against base_dir, not the working directory."""
+    import yaml
+    from chatter_monitor.monitor import settings as S
+    base = tmp_path / "cellfiles"
+    (base / "maps").mkdir(parents=True)
+    make_map().save(base / "maps" / "bar.json")
+    params = tmp_path / "cell.yaml"
+    params.write_text(S.params_yaml({"base_dir": str(base), "stability_map": "maps/bar.json",
+                                     "hardware_id": "from_file", "diagnostics_period_s": 0.2}))
+    assert "/**" in yaml.safe_load(params.read_text())
+    cwd = tmp_path / "elsewhere"
+    cwd.mkdir()
+    args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
+            "--params-file", str(params), "-r", "__ns:=/cell_b", "-r", "__node:=monitor_7"]
+    proc = subprocess.Popen(args, cwd=cwd, env=node_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        name = "cell_b/monitor_7: cutting stability"
+        st = wait_for(lambda: [s for s in listener.statuses if s[0] == name], what=name, proc=proc)
+        assert st[-1][1] == 3                                  # stale: no inputs on /cell_b/...
+        beats = len([s for s in listener.statuses if s[0] == name])
+        wait_for(lambda: len([s for s in listener.statuses if s[0] == name]) >= beats + 3,
+                 timeout=3, what="0.2 s heartbeats", proc=proc)
+    finally:
+        out, err = stop_and_collect(proc)
+    assert proc.returncode == 0, err
+    assert str(base / "maps" / "bar.json") in err             # resolved against base_dir
+    assert "unknown parameter" not in err

@@ -112,10 +112,6 @@ def foreign_publishers(node, topic: str, expected_type: str) -> list[str]:
     return sorted(out)
 
 
-def _policy(value, enum, names: dict) -> str:
-    return next((text for member, text in names.items() if value == member), "system_default")
-
-
 def offered_qos_yaml(node, topic: str, type_name: str) -> str | None:
     """``offered_qos_profiles`` (rosbag2 YAML) of the publishers on ``topic`` of ``type_name``,
     as the graph reports them; None when no such publisher is known (yet)."""

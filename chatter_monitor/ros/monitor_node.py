@@ -280,6 +280,8 @@ class MonitorCore:
                                   f"first (chatter-monitor lobes)")
         smap = mapcache.load_or_compute(map_path or None, config_path or None,
                                         progress=progress or self._log_progress, log=self._log.info)
+        self._log.info(f"stability map {map_path or '(not cached)'}, cutter configuration "
+                       f"{config_path or '(the map as it is)'} (relative paths from {base})")
         return {None: smap}, None
 
     def _install_maps(self, maps: dict, library) -> None:

@@ -11,7 +11,6 @@ and the RIHS01 hash from the ``.json`` type description next to it.
 from __future__ import annotations
 
 import json
-import os
 import re
 import sys
 from functools import lru_cache
