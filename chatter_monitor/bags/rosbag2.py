@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-import yaml
 
+from chatter_monitor.core import yamlio
 from chatter_monitor.core.errors import BagError
 from chatter_monitor.recording.schemas import FAST_ENCODERS, FLOAT64, STRING
 
@@ -121,9 +121,9 @@ def parse_qos_list(value: Any, source: str) -> list[QosProfile]:
     if value in (None, "", []):
         return []
     if isinstance(value, str):
-        try:
-            value = yaml.safe_load(value)
-        except yaml.YAMLError:
+        try:       # bounded: aliases, depth and size are limited (core/yamlio)
+            value = yamlio.loads(value, source=source, error=BagError)
+        except BagError:
             raise BagError(f"{source}: offered_qos_profiles is not valid YAML") from None
         if value is None:
             return []
@@ -206,6 +206,39 @@ class Stop:
 
 
 # --------------------------------------------------------------------------- metadata.yaml
+#: type each metadata field must have when present (name -> (types, description))
+_FIELD_TYPES: dict[str, tuple[tuple[type, ...], str]] = {
+    "version": ((int,), "an integer"),
+    "storage_identifier": ((str,), "a string"),
+    "relative_file_paths": ((list,), "a list of file names"),
+    "files": ((list,), "a list"),
+    "starting_time": ((dict,), "a mapping"),
+    "duration": ((dict,), "a mapping"),
+    "message_count": ((int,), "an integer"),
+    "topics_with_message_count": ((list,), "a list"),
+    "compression_format": ((str,), "a string"),
+    "compression_mode": ((str,), "a string"),
+    "custom_data": ((dict,), "a mapping of strings"),
+    "ros_distro": ((str,), "a string"),
+}
+
+
+def _check_types(info: dict, meta_path: Path) -> None:
+    """Every known field of ``rosbag2_bagfile_information`` has its type (named error)."""
+    for name, (types, what) in _FIELD_TYPES.items():
+        value = info.get(name)
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, types):
+            raise BagError(f"{meta_path}: corrupt metadata, {name} must be {what}, "
+                           f"got a value of type {type(value).__name__}")
+    if not all(isinstance(f, str) for f in info.get("relative_file_paths") or []):
+        raise BagError(f"{meta_path}: corrupt metadata, relative_file_paths must be a list of file names")
+    custom = info.get("custom_data") or {}
+    if not all(isinstance(k, str) and isinstance(v, (str, int, float)) for k, v in custom.items()):
+        raise BagError(f"{meta_path}: corrupt metadata, custom_data must be a mapping of strings")
+
+
 def open_bag(path: str | Path) -> BagInfo:
     """Read and check a bag directory's ``metadata.yaml`` (BagError if anything is wrong)."""
     p = Path(path)
@@ -219,18 +252,19 @@ def open_bag(path: str | Path) -> BagInfo:
     meta_path = p / METADATA_FILE
     if not meta_path.is_file():
         raise BagError(f"{p}: not a rosbag2 bag (no {METADATA_FILE})")
+    # bounded reading (core/yamlio): a regular file of at most 1 MiB, aliases, depth,
+    # integer length limited, duplicate keys refused; messages never echo a value
+    text = yamlio.read_text(meta_path, what="a rosbag2 metadata.yaml", error=BagError)
     try:
-        doc = yaml.safe_load(meta_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BagError(f"{meta_path}: cannot read: {exc}") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark else ""
-        raise BagError(f"{meta_path}: corrupt metadata, invalid YAML{where}") from None
+        doc = yamlio.loads(text, source=str(meta_path), error=BagError)
+    except BagError as exc:
+        detail = str(exc)[len(str(meta_path)) + 1:].strip()
+        raise BagError(f"{meta_path}: corrupt metadata, {detail}") from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):
         raise BagError(f"{meta_path}: corrupt metadata, no rosbag2_bagfile_information")
     src = str(meta_path)
+    _check_types(info, meta_path)
     try:
         version = int(info["version"])
         storage = str(info["storage_identifier"])
@@ -249,8 +283,8 @@ def open_bag(path: str | Path) -> BagInfo:
                 message_count=int(entry.get("message_count", 0)))
     except KeyError as exc:
         raise BagError(f"{meta_path}: corrupt metadata, missing key {exc.args[0]!r}") from None
-    except (TypeError, ValueError, AttributeError) as exc:
-        raise BagError(f"{meta_path}: corrupt metadata ({exc})") from None
+    except (TypeError, ValueError, AttributeError, OverflowError) as exc:
+        raise BagError(f"{meta_path}: corrupt metadata ({type(exc).__name__} in a field)") from None
     if storage != "mcap":
         raise BagError(f"{meta_path}: storage {storage!r} is not supported (only mcap)")
     if str(info.get("compression_mode") or "").lower() not in ("", "none"):
@@ -268,7 +302,7 @@ def open_bag(path: str | Path) -> BagInfo:
     return BagInfo(path=p, version=version, storage_identifier=storage, files=files,
                    starting_time_ns=start, duration_ns=duration, message_count=count,
                    topics=topics, ros_distro=str(info.get("ros_distro") or ""),
-                   custom_data=dict(info.get("custom_data") or {}))
+                   custom_data={k: str(v) for k, v in (info.get("custom_data") or {}).items()})
 
 
 # --------------------------------------------------------------------------- reading
@@ -407,10 +441,12 @@ def float64_cdr(value: float) -> bytes:
 
 
 def decode_float64(data: bytes, topic: str = "") -> float:
-    """Inverse of :func:`float64_cdr`; big-endian CDR is accepted too."""
-    if len(data) < 12:
+    """Inverse of :func:`float64_cdr`; big-endian CDR is accepted too.  A Float64 is
+    exactly 12 bytes (4-byte encapsulation header, 8-byte double): anything else
+    (a String on a channel that claims Float64, a torn payload) is a BagError."""
+    if len(data) != 12 or data[0] != 0 or data[1] not in (0, 1):
         raise BagError(f"{topic or 'message'}: {len(data)}-byte payload is not a "
-                       f"std_msgs/msg/Float64")
+                       f"std_msgs/msg/Float64 (12 bytes of CDR)")
     fmt = "<d" if data[1] == 1 else ">d"
     return struct.unpack(fmt, data[4:12])[0]
 

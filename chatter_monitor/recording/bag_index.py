@@ -58,12 +58,13 @@ def latest_run(directory: str | os.PathLike) -> list[Path]:
 
 def indexed_files(directory: str | os.PathLike) -> list[str] | None:
     """The file names ``metadata.yaml`` lists (None when there is none or it is unreadable)."""
-    import yaml
+    from chatter_monitor.core import yamlio
+    from chatter_monitor.core.errors import ChatterMonitorError
     path = Path(directory) / METADATA
-    try:
-        info = yaml.safe_load(path.read_text())["rosbag2_bagfile_information"]
+    try:       # bounded reading: an alias bomb or a FIFO is "unreadable", not a hang
+        info = yamlio.load_file(path)["rosbag2_bagfile_information"]
         return [str(p) for p in info.get("relative_file_paths", [])]
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+    except (ChatterMonitorError, KeyError, TypeError, AttributeError):
         return None
 
 
@@ -85,10 +86,10 @@ def repair(path: Path) -> bool:
     into a complete MCAP that replaces it; the original is kept as ``<name>.truncated``.
     False when the file was complete already."""
     from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
+    from mcap.stream_reader import StreamReader
     from mcap.writer import CompressionType, Writer
 
-    from chatter_monitor.recording.mcap_read import read_summary
+    from chatter_monitor.recording.mcap_read import MAX_RECORD_BYTES, chunk_records, read_summary
     if read_summary(path) is not None:
         return False
     tmp = path.with_name(path.name + ".repair")
@@ -98,12 +99,11 @@ def repair(path: Path) -> bool:
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
         records = StreamReader(src, emit_chunks=True, validate_crcs=False,
-                               record_size_limit=2**30).records
+                               record_size_limit=MAX_RECORD_BYTES).records
         while True:
             try:
                 record = next(records)
-                inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) \
-                    else [record]
+                inner = chunk_records(record) if isinstance(record, Chunk) else [record]
             except StopIteration:
                 break
             except Exception:          # the torn end of the file: keep what came before

@@ -22,6 +22,46 @@ from mcap_ros2.decoder import DecoderFactory
 from chatter_monitor.core.errors import BagError
 
 
+#: Largest chunk (uncompressed) and largest record read, bytes.  The node writes 64 KiB
+#: chunks and rosbags 1 MiB ones; a chunk that claims (or whose zstd/lz4 frame claims)
+#: more is refused before anything is decompressed (an 80 KB file claiming 1 GiB stops
+#: at once with a named reason).
+MAX_CHUNK_BYTES = 64 << 20
+MAX_RECORD_BYTES = 64 << 20
+
+
+class ChunkTooLarge(McapError):
+    """A chunk whose decompressed size is over :data:`MAX_CHUNK_BYTES` (or not declared)."""
+
+
+def chunk_records(chunk: Chunk) -> list:
+    """The records of a chunk, decompressed only when every declared size is within
+    :data:`MAX_CHUNK_BYTES` (``mcap.stream_reader.breakup_chunk`` trusts the frame's own
+    content size, which may say 1 GiB whatever the chunk claims)."""
+    cap = MAX_CHUNK_BYTES
+    sizes = [chunk.uncompressed_size]
+    if chunk.compression == "zstd":
+        import zstandard
+        try:
+            frame = zstandard.frame_content_size(chunk.data)
+        except zstandard.ZstdError:
+            frame = -1
+        sizes.append(frame if frame >= 0 else 0)
+    elif chunk.compression == "lz4":
+        import lz4.frame
+        try:
+            frame = int(lz4.frame.get_frame_info(chunk.data).get("content_size") or 0)
+        except (RuntimeError, ValueError):
+            frame = 0
+        if frame == 0:
+            raise ChunkTooLarge("lz4 chunk without a declared content size")
+        sizes.append(frame)
+    if max(sizes) > cap:
+        raise ChunkTooLarge(f"chunk declares {max(sizes)} bytes uncompressed, more than the "
+                            f"{cap >> 20} MiB allowed")
+    return breakup_chunk(chunk, validate_crc=True)
+
+
 def os_error_reason(exc: OSError) -> str:
     """An OSError as one line with its errno name, e.g. 'No space left on device (ENOSPC)'."""
     code = errno.errorcode.get(exc.errno or 0, "")
@@ -105,13 +145,14 @@ class MessageStream:
         channel_schema: dict[int, tuple[int, str]] = {}
         decoders: dict[int, Callable[[bytes], Any]] = {}
         factory = DecoderFactory()
-        reader = StreamReader(self._fh, emit_chunks=True, validate_crcs=False, record_size_limit=2**30)
+        reader = StreamReader(self._fh, emit_chunks=True, validate_crcs=False,
+                              record_size_limit=MAX_RECORD_BYTES)
         try:
             records = reader.records
             while True:
                 try:
                     record = next(records)
-                    inner = breakup_chunk(record, validate_crc=True) if isinstance(record, Chunk) else [record]
+                    inner = chunk_records(record) if isinstance(record, Chunk) else [record]
                 except StopIteration:
                     break
                 except (McapError, EOFError, ValueError, OSError, MemoryError) as exc:
@@ -167,7 +208,8 @@ class MessageStream:
     def _stop(self, exc: BaseException) -> None:
         self.truncated = True
         at_end = self.stopped_at >= self.file_size
-        detail = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+        text = str(exc)[:200]
+        detail = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
         self.reason = ("no footer: the writer did not finish the file" if at_end else
                        f"incomplete or corrupt record after byte {self.stopped_at} ({detail})")
 
