@@ -301,3 +301,53 @@ def test_live_node_fed_by_replay_matches_evaluate_bag(ros_env, tmp_path, name):
     for lv, ev in zip(live, offline_trans):
         assert float(lv["spindle_speed_rad_s"]) == pytest.approx(ev.spindle_speed_rad_s, rel=5e-3)
         assert float(lv["depth_of_cut_m"]) == pytest.approx(ev.depth_of_cut_m, rel=5e-2)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_replay_clock_drives_a_sim_time_node(ros_env, tmp_path):
+    """replay --clock publishes /clock from the bag; a node with use_sim_time:=true stamps
+    everything with the bag's time and, once the clock stops, reports STALE."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    from chatter_monitor.recording.mcap_read import read_messages
+    info = rosbag2.open_bag(BAGS / "depth_step")
+    mcap_dir = tmp_path / "mcap"
+    node = subprocess.Popen([*CLI, "node", "--ros-args", "-p", f"stability_map:={MAP}",
+                             "-p", f"mcap_dir:={mcap_dir}", "-p", "use_sim_time:=true",
+                             "-p", "stale_timeout_s:=0.5"], env=ros_env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    probe = Listener([])
+    ticks, statuses = [], []
+    probe.node.create_subscription(
+        Clock, "/clock", lambda m: ticks.append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    probe.node.create_subscription(
+        DiagnosticArray, "/diagnostics",
+        lambda m: statuses.extend((m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, s.message)
+                                  for s in m.status if s.name.endswith("cutting stability")), 100)
+    try:
+        replay = subprocess.run([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4",
+                                 "--quiet", "--clock", "100", "--wait-for-subscribers", "30"],
+                                env=ros_env, capture_output=True, text=True, timeout=90)
+        assert replay.returncode == 0, replay.stderr
+        deadline = time.monotonic() + 10          # the event: the node sees the clock stopped
+        while time.monotonic() < deadline and not any("/clock has not advanced" in m
+                                                      for _, m in statuses):
+            time.sleep(0.02)
+    finally:
+        probe.close()
+        log, _ = stop_and_collect(node, timeout=20)
+    assert node.returncode == 0, log
+    start, end = info.starting_time_ns, info.end_time_ns
+    stopped = [t for t, m in statuses if "/clock has not advanced" in m]
+    assert stopped and start <= stopped[0] <= end + 10**9, statuses[-3:]
+    assert ticks and all(start <= t <= end for t in ticks)
+    assert ticks == sorted(ticks) and len(ticks) > info.duration_ns / 1e9 / 4 * 50   # ~100 Hz
+    (path,) = sorted(mcap_dir.glob("*.mcap"))
+    inputs = [m.log_time_ns for m in read_messages(path, decode=False)
+              if m.topic in ("/spindle_speed", "/depth_of_cut")]
+    assert len(inputs) >= 0.9 * info.message_count, log[-2000:]
+    assert all(start <= t <= end + 10**9 for t in inputs)      # bag time, not wall time
