@@ -225,6 +225,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "ROS_DOMAIN_ID, else 80-99 from the process id)")
 
 
+#: replay rates the demo accepts (a rate of 1e-300 would wait forever)
+RATE_RANGE = (0.01, 100.0)
+
+
 def _say(text: str) -> None:
     print(text, flush=True)
 
@@ -232,8 +236,9 @@ def _say(text: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from chatter_monitor.monitor import mapcache
 
-    if not (args.rate > 0):
-        raise ChatterMonitorError(f"--rate: must be positive, got {args.rate}")
+    if not (RATE_RANGE[0] <= args.rate <= RATE_RANGE[1]):
+        raise ChatterMonitorError(f"--rate: must be within {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g}, "
+                                  f"got {args.rate:g}")
     domain = default_domain_id() if args.domain_id is None else parse_domain_id(args.domain_id)
     config_path = Path(args.cutter_config) if args.cutter_config else find_resource(DEFAULT_CONFIG)
     if config_path is None or not config_path.is_file():
@@ -243,7 +248,14 @@ def run(args: argparse.Namespace) -> int:
     from chatter_monitor.bags.rosbag2 import open_bag
     infos = [open_bag(b) for b in bags]   # bad bags fail now, before anything starts
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".chatter_monitor_write_test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ChatterMonitorError(f"--out {out}: cannot create or write the directory "
+                                  f"({exc.strerror or type(exc).__name__})") from None
     map_path = Path(args.map) if args.map else out / "maps" / f"{config_path.stem}.json.gz"
     for old in list(out.glob("chatter_monitor_*.mcap")) + [out / "metadata.yaml"]:
         old.unlink(missing_ok=True)

@@ -75,6 +75,10 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:   # the environment (a path that cannot be created or written)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"chatter-monitor: error: {where}{exc.strerror or type(exc).__name__}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import math
+import re
 import signal
 import sys
 import time
@@ -34,10 +35,19 @@ NODE_NAME = "chatter_monitor_replay"
 
 
 # --------------------------------------------------------------------------- argument helpers
+#: a ROS 2 topic name: tokens of letters, digits and '_' (not starting with a digit)
+#: separated by single '/', optionally absolute; no spaces, no '//', no trailing '/'
+_TOPIC = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(?:/[A-Za-z_][A-Za-z0-9_]*)*")
+#: replay rates accepted (a rate of 1e-300 would wait forever)
+RATE_RANGE = (0.01, 100.0)
+
+
 def _absolute(topic: str) -> str:
     topic = topic.strip()
-    if not topic or topic in ("/", "~"):
-        raise BagError(f"invalid topic name {topic!r}")
+    if len(topic) > 200 or not _TOPIC.fullmatch(topic) or "__" in topic:
+        shown = topic if len(topic) <= 60 else topic[:57] + "..."
+        raise BagError(f"invalid topic name {shown!r} (ROS 2 names: letters, digits, '_' "
+                       f"and '/' separators)")
     return topic if topic.startswith("/") else "/" + topic
 
 
@@ -45,9 +55,12 @@ def parse_remaps(items: list[str]) -> dict[str, str]:
     remaps = {}
     for item in items:
         if ":=" not in item:
-            raise BagError(f"--remap {item!r}: expected FROM:=TO")
+            raise BagError(f"--remap {item[:80]!r}: expected FROM:=TO")
         src, dst = item.split(":=", 1)
-        remaps[_absolute(src)] = _absolute(dst)
+        try:
+            remaps[_absolute(src)] = _absolute(dst)
+        except BagError as exc:
+            raise BagError(f"--remap: {exc}") from None
     return remaps
 
 
@@ -55,9 +68,12 @@ def positive_rate(text: str) -> float:
     try:
         rate = float(text)
     except ValueError:
-        raise BagError(f"--rate: rate must be a number, got {text!r}") from None
+        raise BagError(f"--rate: rate must be a number, got {text[:40]!r}") from None
     if not (math.isfinite(rate) and rate > 0):
-        raise BagError(f"--rate: rate must be a positive number, got {text}")
+        raise BagError(f"--rate: rate must be a positive number, got {text[:40]}")
+    if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+        raise BagError(f"--rate: rate must be within {RATE_RANGE[0]:g} to {RATE_RANGE[1]:g}, "
+                       f"got {rate:g}")
     return rate
 
 
