@@ -9,8 +9,10 @@ unit setting that is probably wrong, instead of a verdict.
 
 Rules (SI values after the unit conversion; a depth of exactly 0 is "not cutting"):
 
-* a cutting depth ``0 < depth < MIN_CUTTING_DEPTH_M`` (1 um; the thinnest
-  chip a milling cutter forms is several um) -- ``depth_unit`` probably wrong;
+* a cutting depth below :meth:`UnitCheck.min_depth_m`: 1 um (the thinnest chip a
+  milling cutter forms is several um) or a thousandth of the map's ``depth_max``
+  if that is more, so that EVERY depth on the map, published in m to a node set
+  to mm, is caught -- ``depth_unit`` probably wrong;
 * a depth beyond any tool's reach (:data:`MAX_CUTTING_DEPTH_M`, 100 mm, or the
   map's ``depth_max`` if larger; a depth merely beyond the map is reported by the
   evaluator as off the map) -- ``depth_unit`` probably wrong;
@@ -28,8 +30,10 @@ from dataclasses import dataclass
 MIN_CUTTING_DEPTH_M = 1e-6
 #: Deepest plausible cut of a cutter bar, m (unless the map reaches further).
 MAX_CUTTING_DEPTH_M = 0.1
-#: How far outside the spindle's range a speed must be to blame the unit (rpm/rad/s = 9.55).
-SPINDLE_FACTOR = 1.5
+#: How far outside the spindle's range a speed must be to blame the unit (rpm/rad/s = 9.55;
+#: 10 % allows for a spindle override).  rpm published to a rad_s node is caught for every
+#: true speed above max_rpm x 1.1 / 9.55.
+SPINDLE_FACTOR = 1.1
 
 
 @dataclass(frozen=True)
@@ -63,11 +67,18 @@ class UnitCheck:
             return f"check the {name} setting (is the topic in {other}?)"
         return f"{name} is probably wrong (set to {value}; the topic looks like {other})"
 
+    @property
+    def min_depth_m(self) -> float:
+        """Thinnest plausible cut, m: 1 um, or depth_max / 1000 if more."""
+        return max(MIN_CUTTING_DEPTH_M, 1e-3 * (self.depth_max_m or 0.0))
+
     def _depth(self, depth: float) -> str | None:
-        if 0.0 < depth < MIN_CUTTING_DEPTH_M:
+        floor = self.min_depth_m
+        if 0.0 < depth < floor:
             other = "m" if self.depth_unit in (None, "mm") else "other units"
-            return (f"depth of cut {depth * 1e6:.3g} um is below the {MIN_CUTTING_DEPTH_M * 1e6:g} um "
-                    f"a cut can have: {self._setting('depth_unit', self.depth_unit, other)}")
+            return (f"depth of cut {depth * 1e6:.3g} um is below the {floor * 1e6:.3g} um "
+                    f"a cut on this map can have: "
+                    f"{self._setting('depth_unit', self.depth_unit, other)}")
         reach = max(MAX_CUTTING_DEPTH_M, self.depth_max_m or 0.0)
         if reach < depth <= 1e3 * reach:      # what mm read as m gives
             other = "mm" if self.depth_unit in (None, "m") else "other units"
