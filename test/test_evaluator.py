@@ -363,17 +363,14 @@ def test_cache_without_map_path_is_not_written(tmp_path, cutter_config, fake_sol
 
 
 def test_cache_unwritable_directory_still_returns_the_map(tmp_path, cutter_config, fake_solver):
-    ro = tmp_path / "ro"
-    ro.mkdir()
-    ro.chmod(0o500)
-    try:
-        notes = []
-        m = mapcache.load_or_compute(ro / "map.json", cutter_config, log=notes.append)
-    finally:
-        ro.chmod(0o700)
-    assert isinstance(m, StabilityMap)
-    if not (ro / "map.json").exists():      # (root can write anyway)
-        assert any("cannot cache" in n for n in notes)
+    """A file where the cache directory should be: nobody, root included, can write there."""
+    blocker = tmp_path / "maps"
+    blocker.write_text("not a directory\n")
+    notes = []
+    m = mapcache.load_or_compute(blocker / "map.json", cutter_config, log=notes.append)
+    assert isinstance(m, StabilityMap) and len(fake_solver) == 1
+    assert blocker.read_text() == "not a directory\n"
+    assert any("cannot cache" in n and "map.json" in n for n in notes), notes
 
 
 def test_cache_bad_cutter_config(tmp_path):

@@ -201,8 +201,7 @@ def test_table16_convergence_in_n(config_dir):
         values.append(compute_map(cfg, verify_every=0).critical_depth)
     values = np.array(values)
     assert np.all(np.abs(values / values[-1] - 1) < 1e-3)
-    # pinned (mm), computed by this model; the paper's 0.01453 is 3.7x larger
-    assert values[-1] * 1e3 == pytest.approx(0.003916, rel=0.005)
+    # (the N = 4 value itself is a self-pin: test_regression_pins.py)
 
 
 def test_interpolation_never_invents_stability(bar_map):

@@ -33,7 +33,9 @@ def lumped_map(tmp_path_factory):
 def test_lobes_json_keys_and_progress(lumped_map):
     out, summary, proc = lumped_map
     assert set(summary) == {"critical_depth_m", "instability_threshold_rad_s",
-                            "high_speed_region_onset_rad_s", "speed_range_rad_s"}
+                            "high_speed_region_onset_rad_s", "speed_range_rad_s", "method",
+                            "resolution"}
+    assert summary["method"] == "zoa"         # auto: half immersion, 8 teeth
     assert summary["speed_range_rad_s"] == [500.0, 6000.0]
     assert summary["instability_threshold_rad_s"] is None
     assert 0.003 < summary["critical_depth_m"] < 0.004
@@ -86,17 +88,29 @@ def test_check_json(lumped_map):
     smap = StabilityMap.load(out)
     i = int(np.argmin(smap.first_unstable_depth))
     speed, limit = float(smap.speeds[i]), float(smap.first_unstable_depth[i])
-    ok = json.loads(cli("check", out, "--speed", speed, "--depth", 0.5 * limit, "--json").stdout)
+    ok_proc = cli("check", out, "--speed", speed, "--depth", 0.5 * limit, "--json")
+    assert ok_proc.returncode == 0                  # stable: exit 0
+    ok = json.loads(ok_proc.stdout)
     assert set(ok) >= {"stable", "unstable_intervals_m", "limit_depth_m", "depth_margin",
                        "instability_threshold_rad_s", "recommended_spindle_speed_rad_s"}
     assert ok["stable"] is True
     assert ok["limit_depth_m"] == pytest.approx(limit)
     assert ok["depth_margin"] == pytest.approx(0.5)
-    bad = json.loads(cli("check", out, "--speed", speed, "--depth", 1.5 * limit, "--json").stdout)
-    assert bad["stable"] is False
+    bad_proc = cli("check", out, "--speed", speed, "--depth", 1.5 * limit, "--json", check=False)
+    assert bad_proc.returncode == 1, bad_proc.stderr   # not stable: exit 1
+    bad = json.loads(bad_proc.stdout)
+    assert bad["stable"] is False and bad["exit_status"] == 1
+    plain = cli("check", out, "--speed", speed, "--depth", 1.5 * limit, check=False)
+    assert plain.returncode == 1 and "NOT STABLE" in plain.stdout
     rec = bad["recommended_spindle_speed_rad_s"]
     assert rec is not None and smap.is_stable(rec, 1.5 * limit)
-    assert 1.5 * limit <= 0.8 * smap.intervals_at(rec)[0, 0] if smap.intervals_at(rec).size else True
+    # a grid speed where the depth is stable from zero up with the default margin and
+    # hysteresis band: depth <= (1 - 0.2 - 0.02) x the first unstable depth there
+    (k,) = np.flatnonzero(smap.speeds == rec)
+    iv = smap.intervals_at(rec)
+    first = iv[0, 0] if iv.size else smap.depth_max
+    assert first == pytest.approx(min(smap.first_unstable_depth[k], smap.depth_max))
+    assert 1.5 * limit <= (1 - 0.2 - 0.02) * first
 
 
 def test_check_and_simulate_bad_input(lumped_map):
@@ -115,5 +129,8 @@ def test_simulate_json_and_csv(tmp_path):
             "--duration", 0.2, "--json", "--csv", csv_path)
     out = json.loads(p.stdout)
     assert out["stable"] is True and out["growth_rate_per_s"] < 0
+    # the step is reported, and resolves the cut (>= 32 steps in each tooth's window)
+    assert out["steps_in_cut_window"] >= 32
+    assert out["time_step_s"] == pytest.approx(2 * np.pi / (8 * 1000) / out["steps_per_tooth_period"])
     rows = csv_path.read_text().splitlines()
     assert rows[0] == "time_s,tip_y_m,tip_z_m" and len(rows) > 1000

@@ -398,9 +398,11 @@ def test_table6_whirl_split_at_5000():
     split = (cb.forward_frequency[0, 0] - cb.backward_frequency[0, 0]) * HZ
     ansys = TABLE6[0][5000][1] - TABLE6[0][5000][0]
     assert abs(rel(split, ansys)) < 0.10
+    # the paper reading's split is about as small as the paper's own model's 1.71 Hz and of
+    # the opposite sign (model-notes 5); its value is a self-pin: test_regression_pins.py
     cbp = model(EX3_PAPER).run_campbell([5000.0])
     split_paper = (cbp.forward_frequency[0, 0] - cbp.backward_frequency[0, 0]) * HZ
-    assert split_paper == pytest.approx(-1.178, abs=0.005)      # pinned (reported in README)
+    assert split_paper < 0 and abs(split_paper) < abs(ansys)
     # the split is a gyroscopic effect: independent of the ply angle (mass only)
     cb45 = model(EX3, ply(45)).run_campbell([5000.0])
     assert (cb45.forward_frequency[0, 0] - cb45.backward_frequency[0, 0]) * HZ == pytest.approx(split, rel=1e-3)

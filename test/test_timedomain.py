@@ -85,28 +85,34 @@ def test_bar_time_domain_agrees_with_map(bar, speed, depth):
     assert bool(res.stable[0]) == smap.is_stable(speed, depth), res.growth_rate_per_s
 
 
-# Table 15 points (rad/s, m) and the paper's verdicts
+# Table 15 points (rad/s, m) and the paper's verdicts (Fig. 20: 1 and 3 stable, 2 and 4 chatter)
 TABLE15 = [(1500.0, 0.05e-3, True), (1500.0, 0.8e-3, False), (50000.0, 0.8e-3, True),
            (50000.0, 0.05e-3, False)]
+SPEED_3_4 = 50000.0
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("modes,expected", [
-    # N = 1: the first whirl mode's threshold (~66000 rad/s with the paper reading) lies
-    # above 50000 rad/s, so point 4 is stable, against the paper.
-    (1, [True, False, True, True]),
-    # N = 3: the second whirl mode's threshold (~21600 rad/s, model-notes 6) makes the bar
-    # unstable at 50000 rad/s whatever the depth; and the second-mode lobe (0.042 mm at
-    # 1500 rad/s) puts point 1 just inside a lobe.
-    (3, [False, False, False, False]),
-])
-def test_table15_points_paper_reading(modes, expected):
+@pytest.mark.parametrize("modes", [1, 3])
+def test_table15_points_paper_reading(modes):
+    """Fig. 20 / Table 15 with the paper's reading.  At every point the time-domain
+    simulation (full A(t), no receptance) agrees with the map -- above the threshold
+    too.  Points 1 and 2 (1500 rad/s) get the paper's verdicts for any N.  Points 3
+    and 4 (50000 rad/s) depend on where the threshold lies (model-notes 6), and each
+    departure from the paper is checked against its cause, the free bar's whirl
+    eigenvalues at 50000 rad/s (b = 0), an independent computation:
+    N = 1: the first whirl mode is still stable there (threshold ~61000 rad/s), so
+    the small-depth point 4 is stable, against the paper;
+    N = 3: the second whirl mode is unstable there (threshold ~21600 rad/s), which the
+    0.8 mm cut does not cure, so point 3 chatters, against the paper."""
     cfg = config.load(CONFIG / "example2_sigma05_paper.yaml", [f"modes={modes}"])
     st = build_structure(cfg)
     smap = compute_map(cfg)
-    verdicts = []
-    for speed, depth, _paper in TABLE15:
+    fw, bw = RotorModel(cfg).whirl_eigenvalues([SPEED_3_4])
+    free_bar_unstable = max(fw.real.max(), bw.real.max()) > 0
+    departures = {1: {4}, 3: {3}}[modes]
+    assert free_bar_unstable == (modes == 3)
+    for no, (speed, depth, paper) in enumerate(TABLE15, start=1):
         res = simulate(st, cfg.cutting, speed, [depth], duration=1.5 if speed < 5000 else 0.3)
-        assert bool(res.stable[0]) == smap.is_stable(speed, depth) or speed >= smap.system_threshold
-        verdicts.append(bool(res.stable[0]))
-    assert verdicts == expected
+        stable = bool(res.stable[0])
+        assert stable == smap.is_stable(speed, depth), (no, res.growth_rate_per_s)
+        assert stable == (paper if no not in departures else not paper), (no, stable)

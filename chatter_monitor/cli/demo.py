@@ -265,13 +265,8 @@ def run(args: argparse.Namespace) -> int:
     # 1. the map
     t_start = time.monotonic()
     _say(f"[demo] stability map for {config_path} (cache {map_path})")
-    last = [-1.0]
-
-    def progress(fraction: float, text: str) -> None:
-        if fraction - last[0] >= 0.1 or fraction >= 1.0:
-            last[0] = fraction
-            _say(f"[demo]   {100 * fraction:3.0f}% {text}")
-
+    from chatter_monitor.core.progress import ProgressPrinter
+    progress = ProgressPrinter(prefix="[demo]   stability map", log=_say)
     stability_map = mapcache.load_or_compute(map_path, config_path, progress, log=_say)
     if not map_path.is_file():
         mapcache.save_atomic(stability_map, map_path)

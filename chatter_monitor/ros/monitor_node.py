@@ -783,11 +783,11 @@ class MonitorCore:
 
     # ================================================================ progress
     def _log_progress(self, fraction: float, text: str) -> None:
-        now = time.monotonic()
-        last = getattr(self, "_progress_last", (-1.0, 0.0))
-        if fraction >= 1.0 or fraction - last[0] >= 0.1 or now - last[1] >= 2.0:
-            self._progress_last = (fraction, now)
-            self._log.info(f"stability map: {100.0 * fraction:3.0f}% {text}")
+        if getattr(self, "_progress", None) is None:
+            from chatter_monitor.core.progress import ProgressPrinter
+            self._progress = ProgressPrinter(prefix="stability map", log=self._log.info,
+                                             quiet_s=2.0)
+        self._progress(fraction, text)
 
 
 class MonitorNode(MonitorCore, Node):

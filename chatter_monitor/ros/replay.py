@@ -182,43 +182,28 @@ class ReplayPlan:
 
 # --------------------------------------------------------------------------- progress
 class Progress:
-    """One status line on stderr: redrawn in place on a terminal, every 10 % otherwise."""
+    """The replay's position as a :class:`~chatter_monitor.core.progress.ProgressPrinter` line."""
 
     def __init__(self, plan: ReplayPlan, rate: float, enabled: bool = True):
-        self.enabled = enabled
-        self.tty = sys.stderr.isatty()
+        from chatter_monitor.core.progress import ProgressPrinter
+        self.printer = ProgressPrinter(prefix="[replay]", elapsed=False) if enabled else None
         self.duration = max(plan.info.end_time_ns - plan.start_ns, 1)
         self.origin = plan.info.starting_time_ns
         self.start = plan.start_ns
         self.rate = rate
-        self.total = plan.count
-        self._last_draw = 0.0
-        self._last_decile = -1
 
     def update(self, stamp_ns: int, sent: int, loop: int, force: bool = False) -> None:
-        if not self.enabled:
+        if self.printer is None:
             return
         frac = min(max((stamp_ns - self.start) / self.duration, 0.0), 1.0)
-        bag_t = (stamp_ns - self.origin) / 1e9
-        text = (f"[replay] {100 * frac:5.1f}%  bag time {bag_t:8.3f} / "
-                f"{(self.start - self.origin + self.duration) / 1e9:.3f} s  "
-                f"{sent} messages  rate {self.rate:g}" + (f"  loop {loop}" if loop else ""))
-        if self.tty:
-            now = time.monotonic()
-            if force or now - self._last_draw >= 0.1:
-                sys.stderr.write("\r" + text + "\x1b[K")
-                sys.stderr.flush()
-                self._last_draw = now
-        else:
-            decile = int(frac * 10)
-            if decile > self._last_decile or (force and decile == 10 and self._last_decile < 10):
-                self._last_decile = decile
-                print(text, file=sys.stderr, flush=True)
+        self.printer(frac, f"bag time {(stamp_ns - self.origin) / 1e9:8.3f} / "
+                           f"{(self.start - self.origin + self.duration) / 1e9:.3f} s  "
+                           f"{sent} messages  rate {self.rate:g}" + (f"  loop {loop}" if loop else ""),
+                     force=force)
 
     def done(self) -> None:
-        if self.enabled and self.tty:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+        if self.printer is not None:
+            self.printer.done()
 
 
 # --------------------------------------------------------------------------- command line
