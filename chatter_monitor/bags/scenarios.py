@@ -61,6 +61,8 @@ SPEED_ACCEL = 1500.0             # rad/s^2, mean acceleration of a ramp
 WARN_MARGIN, WARN_FRACTION = 0.2, 0.9   # the node's defaults (issue 4)
 STABLE_FRACTION = 0.72           # "comfortably stable": depth <= 0.72 x the limit (margin 0.28)
 SCENARIOS = ("speed_sweep", "depth_step", "high_speed")
+#: bags with a /vibration topic (issue 9): chatter_monitor/bags/vibration.py, notes in VIBRATION.md
+VIBRATION_SCENARIOS = ("vibration_chatter", "vibration_forced")
 
 
 # --------------------------------------------------------------------------- profiles
@@ -415,7 +417,7 @@ def make_bags(stability_map: StabilityMap, out_dir: str | Path, *, seed: int = S
     out.mkdir(parents=True, exist_ok=True)
     view = MapView(stability_map)
     results = []
-    for name in names:
+    for name in (n for n in names if n in PLANNERS):
         plan = PLANNERS[name](view)
         samples = sample(plan, seed)
         trans = expected_transitions(samples, stability_map)
@@ -433,6 +435,11 @@ def make_bags(stability_map: StabilityMap, out_dir: str | Path, *, seed: int = S
                         "verdicts": verdicts})
         log(f"{path}: {plan.title}; {size / 1024:.0f} KiB; expects {' -> '.join(verdicts)}")
     write_readme(out, results, stability_map, map_label, seed)
+    vib = tuple(n for n in names if n in VIBRATION_SCENARIOS)
+    if vib:   # issue 9: generated from the map's configuration (time-domain simulation)
+        from chatter_monitor.bags import vibration
+        results += vibration.make_vibration_bags(stability_map, out, names=vib, log=log,
+                                                 map_label=map_label)
     return results
 
 
@@ -467,7 +474,8 @@ def write_readme(out: Path, results: list[dict], stability_map: StabilityMap, ma
     for r in results:
         lines.append(f"- `{r['name']}/` ({r['duration_s']:.0f} s, {r['title']}; {r['notes']}): "
                      f"the monitor reports {r['expected']}.")
-    lines.append("")
+    lines += ["", "Bags with a `/vibration` topic (accelerometer chunks, chatter detection: "
+              "`vibration_chatter/`, `vibration_forced/`) are described in `VIBRATION.md`.", ""]
     path = out / "README.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
@@ -480,14 +488,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="bags", metavar="DIR",
                         help="output directory (default: bags)")
     parser.add_argument("--seed", type=int, default=SEED, help=f"random seed (default {SEED})")
-    parser.add_argument("--only", nargs="+", choices=SCENARIOS, metavar="NAME",
-                        help=f"generate only these scenarios ({', '.join(SCENARIOS)})")
+    parser.add_argument("--only", nargs="+", choices=SCENARIOS + VIBRATION_SCENARIOS, metavar="NAME",
+                        help=f"generate only these scenarios "
+                             f"({', '.join(SCENARIOS + VIBRATION_SCENARIOS)})")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
     stability_map = StabilityMap.load(args.map)
-    names = tuple(args.only) if args.only else SCENARIOS
+    names = tuple(args.only) if args.only else SCENARIOS + VIBRATION_SCENARIOS
     try:
         results = make_bags(stability_map, args.out, seed=args.seed, names=names,
                             map_label=str(args.map),

@@ -16,8 +16,10 @@ sensor adds:
    tool that leaves the cut -- the linear model has no saturation) and
    relaxes to the seed level a0 while sigma <= 0.  a0 is the vibration of the
    least-damped mode that process noise keeps alive in a stable cut,
-   ``seed_db`` relative to the sensor-noise RMS (default -20 dB: below what
-   a spectrum sees).  **Onset** (ground truth): the first time sigma(t) > 0,
+   ``seed_db`` relative to the sensor-noise RMS (default -20 dB), and it is
+   narrow-band noise (a Lorentzian of half-width |sigma|/2 pi around f_c, the
+   mode's own damping), not a line; the coherent chatter line (A - a0) grows
+   out of it.  **Onset** (ground truth): the first time sigma(t) > 0,
    i.e. when the time-domain model starts to grow -- not the map's boundary.
 2. **Forced response** -- the static cutting force of eq. (16) with chip
    thickness c_j sin(phi_j) over one revolution, tooth j's feed per tooth
@@ -41,6 +43,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.signal
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.model.config import CuttingConfig
@@ -334,7 +337,16 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
             carrier[sel] += comp
             norm[sel] += np.where(ok, np.abs(gk) ** 2, 0.0)
     carrier /= np.sqrt(np.maximum(norm, 1e-30))        # peak of the main line ~ 1
-    chatter = amp_t * carrier
+    # the seed: the least-damped mode kept alive by process noise is a narrow-band
+    # random vibration (Lorentzian of half-width |sigma| / 2 pi Hz around f_c), RMS a0/sqrt 2;
+    # the coherent line grows out of it: (A - a0) carrier, 0 while the cut is stable
+    decay = float(np.median(np.abs(sigma[sigma < 0]))) if np.any(sigma < 0) else 10.0
+    decay = max(decay, 1.0)
+    rho = math.exp(-decay / fs)
+    w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    env = scipy.signal.lfilter([math.sqrt(1 - rho ** 2) / math.sqrt(2)], [1.0, -rho], w)
+    seed_part = a0 * np.real(env * np.exp(1j * phase_c))
+    chatter = np.maximum(amp_t - a0, 0.0) * carrier + seed_part
 
     noise = noise_rms * rng.standard_normal(n)
     x = forced + chatter + noise

@@ -11,7 +11,9 @@ vibration signal shows.  :class:`Fusion` combines them:
     measured, at which frequency, what the model said, what to do.
 ``model_mismatch`` (a flag, with its kind)
     ``chatter_measured_where_map_stable``: measured chatter where the map
-    says stable (``stable`` / ``near_limit`` / ``near_threshold``), at once;
+    says stable (``stable`` / ``near_limit`` / ``near_threshold``), at once
+    and for the whole chatter episode (judged when the episode is decided: a
+    chatter ringing down after the depth was reduced is no mismatch);
     ``clean_signal_inside_predicted_lobe``: a clean signal (a decision, not a
     wait for data) while the map says ``chatter`` with the depth at least
     ``deep_margin`` past the limit, for ``mismatch_time_s`` without a break.
@@ -81,6 +83,8 @@ class Fusion:
         self.deep_margin = float(deep_margin)
         self.frequencies = frequencies or ChatterFrequencies(self.map)
         self._clean_in_lobe_since: float | None = None
+        self._episode: float | None = None
+        self._episode_unpredicted = False
         self.last: FusedStatus | None = None
 
     # ------------------------------------------------------------------ speeds
@@ -142,7 +146,12 @@ class Fusion:
             return st
         deep = (model.verdict == CHATTER and model.depth_margin is not None
                 and model.depth_margin <= -self.deep_margin)
-        if det.chatter and model.verdict in MODEL_STABLE:
+        if det.chatter and det.onset_s != self._episode:
+            # a new chatter episode: judged by what the map said when it was decided (so a
+            # chatter that rings down after the depth was reduced is not a mismatch)
+            self._episode = det.onset_s
+            self._episode_unpredicted = model.verdict in MODEL_STABLE
+        if det.chatter and self._episode_unpredicted:
             mismatch = MISMATCH_UNPREDICTED
         if deep and det.status == DET_CLEAN and not det.chatter:
             if self._clean_in_lobe_since is None:

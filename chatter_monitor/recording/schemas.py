@@ -196,6 +196,11 @@ FAST_ENCODERS: dict[str, Callable[[dict], bytes]] = {
     DIAGNOSTIC_ARRAY: _encode_diagnostic_array,
 }
 
+# issue 9: the vibration chunks (std_msgs/Float32MultiArray, Float64MultiArray), additively
+from chatter_monitor.recording.multiarray import register as _register_multiarray  # noqa: E402
+
+_register_multiarray(SCHEMAS, TYPE_HASHES, FAST_ENCODERS)
+
 
 __all__ = ["SCHEMAS", "TYPE_HASHES", "FAST_ENCODERS", "FLOAT64", "STRING", "DIAGNOSTIC_ARRAY", "STATUS_NAME", "DIAGNOSTIC_KEYS",
            "format_value", "parse_value", "time_msg", "float64", "string", "diagnostic_array"]
