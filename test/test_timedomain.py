@@ -116,3 +116,21 @@ def test_table15_points_paper_reading(modes):
         stable = bool(res.stable[0])
         assert stable == smap.is_stable(speed, depth), (no, res.growth_rate_per_s)
         assert stable == (paper if no not in departures else not paper), (no, stable)
+
+
+@pytest.mark.parametrize("kwargs,fragment", [
+    ({"speed": -1.0}, "speed_rad_s: must be > 0, got -1.0"),
+    ({"depths": [-1e-3]}, "depths_m: must be >= 0"),
+    ({"duration": 0.0}, "duration_s: must be > 0"),
+])
+def test_bad_physics_input_is_a_solver_error_in_physics_names(lumped, kwargs, fragment):
+    from chatter_monitor.core.errors import SolverError
+    cfg, _ = lumped
+    args = {"speed": 2000.0, "depths": [0.0], "duration": 0.1, **kwargs}
+    with pytest.raises(SolverError, match=fragment.replace("[", r"\[")) as info:
+        simulate(build_structure(cfg), cfg.cutting, args["speed"], args["depths"],
+                 duration=args["duration"])
+    assert "--" not in str(info.value)
+    flag = info.value.for_option({"speed_rad_s": "--speed", "depths_m": "--depth",
+                                  "duration_s": "--duration"})
+    assert str(flag).startswith(("--speed: must", "--depth: must", "--duration: must"))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.errors import ConfigError, SolverError
 from chatter_monitor.core.progress import ProgressPrinter
 from chatter_monitor.stability.receptance import build_structure
 from chatter_monitor.stability.timedomain import simulate
@@ -24,6 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
+
+#: simulate()'s parameter names -> this command's options
+OPTIONS = {"speed_rad_s": "--speed", "depths_m": "--depth", "duration_s": "--duration",
+           "structure": "CONFIG"}
 
 #: Edge limits of the command line (SI): plausible spindle speeds and depths, and a duration
 #: that, with timedomain.MAX_STEPS, keeps one run to a few minutes.
@@ -44,8 +48,11 @@ def _check_arguments(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     _check_arguments(args)
     cfg = load_config(args)
-    res = simulate(build_structure(cfg), cfg.cutting, args.speed, [args.depth], duration=args.duration,
-                   progress=None if args.quiet else ProgressPrinter())
+    try:
+        res = simulate(build_structure(cfg), cfg.cutting, args.speed, [args.depth],
+                       duration=args.duration, progress=None if args.quiet else ProgressPrinter())
+    except SolverError as exc:           # physics names -> this command's options
+        raise exc.for_option(OPTIONS) from None
     if args.csv:
         path = Path(args.csv)
         scale = np.exp(res.log_scale[:, 0])

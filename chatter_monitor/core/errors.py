@@ -26,4 +26,22 @@ class BagError(ChatterMonitorError):
 
 
 class SolverError(ChatterMonitorError):
-    """A numerical procedure failed to converge or met an inconsistent state."""
+    """A physics computation cannot run or failed: bad input in physics terms
+    (``speed_rad_s: must be > 0``), no convergence, an inconsistent state.
+
+    ``parameter`` names the physics argument at fault (None if none): a
+    command line maps it to its own option (``--speed``)."""
+
+    def __init__(self, message: str, parameter: str | None = None):
+        super().__init__(message)
+        self.parameter = parameter
+
+    def for_option(self, options: dict[str, str]) -> "SolverError":
+        """The same error worded with a command-line option: ``{parameter: '--flag'}``."""
+        flag = options.get(self.parameter or "")
+        text = str(self)
+        if flag is None:
+            return self
+        if text.startswith(f"{self.parameter}:"):
+            text = text[len(self.parameter) + 1:].lstrip()
+        return SolverError(f"{flag}: {text}", parameter=self.parameter)

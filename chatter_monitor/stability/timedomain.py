@@ -23,7 +23,7 @@ import scipy.linalg
 
 from chatter_monitor.model.config import CuttingConfig
 from chatter_monitor.stability.cutting import directional_matrix
-from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.errors import SolverError
 from chatter_monitor.stability.receptance import FrfStructure, Structure
 
 #: Most time steps of one simulation (about 25 us each with N = 12: ~2 min) and per tooth
@@ -69,14 +69,15 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
              progress=None) -> SimulationResult:
     """Integrate eq. (29) at spindle speed ``speed`` (rad/s) for each depth (m)."""
     if isinstance(structure, FrfStructure):
-        raise ConfigError("simulate: a measured FRF has no time-domain model; use bar: or lumped:")
+        raise SolverError("structure: a measured FRF has no time-domain model; use bar: or lumped:",
+                          parameter="structure")
     if not (np.isfinite(speed) and speed > 0):
-        raise ConfigError(f"--speed: must be a positive number of rad/s, got {speed}")
+        raise SolverError(f"speed_rad_s: must be > 0, got {speed}", parameter="speed_rad_s")
     depths = np.atleast_1d(np.asarray(depths, dtype=float))
     if np.any(~np.isfinite(depths)) or np.any(depths < 0):
-        raise ConfigError(f"--depth: must be non-negative numbers of m, got {depths.tolist()}")
+        raise SolverError(f"depths_m: must be >= 0, got {depths.tolist()}", parameter="depths_m")
     if not (np.isfinite(duration) and duration > 0):
-        raise ConfigError(f"--duration: must be a positive number of s, got {duration}")
+        raise SolverError(f"duration_s: must be > 0, got {duration}", parameter="duration_s")
     mass, damp, stiff, psi = structure.real_system(speed)
     n = mass.shape[0]
     minv = np.linalg.inv(mass)
@@ -90,9 +91,9 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
     dt = tau / m
     n_steps = duration / dt
     if m > MAX_STEPS_PER_TOOTH or not n_steps <= MAX_STEPS:
-        raise ConfigError(f"simulate: {n_steps:.3g} time steps of {dt:.3g} s ({m:.3g} per tooth "
+        raise SolverError(f"duration_s: {n_steps:.3g} time steps of {dt:.3g} s ({m:.3g} per tooth "
                           f"period) exceed the {MAX_STEPS:.0e} allowed (about 2 min); shorten the "
-                          f"duration or raise the speed")
+                          f"duration or raise the speed", parameter="duration_s")
     steps = int(np.ceil(n_steps))
     e, g0, g1 = _discretise(a, bmat, dt)
     ctip = np.hstack([psi.T, np.zeros((2, n))])
@@ -170,8 +171,8 @@ def growth_rate(times: np.ndarray, tips: np.ndarray, window: float, skip: float 
     per = max(1, int(round(window / (times[1] - times[0]))))
     nwin = r.shape[0] // per
     if nwin < 4:
-        raise ConfigError(f"--duration: too short for a growth rate (need several "
-                          f"{window:.3g} s windows)")
+        raise SolverError(f"duration_s: too short for a growth rate (need several "
+                          f"{window:.3g} s windows)", parameter="duration_s")
     env = r[: nwin * per].reshape(nwin, per, -1).max(axis=1)     # (nwin, P)
     tw = times[: nwin * per].reshape(nwin, per).mean(axis=1)
     start = int(skip * nwin)
