@@ -79,17 +79,17 @@ def test_demo_ctrl_c_stops_the_node(seeded_out):
     assert "interrupted" in text
     summary = (seeded_out / "summary.txt").read_text()
     assert "(interrupted)" in summary
-    # the node's recording survives the Ctrl-C.  Its finalisation on SIGINT is the node's
-    # own tested contract (test_node_process); seen once here (1 run in ~20) as not
-    # finalised when the group signal landed mid-callback, so only warned about.
+    # the node's recording survives the Ctrl-C, finalised (footer and summary written).  This
+    # used to be only a warning: rclpy's own SIGINT handler shut the context down in the
+    # middle of a callback, so the node sometimes never reached its close.  ros/node.py now
+    # defers the signal to between two callbacks (test_node_process); and a Ctrl-C while the
+    # sinks were being opened left the new MCAP without a footer (ros/recorders.py,
+    # test_recorders.py).
     from chatter_monitor.recording.mcap_read import read_messages
     (mcap,) = seeded_out.glob("chatter_monitor_*.mcap")
     stream = read_messages(mcap, decode=False)
     assert sum(1 for _ in stream) > 0
-    if not stream.complete:
-        import warnings
-        warnings.warn(f"node MCAP not finalised after Ctrl-C: {stream.describe()}\n"
-                      + (seeded_out / "node.log").read_text()[-2000:])
+    assert stream.complete, stream.describe() + "\n" + (seeded_out / "node.log").read_text()[-2000:]
     ps = subprocess.run(["pgrep", "-f", str(seeded_out)], capture_output=True, text=True)
     assert ps.stdout.strip() == "", "a demo process is still running"
 

@@ -61,6 +61,15 @@ class Recorders:
         self.mcap = None
         self.rerun = None
         self.rerun_error: str | None = None
+        try:
+            self._open(settings, stability_map, qos_profiles, chunk_size, say)
+        except BaseException:
+            # a start-up error (bad rerun_url) or a Ctrl-C after the MCAP file was created:
+            # finalise it, or it is left without a footer (the demo's Ctrl-C race)
+            self.close()
+            raise
+
+    def _open(self, settings, stability_map, qos_profiles, chunk_size, say) -> None:
         directory = settings["mcap_dir"]
         if directory:
             self._index_previous_run(directory)
