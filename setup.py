@@ -29,11 +29,12 @@ setup(
         "mcap-ros2-support>=0.5",
         "rosbags>=0.10",            # bags/rosbag2.py writes bags with rosbags.rosbag2.Writer
         "rerun-sdk>=0.20",
+        "matplotlib>=3.7",
     ],
     extras_require={
         # ROS 2 Jazzy from PyPI wheels; on a full ROS install these come from rosdep.
         "ros": ["ros-jazzy-rclpy[fastrtps]>=7.1", "ros-jazzy-common-interfaces>=5.3"],
-        "test": ["pytest>=8", "colcon-core>=0.17", "colcon-ros>=0.5",
+        "test": ["pytest>=8", "hypothesis>=6.100", "colcon-core>=0.17", "colcon-ros>=0.5",
                  "colcon-python-setup-py>=0.2"],
     },
     zip_safe=True,

@@ -74,7 +74,7 @@ class UnitCheck:
 
     def _depth(self, depth: float) -> str | None:
         floor = self.min_depth_m
-        if 0.0 < depth < floor:
+        if 0.0 < depth <= floor:
             other = "m" if self.depth_unit in (None, "mm") else "other units"
             return (f"depth of cut {depth * 1e6:.3g} um is below the {floor * 1e6:.3g} um "
                     f"a cut on this map can have: "
