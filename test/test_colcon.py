@@ -181,10 +181,26 @@ def _third_party_imports() -> set[str]:
 
 
 def test_launch_file_is_valid_python():
-    """launch / launch_ros are not on PyPI here: check that the file parses and defines the entry."""
-    tree = ast.parse((ROOT / "launch" / "monitor.launch.py").read_text())
+    """launch / launch_ros are not on PyPI here: check that the file parses, defines the entry,
+    declares the namespace / use_sim_time / params_file arguments and starts only
+    executables that setup.py installs."""
+    text = (ROOT / "launch" / "monitor.launch.py").read_text()
+    tree = ast.parse(text)
     assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description"
                for n in tree.body)
+    declared = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                and getattr(n.func, "id", "") == "DeclareLaunchArgument"}
+    assert {"namespace", "use_sim_time", "params_file", "node_name", "managed"} <= declared
+    executables = {kw.value.value for n in ast.walk(tree) if isinstance(n, ast.Call)
+                   for kw in n.keywords if kw.arg == "executable"}
+    setup_py = (ROOT / "setup.py").read_text()
+    assert executables == {"monitor", "monitor_managed"}
+    assert all(f'"{e} = chatter_monitor.ros.node:' in setup_py for e in executables)
+    used = set()
+    for n in ast.walk(tree):
+        if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "LaunchConfiguration":
+            used.add(n.args[0].value)
+    assert used <= declared, used - declared
 
 
 def test_package_xml_declares_runtime_dependencies():

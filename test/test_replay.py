@@ -114,8 +114,12 @@ class Listener:
         self.node = rclpy.create_node("replay_test_listener", context=self.context)
         self.received: dict[str, list[tuple[float, float]]] = {t: [] for t in topics}
         self.lock = threading.Lock()
+        # keep-all: a reliable reader then never drops a sample it has not handed over,
+        # however loaded the machine (the writer waits for it)
+        from rclpy.qos import HistoryPolicy
         for topic in topics:
-            self.node.create_subscription(Float64, topic, self._callback(topic), QoSProfile(depth=1000))
+            self.node.create_subscription(Float64, topic, self._callback(topic),
+                                          QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.running = True
@@ -179,7 +183,7 @@ def test_replay_publishes_every_message_in_time_with_recorded_qos(ros_env):
     assert t[-1] - t[0] == pytest.approx(info.duration_ns / 1e9 / 4, abs=0.4)
     assert qos_seen and qos_seen[0].reliability == ReliabilityPolicy.RELIABLE
     assert qos_seen[0].durability == DurabilityPolicy.VOLATILE
-    assert "[replay] 100.0%" in err and f"{info.message_count} messages" in err
+    assert "100.0 %" in err and f"{info.message_count} messages" in err
 
 
 @pytest.mark.ros

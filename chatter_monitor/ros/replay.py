@@ -4,8 +4,8 @@ Messages are published as their recorded CDR bytes (no decode / re-encode) on
 their recorded topics (or remapped ones), at their recorded log times scaled
 by ``--rate``, with the QoS the recording offered (reliability and durability
 from ``offered_qos_profiles``, adapted as ``ros2 bag play`` does: reliable only
-if every recorded publisher was reliable; keep-last depth as recorded, 10 when
-the recorder could not see it).
+if every recorded publisher was reliable; keep-last depth as recorded but at
+least 1000, see :func:`rclpy_qos`).
 
 The bag must carry the monitor's inputs (``/spindle_speed`` and/or
 ``/depth_of_cut``, ``std_msgs/msg/Float64``) unless ``--topics`` names others.
@@ -32,6 +32,7 @@ from chatter_monitor.core.errors import BagError, ChatterMonitorError
 
 MONITOR_TOPICS = {"/spindle_speed": "std_msgs/msg/Float64", "/depth_of_cut": "std_msgs/msg/Float64"}
 NODE_NAME = "chatter_monitor_replay"
+REPLAY_MIN_DEPTH = 1000
 
 
 # --------------------------------------------------------------------------- argument helpers
@@ -102,7 +103,12 @@ def rclpy_qos(profiles):
     """The publisher QoS for a topic recorded with these offered profiles."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     depths = [p.depth for p in profiles if p.history == "keep_last" and p.depth > 0]
-    depth = max(depths) if depths else 10
+    # At least REPLAY_MIN_DEPTH: a reliable writer keeps a sample until every matched reader
+    # has acknowledged it, so a subscriber whose side of discovery completes a little after
+    # ours (seen on a loaded machine: the first ~200 messages of a bag lost with depth 10)
+    # still gets the first messages.  Depth is not a matching (RxO) policy: no reader
+    # becomes incompatible.
+    depth = max(max(depths) if depths else 10, REPLAY_MIN_DEPTH)
     reliable = all(p.reliability == "reliable" for p in profiles)   # True if none recorded
     transient = bool(profiles) and all(p.durability == "transient_local" for p in profiles)
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
