@@ -215,6 +215,7 @@ class ChatterDetector:
         self.chatter = False
         self.onset_s: float | None = None
         self._above_since: float | None = None
+        self._fine = None
         self._below_since: float | None = None
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
                                threshold_db=settings.threshold_db, release_db=settings.release_db,
@@ -263,6 +264,7 @@ class ChatterDetector:
             self.gap_log.append(gap)
             self.ring.clear()
             self._since_analysis = 0
+            self._fine = None
         if not np.all(np.isfinite(x)):
             # a NaN from the DAQ is a hole in the signal, like a gap
             self.gap_log.append(Gap(at_s=t_end_s, missing_s=x.size / fs, sample_rate_hz=fs))
@@ -342,9 +344,14 @@ class ChatterDetector:
             # (only while the speed is steady: a long window of a speed ramp smears
             # every harmonic into a chirp, and steadiness is what it is for)
             if len(self.ring) >= need_l and hi_l - lo_l <= s.speed_tolerance * hi_l:
-                fine = self._line(t, speed, seg_l, predicted, keep=False)
+                # every 4th analysis (once per segment: it moves slowly), kept in between
+                if self._fine is None or self.analyses - self._fine[0] >= 4 or self._fine[1] != seg_l:
+                    self._fine = (self.analyses, seg_l, self._line(t, speed, seg_l, predicted, keep=False))
+                fine = self._fine[2]
                 if fine is not None and (best is None or fine[0] > best[0]):
                     best = fine
+            else:
+                self._fine = None
         if best is None:
             return self._wait(t, speed, "the harmonic comb covers every listening band "
                                         "(speed changing too fast for a spectrum)")

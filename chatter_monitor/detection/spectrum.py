@@ -133,27 +133,32 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
     ks = np.arange(1, k_max + 1)
     lo_c = ks * spindle_hz_lo
     hi_c = ks * spindle_hz_hi
-    for k, a, b in zip(ks, lo_c, hi_c):
-        i0 = max(0, int(math.floor(a / df - MAIN_LOBE_BINS)))
-        i1 = min(n - 1, int(math.ceil(b / df + MAIN_LOBE_BINS)))
-        if i0 > n - 1:
-            break
-        peak = float(psd[i0:i1 + 1].max()) if i1 >= i0 else 0.0
-        ratio = peak / floor_level
-        # leakage distance: first d where peak x envelope falls below half the floor
-        # (a weak harmonic claims only the bins where its main lobe stands above the
-        # floor, at least 1.5 bins; a strong one its main lobe and visible leakage)
-        over = np.nonzero(ratio * _LEAKAGE > 0.5)[0]
-        extra = max(1.5, float(over[-1]) + 1.0 if over.size else 0.0)
-        j0 = max(0, int(math.floor(a / df - extra)))
-        j1 = min(n - 1, int(math.ceil(b / df + extra)))
-        mask[j0:j1 + 1] = True
+    i0 = np.maximum(0, np.floor(lo_c / df - MAIN_LOBE_BINS)).astype(int)
+    i1 = np.minimum(n - 1, np.ceil(hi_c / df + MAIN_LOBE_BINS)).astype(int)
+    keep = i0 <= n - 1
+    i0, i1, lo_c, hi_c = i0[keep], i1[keep], lo_c[keep], hi_c[keep]
+    if i0.size:
+        width = int((i1 - i0).max()) + 1
+        idx = np.minimum(i0[:, None] + np.arange(width)[None, :], i1[:, None])
+        peak = psd[idx].max(axis=1)                                    # each harmonic's peak
+        # leakage distance: the last d where peak x envelope stands above half the floor
+        # (a weak harmonic claims only its main lobe above the floor, at least 1.5 bins)
+        over = (peak / floor_level)[:, None] * _LEAKAGE[None, :] > 0.5
+        last = np.where(over.any(axis=1),
+                        over.shape[1] - 1 - np.argmax(over[:, ::-1], axis=1), -1)
+        extra = np.maximum(1.5, last + 1.0)
+        j0 = np.maximum(0, np.floor(lo_c / df - extra)).astype(int)
+        j1 = np.minimum(n - 1, np.ceil(hi_c / df + extra)).astype(int)
+        diff = np.zeros(n + 1, dtype=int)
+        np.add.at(diff, j0, 1)
+        np.add.at(diff, j1 + 1, -1)
+        mask |= np.cumsum(diff[:n]) > 0
     # DC leakage (mean removed per segment, but a drifting offset still leaks)
     dc_ratio = float(psd[0]) / floor_level
     over = np.nonzero(dc_ratio * _LEAKAGE > 0.5)[0]
     if over.size:
         mask[:int(over[-1]) + 2] = True
-    harm = lo_c[lo_c <= f_max_hz]
+    harm = ks[ks * spindle_hz_lo <= f_max_hz] * spindle_hz_lo
     coverage = float(mask[band].mean()) if band.any() else 1.0
     return Comb(mask=mask, harmonics_hz=harm, coverage=coverage)
 
@@ -171,10 +176,10 @@ def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.n
     if idx.size == 0:
         return np.full(n, np.inf)
     nblocks = max(1, idx.size // block_bins)
-    centres, levels = [], []
-    for part in np.array_split(idx, nblocks):
-        centres.append(float(part.mean()))
-        levels.append(float(np.median(psd[part])))
+    size = idx.size // nblocks
+    use = idx[: nblocks * size].reshape(nblocks, size)     # (the few last free bins: last block's level)
+    centres = use.mean(axis=1)
+    levels = np.median(psd[use], axis=1)
     floor = np.interp(np.arange(n), centres, levels)
     return np.maximum(floor, 1e-300)
 
