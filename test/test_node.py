@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from pathlib import Path
 
 import pytest
@@ -141,8 +140,10 @@ def test_warnings_on_transitions_only(harness):
     harness.send(depth=2.5 * MM)
     harness.send(depth=0.3 * MM)                        # -> stable: no warning
     harness.send(speed=1900.0)                          # -> above_threshold
+    # the node's own count (every send() waited for that input's status): exactly three
+    # published; the listener cannot receive more than were published, so no sleep-and-count
+    assert harness.monitor.warning_count == 3
     wait_for(lambda: len(harness.warnings) >= 3, what="three warnings")
-    time.sleep(0.05)
     assert len(harness.warnings) == 3, harness.warnings
     near, chatter, above = harness.warnings
     assert near.startswith("near limit: depth 0.900 mm") and "move to 1100 rad/s" in near
@@ -181,17 +182,21 @@ def test_stale_and_idle_heartbeat(harness_factory):
     h = harness_factory(stale_timeout_s=0.3)
     s = h.send(speed=500.0, depth=0.3 * MM)
     assert s.verdict == "stable"
-    t0 = time.monotonic()
     stale = wait_for(lambda: next((x for x in h.stability if x.verdict == "stale"
-                                   and x.stamp_ns > s.stamp_ns), None), what="stale")
-    assert 0.25 <= time.monotonic() - t0 < 1.0
+                                   and x.stamp_ns > s.stamp_ns), None), timeout=3.0, what="stale")
+    # never early (the node's stamps, not this test's clock); late only by the 20 Hz check
+    # and the machine's load, bounded by the wait above
+    assert (stale.stamp_ns - s.stamp_ns) / 1e9 >= 0.3 - 0.01
     assert stale.level == 3 and "no spindle_speed for" in stale.message \
         and "no depth_of_cut for" in stale.message
     n = len(h.diagnostics)
     wait_for(lambda: len(h.diagnostics) >= n + 2, timeout=3.5, what="two idle heartbeats")
     beats = h.diagnostics[n:]
     assert all(b.verdict == "stale" for b in beats)
-    assert (beats[1].stamp_ns - beats[0].stamp_ns) / 1e9 == pytest.approx(1.0, abs=0.3)
+    # one beat per diagnostics_period_s (1 s): never faster; later only by scheduling
+    # (generous upper bound for 2 shared cores: a missing period would double it)
+    spacing = (beats[1].stamp_ns - beats[0].stamp_ns) / 1e9
+    assert 0.95 <= spacing < 1.9, spacing
     assert h.send(speed=500.0).verdict == "stale"          # depth still old
     assert h.send(depth=0.3 * MM).verdict == "stable"      # both fresh again
 

@@ -155,6 +155,13 @@ def _bag_values(name_or_path, topic):
     return [(m.log_time_ns, rosbag2.decode_float64(m.data)) for m in reader.messages(topics={topic})]
 
 
+def _wait_for_count(listener, n: int, timeout: float = 10.0) -> None:
+    """Wait until the listener holds n messages (reliable QoS: all of them arrive)."""
+    deadline = time.monotonic() + timeout
+    while listener.count() < n and time.monotonic() < deadline:
+        time.sleep(0.02)
+
+
 # --------------------------------------------------------------------------- replay over DDS
 @pytest.mark.ros
 @pytest.mark.slow
@@ -164,7 +171,8 @@ def test_replay_publishes_every_message_in_time_with_recorded_qos(ros_env):
     listener = Listener(topics)
     qos_seen = []
     try:
-        proc = subprocess.Popen([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4"],
+        proc = subprocess.Popen([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4",
+                                 "--delay", "1"],
                                 env=ros_env, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 30
         while listener.count() == 0 and time.monotonic() < deadline:
@@ -172,10 +180,10 @@ def test_replay_publishes_every_message_in_time_with_recorded_qos(ros_env):
         qos_seen = listener.publisher_qos("/spindle_speed")
         _, err = proc.communicate(timeout=30)
         assert proc.returncode == 0, err
-        time.sleep(0.3)
+        info = rosbag2.open_bag(BAGS / "depth_step")
+        _wait_for_count(listener, info.message_count)
     finally:
         listener.close()
-    info = rosbag2.open_bag(BAGS / "depth_step")
     for topic in topics:
         got = [v for _, v in listener.received[topic]]
         assert got == [v for _, v in _bag_values(BAGS / "depth_step", topic)], topic
@@ -192,13 +200,14 @@ def test_replay_topics_remap_and_start_offset(ros_env):
     listener = Listener(["/cell/depth", "/spindle_speed", "/depth_of_cut"])
     try:
         subprocess.run([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4", "--quiet",
-                        "--topics", "depth_of_cut", "--remap", "depth_of_cut:=/cell/depth",
+                        "--delay", "1", "--topics", "depth_of_cut", "--remap", "depth_of_cut:=/cell/depth",
                         "--start-offset", "6"], env=ros_env, check=True, timeout=30)
-        time.sleep(0.3)
+        start = rosbag2.open_bag(BAGS / "depth_step").starting_time_ns
+        expected = [v for t, v in _bag_values(BAGS / "depth_step", "/depth_of_cut")
+                    if t >= start + 6e9]
+        _wait_for_count(listener, len(expected))
     finally:
         listener.close()
-    start = rosbag2.open_bag(BAGS / "depth_step").starting_time_ns
-    expected = [v for t, v in _bag_values(BAGS / "depth_step", "/depth_of_cut") if t >= start + 6e9]
     assert [v for _, v in listener.received["/cell/depth"]] == expected
     assert listener.received["/spindle_speed"] == listener.received["/depth_of_cut"] == []
 
@@ -215,13 +224,13 @@ def test_truncated_bag_replays_what_is_readable(ros_env, tmp_path):
     try:
         proc = subprocess.run([*CLI, "replay", str(bag), "--rate", "8", "--quiet"], env=ros_env,
                               capture_output=True, text=True, timeout=30)
-        time.sleep(0.3)
+        readable = sum(1 for _ in rosbag2.BagReader(bag).messages())
+        _wait_for_count(listener, readable)
     finally:
         listener.close()
     assert proc.returncode == 0, proc.stderr
     warning = [line for line in proc.stderr.splitlines() if "warning" in line]
     assert len(warning) == 1 and "truncated" in warning[0] and f"of {len(data) // 2}" in warning[0]
-    readable = sum(1 for _ in rosbag2.BagReader(bag).messages())
     assert f"replayed {readable} messages, stopped there" in warning[0]
     assert 0 < listener.count() == readable
 
