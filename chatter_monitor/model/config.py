@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from chatter_monitor.core import yamlio
+from chatter_monitor.core.text import short
 from chatter_monitor.core.errors import ConfigError
 
 #: Most plies a layup may expand to (a real tube has tens; 10**10 would be a petabyte).
@@ -239,9 +240,9 @@ class MapConfig:
                       description="zoa: zero-order (averaged A(t)); sd: semi-discretisation with "
                                   "Floquet multipliers (keeps flip and secondary lobes); auto: zoa "
                                   "only where the cut's harmonic content shows it agrees")
-    steps_in_cut: int = key(10, kind="int", ge=2, le=200, unit="",
+    steps_in_cut: int = key(8, kind="int", ge=2, le=200, unit="",
                             description="sd: least time steps inside each tooth's cut window")
-    depth_points: int = key(28, kind="int", ge=4, le=400, unit="",
+    depth_points: int = key(16, kind="int", ge=4, le=400, unit="",
                             description="sd: depths scanned per speed (geometric, down to "
                                         "1e-4 depth_max; every sign change refined)")
 
@@ -358,35 +359,6 @@ def config_hash(data: Mapping[str, Any]) -> str:
 # ----------------------------------------------------------------------------
 # Bounded formatting of values for messages
 # ----------------------------------------------------------------------------
-
-
-def short(value: Any, limit: int = 60) -> str:
-    """A bounded one-line rendering of ``value`` for an error message.
-
-    Strings are cut to ``limit`` characters, huge integers and containers are
-    described instead of printed (an alias bomb or a 5000-digit integer must
-    never be expanded into a message).
-    """
-    if value is None or isinstance(value, bool):
-        return str(value)
-    if isinstance(value, int):
-        if value.bit_length() <= 64:
-            return str(value)
-        return f"an integer of about {int(value.bit_length() * 0.30103) + 1} digits"
-    if isinstance(value, float):
-        return str(value)
-    if isinstance(value, str):
-        text = value if len(value) <= limit else value[:limit - 3] + "..."
-        return repr(text.replace("\n", " "))
-    if isinstance(value, Mapping):
-        return f"a mapping of {len(value)} keys"
-    if isinstance(value, (list, tuple)):
-        if len(value) <= 8 and all(v is None or isinstance(v, (bool, int, float)) for v in value):
-            text = "[" + ", ".join(short(v) for v in value) + "]"
-            if len(text) <= limit:
-                return text
-        return f"a list of {len(value)} items"
-    return f"a {type(value).__name__}"
 
 
 _fmt = short

@@ -38,6 +38,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.text import short
+
+#: longest value of a string setting, characters (paths; hardware_id is a label that ends
+#: up in every /diagnostics message, so it is kept short)
+MAX_STRING = {"": 4096, "hardware_id": 256}
 
 SPEED_UNITS = {"rad_s": 1.0, "rpm": 2.0 * math.pi / 60.0}   # topic unit -> rad/s
 DEPTH_UNITS = {"m": 1.0, "mm": 1e-3}                          # topic unit -> m
@@ -137,6 +142,35 @@ SETTINGS: tuple[Setting, ...] = (
             "rerun+http://127.0.0.1:9876/proxy).", read_only=True),
     Setting("rerun_path", "", "string",
             "Output .rrd file for rerun_mode save.", read_only=True),
+    # ---- issue 9: the vibration input (chatter_monitor/ros/vibration.py)
+    Setting("vibration_sample_rate_hz", 0.0, "double",
+            "Sample rate of the vibration topic (accelerometer or microphone chunks, "
+            "std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration input "
+            "(the model alone).", lo=0.0, hi=1e6, read_only=True),
+    Setting("vibration_message_type", "float32", "string",
+            "Message type of the vibration topic: float32 (std_msgs/Float32MultiArray) or "
+            "float64 (Float64MultiArray).", choices=("float32", "float64"), read_only=True),
+    Setting("vibration_threshold_db", 15.0, "double",
+            "Chatter when the strongest non-synchronous line in the listening bands stands "
+            "this far above the noise floor (dB) for the minimum duration.", lo=3.0, hi=60.0,
+            read_only=True),
+    Setting("vibration_release_db", 10.0, "double",
+            "Chatter clears when the indicator stays below this (dB; hysteresis, at most "
+            "vibration_threshold_db).", lo=0.0, hi=60.0, read_only=True),
+    Setting("vibration_min_duration_s", 0.02, "double",
+            "Minimum duration of a decision (s); the longer of this and 3 spindle "
+            "revolutions.", lo=0.0, hi=10.0, read_only=True),
+    Setting("vibration_gap_tolerance_s", 0.02, "double",
+            "A chunk later than its samples allow by more than this (s) means samples were "
+            "lost: a gap, reported, and the analysis restarts.", lo=1e-4, hi=10.0,
+            read_only=True),
+    Setting("vibration_mismatch_time_s", 2.0, "double",
+            "model_mismatch when the signal stays clean this long (s) while the map predicts "
+            "chatter with the depth 10 % past the limit.", lo=0.0, hi=3600.0, read_only=True),
+    Setting("observed_points_file", "", "string",
+            "CSV file the measured chatter onsets (speed, depth, frequency) are appended to; "
+            "empty: <map name>.observed.csv next to the stability map; '-': none.",
+            read_only=True),
 )
 
 BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
@@ -149,7 +183,8 @@ def validate_value(name: str, value: Any) -> Any:
     """The normalised value of setting ``name``, or ConfigError naming it and the value."""
     spec = BY_NAME.get(name)
     if spec is None:
-        raise ConfigError(f"{name}: unknown parameter (known: {', '.join(BY_NAME)})")
+        shown = name if isinstance(name, str) and len(name) <= 60 else short(name)
+        raise ConfigError(f"{shown}: unknown parameter (known: {', '.join(BY_NAME)})")
     if spec.dynamic and value is False:
         return "off"
     if spec.dynamic and value is True:
@@ -157,15 +192,21 @@ def validate_value(name: str, value: Any) -> Any:
                           "say which: spawn, connect or save (or off)")
     if spec.kind == "double":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{name}: expected a number, got {value!r}")
-        value = float(value)
+            raise ConfigError(f"{name}: expected a number, got {short(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            raise ConfigError(f"{name}: must be in [{spec.lo:g}, {spec.hi:g}], got {short(value)}") from None
         if not math.isfinite(value) or not (spec.lo <= value <= spec.hi):
             raise ConfigError(f"{name}: must be in [{spec.lo:g}, {spec.hi:g}], got {value:g}")
         return value
     if not isinstance(value, str):
-        raise ConfigError(f"{name}: expected a string, got {value!r}")
+        raise ConfigError(f"{name}: expected a string, got {short(value)}")
     if spec.choices and value not in spec.choices:
-        raise ConfigError(f"{name}: {value!r} is not one of {', '.join(spec.choices)}")
+        raise ConfigError(f"{name}: {short(value)} is not one of {', '.join(spec.choices)}")
+    limit = MAX_STRING.get(name, MAX_STRING[""])
+    if len(value) > limit:
+        raise ConfigError(f"{name}: longer than {limit} characters, got {short(value)}")
     return value
 
 

@@ -44,6 +44,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float32, Float64, Int32
 
+from chatter_monitor.core.text import short
+
 OPERATING_POINT_TYPE = "geometry_msgs/msg/Vector3Stamped"
 TOOL_NUMBER_TYPE = "std_msgs/msg/Int32"
 OVERRIDE_TYPE = "std_msgs/msg/Float64"
@@ -81,8 +83,9 @@ def speed_extractor(kind: SpeedType, joint: str) -> Callable[[object], float]:
         try:
             i = names.index(joint)
         except ValueError:
-            raise InputError(f"JointState on spindle_speed has no joint {joint!r} "
-                             f"(names: {', '.join(names) or 'none'}; set speed_joint_name)") from None
+            shown = ", ".join(short(n, 40) for n in names[:8]) + (", ..." if len(names) > 8 else "")
+            raise InputError(f"JointState on spindle_speed has no joint {short(joint, 40)} "
+                             f"(names: {shown or 'none'}; set speed_joint_name)") from None
         if i >= len(msg.velocity):
             raise InputError(f"JointState on spindle_speed has no velocity for joint {joint!r}")
         return float(msg.velocity[i])
