@@ -1,4 +1,11 @@
-"""``chatter-monitor check``: one operating point against a stability map."""
+"""``chatter-monitor check``: one operating point against a stability map.
+
+Exit status (so that a script can gate on it): 0 the point is stable (a
+near-limit or near-threshold warning is still 0), 1 it is not stable (inside
+an unstable depth interval, or at or above the system instability threshold,
+where the bar whirls unstably at any depth), 2 an error (bad arguments or map
+file, a speed or depth off the map, an implausible input).
+"""
 
 from __future__ import annotations
 
@@ -6,6 +13,7 @@ import argparse
 import math
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.monitor.evaluation import ABOVE_THRESHOLD, CHATTER, INVALID_INPUT
 from chatter_monitor.monitor.evaluator import Evaluator
 from chatter_monitor.stability.stability_map import StabilityMap
 from chatter_monitor.cli.common import print_json
@@ -41,11 +49,16 @@ def run(args: argparse.Namespace) -> int:
         "recommended_spindle_speed_rad_s": ev.recommended_spindle_speed_rad_s,
         "verdict": ev.verdict,
         "message": ev.message,
+        "map_method": smap.method or "zoa",
     }
+    if ev.verdict == INVALID_INPUT:
+        raise ConfigError(f"--speed/--depth: {ev.message}")
+    status = 0 if result["stable"] and ev.verdict not in (CHATTER, ABOVE_THRESHOLD) else 1
+    result["exit_status"] = status
     if args.json:
         print_json(result)
-        return 0
-    print(f"{'stable' if result['stable'] else 'UNSTABLE'} at {args.speed:.1f} rad/s, "
+        return status
+    print(f"{'stable' if status == 0 else 'NOT STABLE'} at {args.speed:.1f} rad/s, "
           f"depth {args.depth * 1e3:.4g} mm  [{ev.verdict}]")
     print(f"  {ev.message}")
-    return 0
+    return status

@@ -33,6 +33,8 @@ def map_summary(smap) -> dict:
         "instability_threshold_rad_s": smap.system_threshold,
         "high_speed_region_onset_rad_s": smap.high_speed_region_onset,
         "speed_range_rad_s": list(smap.speed_range),
+        "method": smap.method,
+        "resolution": smap.resolution,
     }
 
 
@@ -90,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
           " (lowest boundary below the system threshold)")
     print(f"system threshold    {fmt_opt(smap.system_threshold)} rad/s")
     print(f"high-speed region   onset {fmt_opt(smap.high_speed_region_onset, none='none in range')} rad/s")
+    print(f"method              {smap.method} {smap.resolution}")
     for note in smap.notes:
         print(f"note                {note}")
     return 0

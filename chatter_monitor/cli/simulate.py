@@ -67,12 +67,14 @@ def run(args: argparse.Namespace) -> int:
     rate = float(res.growth_rate_per_s[0])
     out = {"stable": bool(res.stable[0]), "growth_rate_per_s": rate,
            "speed_rad_s": args.speed, "depth_m": args.depth, "duration_s": args.duration,
-           "time_step_s": res.time_step_s}
+           "time_step_s": res.time_step_s, "steps_per_tooth_period": res.steps_per_tooth,
+           "steps_in_cut_window": res.steps_in_cut}
     if args.json:
         print_json(out)
         return 0
     print(f"{'stable' if out['stable'] else 'UNSTABLE'}: tip response "
           f"{'decays' if rate < 0 else 'grows'} at {rate:+.3g} 1/s "
           f"({args.speed:.1f} rad/s, depth {args.depth * 1e3:.4g} mm, {res.times.size - 1} steps of "
-          f"{res.time_step_s:.3g} s)")
+          f"{res.time_step_s:.3g} s = {res.steps_per_tooth} per tooth period, "
+          f"{res.steps_in_cut} in each tooth's cut)")
     return 0

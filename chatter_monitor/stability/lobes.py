@@ -36,12 +36,13 @@ import numpy as np
 
 from chatter_monitor import __version__
 from chatter_monitor.model.config import CuttingConfig, ModelConfig, require_damped
-from chatter_monitor.stability import work_budget
 from chatter_monitor.stability.cutting import alpha_for
 from chatter_monitor.stability.receptance import Structure, build_structure
+from chatter_monitor.stability.method_choice import choose_method
+from chatter_monitor.stability import work_budget
 from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
 
-SOLVER_VERSION = f"chatter_monitor {__version__} / direct-zero-order 1"
+SOLVER_VERSION = f"chatter_monitor {__version__} / direct-zero-order 2 (spin with teeth) / semi-discretisation 1"
 
 Progress = Callable[[float, str], None]
 
@@ -167,7 +168,7 @@ def _eval_b(structure, cutting, alpha, speeds, rows, omega):
     return b1, b2
 
 
-def _refine(structure, cutting, alpha, speeds, rows, wa, wb, ba, bb, iterations: int = 6):
+def _refine(structure, cutting, alpha, speeds, rows, wa, wb, ba, bb, iterations: int = 14):
     """Illinois regula falsi on Im b = 0, following the branch nearest the bracket."""
     fa, fb = ba.imag.copy(), bb.imag.copy()
     wa, wb = wa.copy(), wb.copy()
@@ -275,14 +276,32 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     (:func:`~chatter_monitor.model.config.require_damped`).
     """
     require_damped(cfg)
-    work_budget.check(cfg, "zoa", verify_every)   # refuse up front what would run for hours
     t0 = time.perf_counter()
     structure = build_structure(cfg)
     grid = cfg.map
+    method, reason = choose_method(cfg)
+    work_budget.check(cfg, method, verify_every)   # refuse up front what would run for hours
     speeds = np.linspace(grid.speed_min_rad_s, grid.speed_max_rad_s, grid.speed_points)
-    bounds = find_boundaries(structure, cfg.cutting, speeds, grid.depth_max_m, progress=progress)
+    zoa_progress = progress if method == "zoa" or progress is None else \
+        (lambda f, text: progress(0.15 * f, "zero-order pass (step choice): " + text))
+    bounds = find_boundaries(structure, cfg.cutting, speeds, grid.depth_max_m, progress=zoa_progress)
     free = structure.unstable_free_modes(speeds)
     intervals, inconsistent = unstable_intervals(bounds, free, grid.depth_max_m)
+    resolution = {"zero_order_frequency_grid": "500 log points + 121 per pole"}
+    if method == "sd":
+        from chatter_monitor.stability.semidiscretization import stability_intervals
+        sd_progress = None if progress is None else (lambda f, text: progress(0.15 + 0.85 * f, text))
+        sdb = stability_intervals(structure, cfg.cutting, speeds, grid.depth_max_m,
+                                  steps_in_cut=grid.steps_in_cut, depth_points=grid.depth_points,
+                                  chatter_frequencies=edge_chatter_frequencies(
+                                      structure, bounds, intervals, speeds),
+                                  seed_depths=[iv[(iv > 0) & (iv < grid.depth_max_m)] for iv in intervals],
+                                  progress=sd_progress)
+        intervals, inconsistent = sdb.intervals, 0
+        resolution = {"steps_in_cut": grid.steps_in_cut, "depth_points": grid.depth_points,
+                      "depth_grid_min_m": 1e-4 * grid.depth_max_m,
+                      "steps_per_tooth_period_min": int(sdb.steps.min()),
+                      "steps_per_tooth_period_max": int(sdb.steps.max())}
 
     critical_speed, mode_thr, system_thr = None, [], None
     if cfg.structure_kind == "bar":
@@ -298,8 +317,12 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     firsts = [iv[iv[:, 0] > 0, 0].min() for iv, ok in zip(intervals, below)
               if ok and iv.size and np.any(iv[:, 0] > 0)]
     critical_depth = float(min(firsts)) if firsts else None
-    notes = []
-    if verify_every:
+    notes = [reason]
+    if method == "sd":
+        notes.append(f"semi-discretisation: {resolution['steps_per_tooth_period_min']}-"
+                     f"{resolution['steps_per_tooth_period_max']} steps per tooth period, "
+                     f"{grid.depth_points} depths per speed from {1e-4 * grid.depth_max_m:.3g} m")
+    if verify_every and method == "zoa":
         checked, disagree = verify_intervals(structure, cfg.cutting, speeds, intervals,
                                              grid.depth_max_m, range(0, speeds.size, verify_every))
         notes.append(f"argument-principle check: {checked - len(disagree)}/{checked} bands agree")
@@ -315,8 +338,43 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
         critical_speed=critical_speed, mode_thresholds=list(mode_thr),
         system_threshold=system_thr, high_speed_region_onset=onset,
         critical_depth=critical_depth,
-        lobes=_lobe_curves(bounds, speeds, intervals, cfg.cutting, structure),
-        config=cfg.to_dict(), config_hash=cfg.hash(), solver_version=SOLVER_VERSION, notes=notes)
+        lobes=(_lobe_curves(bounds, speeds, intervals, cfg.cutting, structure) if method == "zoa"
+               else _sd_lobe_curves(sdb, speeds, cfg.cutting, structure)),
+        config=cfg.to_dict(), config_hash=cfg.hash(), solver_version=SOLVER_VERSION, notes=notes,
+        method=method, resolution=resolution)
+
+
+def edge_chatter_frequencies(structure, bounds: Boundaries, intervals, speeds) -> np.ndarray:
+    """Per speed, the highest zero-order chatter frequency (rad/s) among the boundary
+    points that are stability edges (interval ends); the lowest resonance where none."""
+    freq, _ = structure.resonances(speeds)
+    out = np.asarray(freq, dtype=float).min(axis=1).copy()
+    for k, (i, b, w) in enumerate(zip(bounds.speed_index, bounds.depth, bounds.chatter_frequency)):
+        iv = intervals[i]
+        if iv.size and np.any(np.isclose(iv, b, rtol=1e-9, atol=0.0)):
+            out[i] = max(out[i], w)
+    return out
+
+
+def _sd_lobe_curves(sdb, speeds, cutting: CuttingConfig, structure) -> list[LobeCurve]:
+    """Boundary curves of a semi-discretisation map, grouped by kind, lobe number
+    j = floor(omega_c / (S Omega)) and nearest mode; one point per speed."""
+    if sdb.depth.size == 0:
+        return []
+    sp = speeds[sdb.speed_index]
+    j = np.floor(sdb.chatter_frequency / (cutting.teeth * sp)).astype(int)
+    freq, _ = structure.resonances(speeds)
+    mode = np.argmin(np.abs(np.asarray(freq)[sdb.speed_index] - sdb.chatter_frequency[:, None]), axis=1)
+    curves = []
+    for key in sorted(set(zip(sdb.kind.tolist(), j.tolist(), mode.tolist()))):
+        kind, jj, mm = key
+        sel = np.nonzero((sdb.kind == kind) & (j == jj) & (mode == mm))[0]
+        sel = sel[np.lexsort((sdb.depth[sel], sp[sel]))]
+        first = np.concatenate([[True], np.diff(sp[sel]) > 0])
+        sel = sel[first]
+        curves.append(LobeCurve(kind=kind, index=int(jj), speeds_rad_s=sp[sel], depths_m=sdb.depth[sel],
+                                chatter_frequencies_rad_s=sdb.chatter_frequency[sel]))
+    return curves
 
 
 # ---------------------------------------------------------------------------

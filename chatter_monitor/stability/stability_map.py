@@ -65,6 +65,11 @@ class StabilityMap:
     #: the machine's spindle speed range (min, max), rad/s, from the configuration's
     #: ``spindle: {min_rpm, max_rpm}``; None when the configuration gives none
     spindle_range: tuple[float, float] | None = None
+    #: how the intervals were computed: 'zoa' (zero-order, eq. 31) or 'sd'
+    #: (semi-discretisation with Floquet multipliers); '' in maps from before issue 8
+    method: str = ""
+    #: the method's resolution (steps per tooth period, depth grid, ...), for the record
+    resolution: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         if self.spindle_range is None and isinstance(self.config, dict) \
@@ -161,6 +166,8 @@ class StabilityMap:
                        "chatter_frequencies_rad_s": np.asarray(c.chatter_frequencies_rad_s).tolist()}
                       for c in self.lobes],
             "notes": list(self.notes),
+            "method": self.method,
+            "resolution": dict(self.resolution),
         }
         d[map_integrity.CHECKSUM_KEY] = map_integrity.canonical_checksum(d)
         return d
@@ -209,6 +216,8 @@ class StabilityMap:
                 notes=[str(n) for n in d.get("notes", [])],
                 spindle_range=(None if d.get("spindle_range_rad_s") is None
                                else tuple(float(v) for v in d["spindle_range_rad_s"])),
+                method=str(d.get("method", "")),
+                resolution=dict(d.get("resolution") or {}),
             )
         except MapFileError:
             raise

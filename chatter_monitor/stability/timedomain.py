@@ -6,8 +6,11 @@
 with the full time-varying directional matrix A(t) of eq. (16) (teeth entering
 and leaving the cut through g, eq. 17) and the delay tau = 2 pi / (S Omega)
 kept in a history buffer.  The step is dt = tau / m (m integer, so delayed
-samples fall on the grid); the linear structural part is integrated exactly
-(matrix exponential) and the cutting force with a first-order hold and a
+samples fall on the grid), m chosen from the highest natural frequency (20
+steps per period) and from the cut (at least STEPS_IN_CUT steps inside each
+tooth's cut window); A(t) enters as its exact average over each step's
+cell; the linear structural part is integrated exactly (matrix exponential)
+and the cutting force with a first-order hold and an explicit
 predictor-corrector step.  Several depths can be simulated at once (columns).
 
 This is the independent check of the frequency-domain map: it uses neither
@@ -22,10 +25,14 @@ import numpy as np
 import scipy.linalg
 
 from chatter_monitor.model.config import CuttingConfig
-from chatter_monitor.stability.cutting import directional_matrix
 from chatter_monitor.core.errors import SolverError
 from chatter_monitor.stability.receptance import FrfStructure, Structure
+from chatter_monitor.stability.semidiscretization import (cell_averaged_directional_matrix,
+                                                          cut_window_fraction)
 
+#: least time steps inside each tooth's cut window (growth rate within ~2 % of the
+#: converged value on Example 4 at half immersion and at 160-180 deg, test_timedomain)
+STEPS_IN_CUT = 32
 #: Most time steps of one simulation (about 25 us each with N = 12: ~2 min) and per tooth
 #: period (the history buffer); a near-zero speed or a huge duration is refused up front.
 MAX_STEPS = 4_000_000
@@ -50,6 +57,7 @@ class SimulationResult:
     stable: np.ndarray
     time_step_s: float
     steps_per_tooth: int
+    steps_in_cut: int = 0       # steps inside each tooth's cut window
 
 
 def _discretise(a: np.ndarray, b: np.ndarray, dt: float):
@@ -87,7 +95,12 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
     w_max = float(np.max(np.abs(np.linalg.eigvals(a).imag)))
     if max_step is None:
         max_step = 2 * np.pi / max(w_max, 1.0) / 20.0
-    m = steps_per_tooth or max(16, int(np.ceil(tau / max_step)))
+    # the step resolves the highest mode AND the cut: at least STEPS_IN_CUT steps
+    # inside each tooth's cut window (issue 8: 16 per tooth period gave the wrong
+    # sign of the growth rate near a boundary on Example 4)
+    window = min(cut_window_fraction(cutting), 1.0)
+    m_cut = int(np.ceil(STEPS_IN_CUT / window)) if window > 0 else 16
+    m = steps_per_tooth or max(16, int(np.ceil(tau / max_step)), m_cut)
     dt = tau / m
     n_steps = duration / dt
     if m > MAX_STEPS_PER_TOOTH or not n_steps <= MAX_STEPS:
@@ -99,7 +112,10 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
     ctip = np.hstack([psi.T, np.zeros((2, n))])
 
     # A(t) is tau-periodic (equally spaced teeth): tabulate one tooth period
-    table = directional_matrix(speed * dt * np.arange(m), cutting)           # (m, 2, 2)
+    # node values: the exact average of A(t) over the cell around each node, so
+    # that a tooth entering or leaving the cut inside a step keeps its impulse
+    # (point samples make the growth rate converge only as 1/m)
+    table = cell_averaged_directional_matrix(speed, m, cutting)[:m]          # (m, 2, 2)
     gain = 0.5 * cutting.Kt * depths                                         # (P,)
 
     p = depths.size
@@ -149,7 +165,7 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
                        log_scale=log_scale)
     return SimulationResult(speed_rad_s=float(speed), depths_m=depths, times=times, tip=tips,
                             log_scale=log_scale, growth_rate_per_s=rate, stable=rate < 0, time_step_s=dt,
-                            steps_per_tooth=m)
+                            steps_per_tooth=m, steps_in_cut=int(np.floor(m * cut_window_fraction(cutting))))
 
 
 def _lowest_frequency(a: np.ndarray) -> float:
