@@ -96,8 +96,7 @@ def test_schema_texts_are_rosbag2_style_and_match_jazzy_type_hashes():
 
 
 def test_fast_encoders_are_byte_identical_to_mcap_ros2():
-    from mcap_ros2._dynamic import serialize_dynamic
-    generic = {t: serialize_dynamic(t, text)[t] for t, text in schemas.SCHEMAS.items()}
+    generic = {t: schemas.generic_encoder(t, text) for t, text in schemas.SCHEMAS.items()}
     for frame_id in ("", "a", "ab", "abc", "abcd"):
         for hardware_id in ("", "x", "cell-7 é"):
             for ev in (evaluation(), evaluation(limit_depth_m=None, message="")):

@@ -38,11 +38,10 @@ from typing import Any, Callable
 
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
-from mcap_ros2._dynamic import serialize_dynamic  # the encoder behind mcap_ros2.writer.Writer
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.recording.mcap_read import os_error_reason as _reason
-from chatter_monitor.recording.schemas import FAST_ENCODERS, SCHEMAS, TYPE_HASHES
+from chatter_monitor.recording.schemas import FAST_ENCODERS, SCHEMAS, TYPE_HASHES, generic_encoder
 
 PROFILE = "ros2"
 MAP_ATTACHMENT = "stability_map.json"
@@ -365,7 +364,7 @@ class McapRecorder:
     def _encoder(self, type_name: str) -> Callable[[Any], bytes]:
         enc = self._encoders.get(type_name)
         if enc is None:
-            generic = serialize_dynamic(type_name, self._schemas[type_name])[type_name]
+            generic = generic_encoder(type_name, self._schemas[type_name])
             fast = FAST_ENCODERS.get(type_name) if self._schemas[type_name] == SCHEMAS.get(type_name) else None
             enc = generic if fast is None else _with_fallback(fast, generic)
             self._encoders[type_name] = enc

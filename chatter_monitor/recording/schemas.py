@@ -16,7 +16,7 @@ an rclpy message).  No ROS import here.
 from __future__ import annotations
 
 import struct
-from typing import Callable
+from typing import Any, Callable
 
 # the message builders and type names live with the fan-out (re-exported here)
 from chatter_monitor.monitor.outputs import (DIAGNOSTIC_ARRAY, DIAGNOSTIC_KEYS, FLOAT64,  # noqa: F401
@@ -189,6 +189,19 @@ def _encode_diagnostic_array(msg: dict) -> bytes:
     return bytes(buf)
 
 
+def generic_encoder(type_name: str, definition: str) -> Callable[[Any], bytes]:
+    """The CDR encoder of any ros2msg ``definition`` (dicts, or objects such as rclpy
+    messages with the fields as attributes).
+
+    mcap_ros2 (0.6) has no public encoder factory: its own ``Writer`` builds encoders with
+    the private ``mcap_ros2._dynamic.serialize_dynamic``, and that Writer cannot set the
+    channel metadata rosbag2 needs (QoS).  This is the one place that uses it;
+    ``test_private_apis.py::test_mcap_ros2_encoder`` fails loudly when mcap_ros2 changes it.
+    """
+    from mcap_ros2._dynamic import serialize_dynamic
+    return serialize_dynamic(type_name, definition)[type_name]
+
+
 #: type name -> fast encoder for dict messages (KeyError/TypeError/ValueError otherwise).
 FAST_ENCODERS: dict[str, Callable[[dict], bytes]] = {
     FLOAT64: _encode_float64,
@@ -202,5 +215,5 @@ from chatter_monitor.recording.multiarray import register as _register_multiarra
 _register_multiarray(SCHEMAS, TYPE_HASHES, FAST_ENCODERS)
 
 
-__all__ = ["SCHEMAS", "TYPE_HASHES", "FAST_ENCODERS", "FLOAT64", "STRING", "DIAGNOSTIC_ARRAY", "STATUS_NAME", "DIAGNOSTIC_KEYS",
+__all__ = ["generic_encoder", "SCHEMAS", "TYPE_HASHES", "FAST_ENCODERS", "FLOAT64", "STRING", "DIAGNOSTIC_ARRAY", "STATUS_NAME", "DIAGNOSTIC_KEYS",
            "format_value", "parse_value", "time_msg", "float64", "string", "diagnostic_array"]

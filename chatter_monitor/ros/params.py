@@ -33,5 +33,20 @@ def descriptor(spec: Setting) -> ParameterDescriptor:
     return d
 
 
-__all__ = ["PARAMETERS", "BY_NAME", "SPEED_UNITS", "DEPTH_UNITS", "descriptor",
+def parameter_overrides(node) -> dict:
+    """The parameter overrides a node was started with (``--params-file``, ``-p``,
+    ``parameter_overrides=``), name -> rclpy Parameter.
+
+    rclpy (Jazzy 7.x) has no public accessor: ``declare_parameter`` reads them from the
+    private ``Node._parameter_overrides``.  This is the one place that reads it (to report
+    unknown names and the given value of a mistyped one);
+    ``test_private_apis.py::test_rclpy_parameter_overrides`` fails loudly when rclpy changes it.
+    """
+    overrides = node._parameter_overrides
+    if not isinstance(overrides, dict):
+        raise TypeError(f"rclpy changed Node._parameter_overrides: {type(overrides).__name__}")
+    return overrides
+
+
+__all__ = ["parameter_overrides", "PARAMETERS", "BY_NAME", "SPEED_UNITS", "DEPTH_UNITS", "descriptor",
            "validate_value", "validate_all"]
