@@ -226,6 +226,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-for-subscribers", default="2", metavar="S",
                         help="wait up to S seconds for a subscriber on every topic before "
                              "starting (default 2; 0: do not wait)")
+    parser.add_argument("--delay", default="0.2", metavar="S",
+                        help="once every topic has a subscriber, wait S seconds more before "
+                             "publishing (default 0.2; like ros2 bag play --delay): a subscriber "
+                             "whose own side of discovery finishes later misses what is "
+                             "published before, and that takes longer on a loaded machine")
     parser.add_argument("--clock", nargs="?", const="40", default=None, metavar="HZ",
                         help="publish /clock (rosgraph_msgs/Clock) from the bag's time at HZ "
                              "(default 40, like ros2 bag play --clock) and at every message, for "
@@ -242,6 +247,7 @@ def run(args: argparse.Namespace) -> int:
     args.rate = positive_rate(str(args.rate))
     args.start_offset = non_negative(str(args.start_offset))
     args.wait_for_subscribers = non_negative(str(args.wait_for_subscribers), "--wait-for-subscribers")
+    args.delay = non_negative(str(getattr(args, "delay", "0.2")), "--delay")
     clock_hz = None
     if getattr(args, "clock", None) is not None:
         clock_hz = non_negative(str(args.clock), "--clock")
@@ -273,7 +279,7 @@ def run(args: argparse.Namespace) -> int:
         clock = None if clock_hz is None else SimClock(node, clock_hz)
         if clock is not None:
             clock.publish(plan.start_ns)
-        _wait_for_subscribers(publishers, args.wait_for_subscribers)
+        _wait_for_subscribers(publishers, args.wait_for_subscribers, args.delay)
         if not args.quiet:
             mapping = ", ".join(t if plan.output[t] == t else f"{t} -> {plan.output[t]}"
                                 for t in plan.topics)
@@ -353,13 +359,13 @@ class SimClock:
                 self.publish(start_ns + int((time.monotonic() - t_wall0) * rate * 1e9))
 
 
-def _wait_for_subscribers(publishers: dict, timeout_s: float) -> None:
+def _wait_for_subscribers(publishers: dict, timeout_s: float, delay_s: float = 0.2) -> None:
     if timeout_s <= 0:
         return
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if all(p.get_subscription_count() > 0 for p in publishers.values()):
-            time.sleep(0.2)   # let the subscribers' side of discovery settle
+            time.sleep(delay_s)   # let the subscribers' side of discovery settle
             return
         time.sleep(0.05)
     lonely = [p.topic_name for p in publishers.values() if p.get_subscription_count() == 0]
