@@ -417,3 +417,13 @@ def test_bag_metadata_errors_are_bag_errors(tmp_path):
     bag = _bag_copy(tmp_path)
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: " + "9" * 5000 + "}\n")
     one_line_error(lambda: open_bag(bag), BagError, "integer with 5000 digits")
+
+
+def test_readme_config_table_is_the_schema():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    start, end = "<!-- config-table:start -->\n", "\n<!-- config-table:end -->"
+    assert start in text and end in text
+    got = text.split(start, 1)[1].split(end, 1)[0]
+    assert got == config.markdown_table(), (
+        "README configuration table is out of date; regenerate it with\n"
+        "  python -c 'from chatter_monitor.model import config; print(config.markdown_table())'")

@@ -684,6 +684,16 @@ def schema_rows(cls: type = ModelConfig, path: str = "") -> list[tuple[str, str,
         if spec.choices:
             limits.append(" | ".join(spec.choices))
         unit = f" {spec.unit}" if spec.unit and limits else ""
-        default = "required" if f.default is MISSING else ("null" if f.default is None else str(f.default))
+        default = ("required" if f.default is MISSING else "null" if f.default is None
+                   else f"{f.default:g}" if isinstance(f.default, float) else str(f.default))
         rows.append((where, spec.kind, default, ", ".join(limits) + unit, spec.description))
     return rows
+
+
+def markdown_table() -> str:
+    """The README's configuration-key table (from :func:`schema_rows`; test_hostile_inputs
+    checks that README.md holds exactly this)."""
+    lines = ["| key | type | default | limits (SI) | meaning |", "|---|---|---|---|---|"]
+    for key_, kind, default, limits, desc in schema_rows():
+        lines.append(f"| `{key_}` | {kind} | {default} | {limits} | {desc.replace('|', '/')} |")
+    return "\n".join(lines)
