@@ -224,8 +224,19 @@ def _check_numbers(d: dict) -> None:
         from chatter_monitor.model.config import config_hash
         if config_hash(config) != chash:
             raise _Bad("config_hash is not the hash of the embedded config")
-    for k in ("solver_version",):
+    for k in ("solver_version", "method"):
         if not isinstance(d.get(k, ""), str):
             raise _Bad(f"{k} must be a string")
+    if d.get("method", "") not in ("", "zoa", "sd"):
+        raise _Bad("method must be zoa or sd")
+    if not isinstance(d.get("resolution") or {}, dict):
+        raise _Bad("resolution must be a mapping")
+    sr = d.get("spindle_range_rad_s")
+    if sr is not None:
+        if not isinstance(sr, list) or len(sr) != 2:
+            raise _Bad("spindle_range_rad_s must be [min, max]")
+        lo, hi = (_num(v, "spindle_range_rad_s", nonneg=True) for v in sr)
+        if not lo < hi:
+            raise _Bad("spindle_range_rad_s must have min < max")
     if not all(isinstance(n, str) for n in _list(d.get("notes", []), "notes")):
         raise _Bad("notes must be strings")
