@@ -85,11 +85,10 @@ def repair(path: Path) -> bool:
     with their QoS metadata, messages, attachments, metadata records) are copied, in order,
     into a complete MCAP that replaces it; the original is kept as ``<name>.truncated``.
     False when the file was complete already."""
-    from mcap.records import Attachment, Channel, Chunk, Footer, Message, Metadata, Schema
-    from mcap.stream_reader import StreamReader
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
     from mcap.writer import CompressionType, Writer
 
-    from chatter_monitor.recording.mcap_read import MAX_RECORD_BYTES, chunk_records, read_summary
+    from chatter_monitor.recording.mcap_read import read_summary, record_batches
     if read_summary(path) is not None:
         return False
     tmp = path.with_name(path.name + ".repair")
@@ -98,16 +97,7 @@ def repair(path: Path) -> bool:
         writer.start(profile="ros2", library="chatter_monitor reindex")
         schema_ids: dict[int, int] = {}
         channel_ids: dict[int, int] = {}
-        records = StreamReader(src, emit_chunks=True, validate_crcs=False,
-                               record_size_limit=MAX_RECORD_BYTES).records
-        while True:
-            try:
-                record = next(records)
-                inner = chunk_records(record) if isinstance(record, Chunk) else [record]
-            except StopIteration:
-                break
-            except Exception:          # the torn end of the file: keep what came before
-                break
+        for inner in record_batches(src):   # up to the torn end: keep what came before
             for rec in inner:
                 if isinstance(rec, Schema):
                     schema_ids[rec.id] = writer.register_schema(rec.name, rec.encoding, rec.data)

@@ -82,6 +82,26 @@ class ChannelInfo(NamedTuple):
     metadata: dict[str, str]
 
 
+def record_batches(fh, on_stop: Callable[[BaseException], None] | None = None) -> Iterator[list]:
+    """The records of an MCAP stream in file order, one list per top-level record (a chunk's
+    records unpacked), up to the first torn or corrupt record; ``on_stop(exc)`` is told why
+    reading stopped early (EndOfFile, short reads, CRC mismatch, codec errors, a torn
+    record's struct.error or UnicodeDecodeError).  Never uses the summary."""
+    records = StreamReader(fh, emit_chunks=True, validate_crcs=False,
+                           record_size_limit=MAX_RECORD_BYTES).records
+    while True:
+        try:
+            record = next(records)
+            batch = chunk_records(record) if isinstance(record, Chunk) else [record]
+        except StopIteration:
+            return
+        except Exception as exc:  # noqa: BLE001 - any decoding failure is the torn end
+            if on_stop is not None:
+                on_stop(exc)
+            return
+        yield batch
+
+
 class MessageStream:
     """Iterator over the messages of one MCAP file, tolerant of truncation.
 
@@ -145,23 +165,9 @@ class MessageStream:
         channel_schema: dict[int, tuple[int, str]] = {}
         decoders: dict[int, Callable[[bytes], Any]] = {}
         factory = DecoderFactory()
-        reader = StreamReader(self._fh, emit_chunks=True, validate_crcs=False,
-                              record_size_limit=MAX_RECORD_BYTES)
+        stopped: list[BaseException] = []
         try:
-            records = reader.records
-            while True:
-                try:
-                    record = next(records)
-                    inner = chunk_records(record) if isinstance(record, Chunk) else [record]
-                except StopIteration:
-                    break
-                except (McapError, EOFError, ValueError, OSError, MemoryError) as exc:
-                    # EndOfFile, short struct reads, CRC mismatch, zstd/lz4 errors
-                    self._stop(exc)
-                    return
-                except Exception as exc:  # struct.error, UnicodeDecodeError in a torn record
-                    self._stop(exc)
-                    return
+            for inner in record_batches(self._fh, stopped.append):
                 for rec in inner:
                     if isinstance(rec, Schema):
                         schemas[rec.id] = rec
@@ -199,6 +205,9 @@ class MessageStream:
                     elif isinstance(rec, DataEnd):
                         pass
                 self.stopped_at = self._fh.tell()
+            if stopped:
+                self._stop(stopped[0])
+                return
             if not self.complete:  # clean end of file on a record boundary but no footer
                 self.truncated = True
                 self.reason = "no footer: the writer did not finish the file"
