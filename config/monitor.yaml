@@ -91,3 +91,34 @@
     rerun_url: ""
     # Output .rrd file for rerun_mode save. Default: "". Start-up only.
     rerun_path: ""
+    # Sample rate of the vibration topic (accelerometer or microphone chunks,
+    # std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration
+    # input (the model alone). Range: [0, 1e+06]. Default: 0.0. Start-up only.
+    vibration_sample_rate_hz: 0.0
+    # Message type of the vibration topic: float32
+    # (std_msgs/Float32MultiArray) or float64 (Float64MultiArray). One of:
+    # float32, float64. Default: float32. Start-up only.
+    vibration_message_type: float32
+    # Chatter when the strongest non-synchronous line in the listening bands
+    # stands this far above the noise floor (dB) for the minimum duration.
+    # Range: [3, 60]. Default: 15.0. Start-up only.
+    vibration_threshold_db: 15.0
+    # Chatter clears when the indicator stays below this (dB; hysteresis, at
+    # most vibration_threshold_db). Range: [0, 60]. Default: 10.0. Start-up
+    # only.
+    vibration_release_db: 10.0
+    # Minimum duration of a decision (s); the longer of this and 3 spindle
+    # revolutions. Range: [0, 10]. Default: 0.02. Start-up only.
+    vibration_min_duration_s: 0.02
+    # A chunk later than its samples allow by more than this (s) means samples
+    # were lost: a gap, reported, and the analysis restarts. Range: [0.0001,
+    # 10]. Default: 0.02. Start-up only.
+    vibration_gap_tolerance_s: 0.02
+    # model_mismatch when the signal stays clean this long (s) while the map
+    # predicts chatter with the depth 10 % past the limit. Range: [0, 3600].
+    # Default: 2.0. Start-up only.
+    vibration_mismatch_time_s: 2.0
+    # CSV file the measured chatter onsets (speed, depth, frequency) are
+    # appended to; empty: <map name>.observed.csv next to the stability map;
+    # '-': none. Default: "". Start-up only.
+    observed_points_file: ""

@@ -191,9 +191,12 @@ class ChatterDetector:
     """Feeds on signal chunks and spindle speeds, decides chatter / clean.
 
     Times: ``add_chunk(samples, t_end_s)`` takes the time of the chunk's last
-    sample on the same clock as ``set_speed(speed, t_s)``; offline callers can
-    omit it (sample count / rate from 0).  ``stamp_s`` (the chunk's source
-    stamp) drives the gap check when given, else ``t_end_s``.
+    sample on the same clock as ``set_speed(speed, t_s)``; without it the
+    detector keeps a sample clock (sample count / rate from 0, advanced by the
+    time a gap lost) and ``set_speed(speed)`` means "at the end of the signal so
+    far" -- what the node uses, so decisions are timed by the signal, not by
+    when Python got round to a chunk.  ``stamp_s`` (the chunk's source stamp)
+    drives the gap check when given, else ``t_end_s`` or the sample clock.
     """
 
     def __init__(self, settings: DetectorSettings, frequencies: ChatterFrequencies | None = None,
@@ -252,14 +255,16 @@ class ChatterDetector:
         """Add consecutive samples; analyse as often as the hop allows; returns the state."""
         x = np.asarray(samples, dtype=float).ravel()
         fs = self.settings.sample_rate_hz
-        if t_end_s is None:
-            self._offline_t += x.size / fs
+        if x.size == 0:
+            return self.state
+        if stamp_s is None:
+            stamp_s = self._offline_t + x.size / fs if t_end_s is None else t_end_s
+        gap = self.clock.check(x.size, stamp_s)
+        if t_end_s is None:     # the sample clock (a gap advances it by the time lost)
+            self._offline_t += x.size / fs + (gap.missing_s if gap is not None else 0.0)
             t_end_s = self._offline_t
         else:
             self._offline_t = float(t_end_s)
-        if x.size == 0:
-            return self.state
-        gap = self.clock.check(x.size, t_end_s if stamp_s is None else stamp_s)
         if gap is not None:
             self.gap_log.append(gap)
             self.ring.clear()

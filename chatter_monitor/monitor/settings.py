@@ -142,6 +142,35 @@ SETTINGS: tuple[Setting, ...] = (
             "rerun+http://127.0.0.1:9876/proxy).", read_only=True),
     Setting("rerun_path", "", "string",
             "Output .rrd file for rerun_mode save.", read_only=True),
+    # ---- issue 9: the vibration input (chatter_monitor/ros/vibration.py)
+    Setting("vibration_sample_rate_hz", 0.0, "double",
+            "Sample rate of the vibration topic (accelerometer or microphone chunks, "
+            "std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration input "
+            "(the model alone).", lo=0.0, hi=1e6, read_only=True),
+    Setting("vibration_message_type", "float32", "string",
+            "Message type of the vibration topic: float32 (std_msgs/Float32MultiArray) or "
+            "float64 (Float64MultiArray).", choices=("float32", "float64"), read_only=True),
+    Setting("vibration_threshold_db", 15.0, "double",
+            "Chatter when the strongest non-synchronous line in the listening bands stands "
+            "this far above the noise floor (dB) for the minimum duration.", lo=3.0, hi=60.0,
+            read_only=True),
+    Setting("vibration_release_db", 10.0, "double",
+            "Chatter clears when the indicator stays below this (dB; hysteresis, at most "
+            "vibration_threshold_db).", lo=0.0, hi=60.0, read_only=True),
+    Setting("vibration_min_duration_s", 0.02, "double",
+            "Minimum duration of a decision (s); the longer of this and 3 spindle "
+            "revolutions.", lo=0.0, hi=10.0, read_only=True),
+    Setting("vibration_gap_tolerance_s", 0.02, "double",
+            "A chunk later than its samples allow by more than this (s) means samples were "
+            "lost: a gap, reported, and the analysis restarts.", lo=1e-4, hi=10.0,
+            read_only=True),
+    Setting("vibration_mismatch_time_s", 2.0, "double",
+            "model_mismatch when the signal stays clean this long (s) while the map predicts "
+            "chatter with the depth 10 % past the limit.", lo=0.0, hi=3600.0, read_only=True),
+    Setting("observed_points_file", "", "string",
+            "CSV file the measured chatter onsets (speed, depth, frequency) are appended to; "
+            "empty: <map name>.observed.csv next to the stability map; '-': none.",
+            read_only=True),
 )
 
 BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}
@@ -196,6 +225,9 @@ def validate_all(values: dict[str, Any]) -> dict[str, Any]:
                           "(a map file) and/or cutter_config (to compute one)")
     if out["rerun_mode"] == "save" and not out["rerun_path"]:
         raise ConfigError("rerun_path: required when rerun_mode is save")
+    if out["vibration_release_db"] > out["vibration_threshold_db"]:
+        raise ConfigError(f"vibration_release_db: must not exceed vibration_threshold_db "
+                          f"({out['vibration_threshold_db']:g}), got {out['vibration_release_db']:g}")
     return out
 
 

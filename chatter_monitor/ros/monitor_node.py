@@ -151,6 +151,7 @@ class MonitorCore:
     """
 
     recorders: Recorders | None = None
+    vibration = None          # ros/vibration.py (issue 9): None unless vibration_sample_rate_hz > 0
     active = False
     configured = False
 
@@ -380,6 +381,8 @@ class MonitorCore:
         for _, type_name in self._input_topics.values():
             msgdefs.register(self.recorders.mcap, type_name)
         self._record = self.recorders.record
+        from chatter_monitor.ros.vibration import VibrationInput      # issue 9
+        self.vibration = VibrationInput.create(self)
 
         from chatter_monitor.ros.services import MonitorServices
         self.monitor_services = MonitorServices(self)
@@ -420,6 +423,9 @@ class MonitorCore:
         if getattr(self, "monitor_services", None) is not None:
             self.monitor_services.destroy()
             self.monitor_services = None
+        if self.vibration is not None:        # issue 9 (its subscription is in _subs)
+            self.vibration.destroy()
+            self.vibration = None
         if getattr(self, "output_publishers", None) is not None:
             for pub in self.output_publishers.by_role.values():
                 self.destroy_publisher(pub)
@@ -624,8 +630,9 @@ class MonitorCore:
         if self._override_error is not None:
             return invalid(self._override_error, stamp, threshold)
         v = self.inputs.values
-        return self.evaluator.evaluate(v[SPEED] * self._speed_factor * self._override,
-                                       v[DEPTH] * self._depth_factor, stamp)
+        ev = self.evaluator.evaluate(v[SPEED] * self._speed_factor * self._override,
+                                     v[DEPTH] * self._depth_factor, stamp)
+        return ev if self.vibration is None else self.vibration.fuse(ev)   # issue 9
 
     def _extras(self, trigger: str | None, now_ns: int) -> list[tuple[str, str]]:
         seen = self.inputs.seen_ns

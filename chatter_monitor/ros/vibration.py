@@ -1,0 +1,401 @@
+"""The monitor node's vibration input (issue 9): subscription, detector, fusion, outputs.
+
+Enabled by ``vibration_sample_rate_hz > 0`` (0, the default: no subscription,
+the node behaves as before).  The node calls :meth:`VibrationInput.fuse` on
+every evaluation; everything ROS-free lives in :mod:`chatter_monitor.detection`
+(signal, decisions) and :mod:`chatter_monitor.monitor.fusion` (verdicts).
+
+What a DAQ driver publishes
+---------------------------
+Topic ``vibration`` (relative, remappable), ``std_msgs/msg/Float32MultiArray``
+(or ``Float64MultiArray`` with ``vibration_message_type:=float64``): one
+channel of consecutive samples at ``vibration_sample_rate_hz``, any number of
+samples per message (typically one DAQ buffer, e.g. 1024), published as soon
+as the buffer is full, in order.  ``layout.dim`` may be empty or one
+dimension ``{label: "samples", size: N, stride: N}``; ``data_offset`` 0.  The
+unit is the sensor's (m/s^2, Pa, V): only spectral ratios are used.  A lost
+or late chunk is found from the DDS source timestamp (the publisher's write
+time) against the sample count, reported on the vibration status (``gaps``,
+``missing_s``) and never stitched: the analysis restarts after it.
+
+QoS (chosen on purpose): BEST_EFFORT, VOLATILE, KEEP_LAST 100.  A best-effort
+reader matches both SensorDataQoS DAQ drivers and reliable publishers (bag
+replay), never slows a DAQ's writer with retransmissions of data that is stale
+anyway, and every loss is seen as a gap; 100 chunks are 5 s at 20 Hz, so a
+busy Python callback loses nothing.
+
+Outputs
+-------
+- the stability status (``/diagnostics``, ``~/status``) becomes
+  ``chatter_detected`` (ERROR) while the signal shows chatter, with the keys
+  ``model_verdict``, ``model_mismatch``, ``mismatch``, ``measured_chatter_frequency_hz``,
+  ``chatter_indicator_db`` after the node's own; ``~/warning`` says what was
+  measured, at which frequency, what the model said, what to do;
+- the status ``<node>: vibration`` on ``/diagnostics`` (every
+  ``diagnostics_period_s`` and on every change): detector state, indicator,
+  threshold, frequencies, the data a decision needs, gaps;
+- ``~/observed_boundary`` (``std_msgs/Float64MultiArray``, reliable,
+  transient local): ``[speed rad/s, depth m, chatter frequency Hz, indicator
+  dB]`` at every measured onset, also appended to the observed-points file
+  next to the map (:mod:`chatter_monitor.monitor.observed`);
+- MCAP: the raw chunks as received, the vibration status, the observed points;
+  Rerun: :mod:`chatter_monitor.recording.rerun_vibration`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
+
+from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.detection.detector import CHATTER, WAITING, ChatterDetector, DetectorSettings
+from chatter_monitor.detection.listening import ChatterFrequencies
+from chatter_monitor.monitor import outputs as O
+from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
+from chatter_monitor.monitor.fusion import Fusion
+from chatter_monitor.monitor.observed import ObservedPoint, append_point, default_path
+from chatter_monitor.recording.mcap_log import qos_profile_yaml
+from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MULTI_ARRAY
+
+TOPIC = "vibration"
+OBSERVED_TOPIC = "~/observed_boundary"
+STATUS_TASK = "vibration"
+VIBRATION_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                           durability=DurabilityPolicy.VOLATILE,
+                           history=HistoryPolicy.KEEP_LAST, depth=100)
+OBSERVED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                          history=HistoryPolicy.KEEP_LAST, depth=100)
+TYPES = {"float32": (Float32MultiArray, FLOAT32_MULTI_ARRAY, "<f4"),
+         "float64": (Float64MultiArray, FLOAT64_MULTI_ARRAY, "<f8")}
+EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_frequency_hz",
+              "chatter_indicator_db")
+GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
+
+
+def settings_of(node) -> DetectorSettings:
+    """The detector settings from the node's parameters (ConfigError names the parameter)."""
+    s = node.settings
+    teeth = _teeth(node.stability_map)
+    try:
+        return DetectorSettings(sample_rate_hz=s["vibration_sample_rate_hz"], teeth=teeth,
+                                threshold_db=s["vibration_threshold_db"],
+                                release_db=s["vibration_release_db"],
+                                min_duration_s=s["vibration_min_duration_s"],
+                                gap_tolerance_s=s["vibration_gap_tolerance_s"])
+    except ConfigError as exc:
+        raise ConfigError(f"vibration_{exc}") from None
+
+
+def _teeth(stability_map) -> int:
+    cut = (stability_map.config or {}).get("cutting") or {}
+    try:
+        return int(cut["teeth"])
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError("vibration_sample_rate_hz: the stability map carries no cutting.teeth; "
+                          "the harmonic comb needs the number of teeth") from None
+
+
+class VibrationInput:
+    """The vibration subscription of a :class:`~chatter_monitor.ros.monitor_node.MonitorCore`."""
+
+    @classmethod
+    def create(cls, node) -> "VibrationInput | None":
+        """The input when ``vibration_sample_rate_hz > 0``, else None."""
+        if not node.settings.get("vibration_sample_rate_hz"):
+            return None
+        return cls(node)
+
+    def __init__(self, node):
+        self.node = node
+        s = node.settings
+        self.settings = settings_of(node)
+        self.msg_class, self.type_name, self.dtype = TYPES[s["vibration_message_type"]]
+        self.detector = ChatterDetector(self.settings, ChatterFrequencies(node.stability_map))
+        self._fusions: dict[int, Fusion] = {}
+        self._map_id = id(node.stability_map)
+        self.mismatch_time_s = s["vibration_mismatch_time_s"]
+        self.chunks = 0
+        self.samples = 0
+        self.last_chunk_mono: float | None = None
+        self.last_fused = None
+        self.observed = 0
+        self.observed_error: str | None = None
+        self._events_seen = 0
+        self._gaps_seen = 0
+        self._last_gap_mono: float | None = None
+        self._status_sig = None
+        self._last_status_ns = 0
+        self.observed_path = self._observed_path(s)
+        self.sub = node.create_subscription(self.msg_class, TOPIC, self._on_chunk, VIBRATION_QOS)
+        node._subs.append(self.sub)                    # destroyed with the node's inputs
+        self.topic = self.sub.topic_name
+        self.pub_observed = node.create_publisher(Float64MultiArray, OBSERVED_TOPIC, OBSERVED_QOS)
+        self.observed_topic = self.pub_observed.topic_name
+        from chatter_monitor.ros import naming
+        self.status_name = naming.status_name(node._fqn, STATUS_TASK)
+        rec = node.recorders
+        rec.set_offered_qos(self.topic, qos_profile_yaml(reliability="best_effort",
+                                                         durability="volatile",
+                                                         history="keep_last", depth=100))
+        rec.set_offered_qos(self.observed_topic, qos_profile_yaml(
+            reliability="reliable", durability="transient_local", history="keep_last", depth=100))
+        self.rerun = None
+        if getattr(rec, "rerun", None) is not None:
+            from chatter_monitor.recording.rerun_vibration import VibrationRerun
+            self.rerun = VibrationRerun(rec.rerun)
+        from rclpy.clock import Clock, ClockType
+        self.timer = node.create_timer(0.25, self.heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        node._log.info(
+            f"vibration: {self.topic} [{self.type_name}] at {self.settings.sample_rate_hz:g} Hz, "
+            f"{self.settings.teeth} teeth; chatter when the indicator stays >= "
+            f"{self.settings.threshold_db:g} dB for the longer of "
+            f"{self.settings.min_duration_s:g} s and {self.settings.min_duration_revolutions:g} "
+            f"revolutions (clears below {self.settings.release_db:g} dB); observed boundary "
+            f"points to {self.observed_path or '(none)'}")
+
+    # ------------------------------------------------------------------ helpers
+    def _observed_path(self, s) -> Path | None:
+        name = s.get("observed_points_file", "")
+        if name == "-":
+            return None
+        if name:
+            return Path(name)
+        map_name = s.get("stability_map") or ""
+        if map_name:
+            try:
+                from chatter_monitor.ros import paths
+                resolved = paths.resolve(map_name, paths.base_directory(s.get("base_dir", "")))
+                return default_path(resolved)
+            except Exception:
+                return default_path(map_name)
+        return None
+
+    def _fusion(self) -> Fusion:
+        ev = self.node.evaluator
+        fu = self._fusions.get(id(ev))
+        if fu is None:
+            fu = self._fusions[id(ev)] = Fusion(ev, self.settings.teeth,
+                                                mismatch_time_s=self.mismatch_time_s)
+        if id(self.node.stability_map) != self._map_id:      # tool change: listen elsewhere
+            self._map_id = id(self.node.stability_map)
+            self.detector.frequencies = fu.frequencies
+        return fu
+
+    def _signal_stale(self, now: float) -> bool:
+        timeout = self.node.settings["stale_timeout_s"]
+        return self.last_chunk_mono is None or now - self.last_chunk_mono > timeout
+
+    # ------------------------------------------------------------------ fusion hook
+    def fuse(self, ev: Evaluation) -> Evaluation:
+        """The published evaluation for the model's ``ev`` (called by the node for every one)."""
+        now = time.monotonic()
+        if ev.spindle_speed_rad_s is not None and ev.verdict not in (STALE_INPUT, INVALID_INPUT) \
+                and math.isfinite(ev.spindle_speed_rad_s):
+            self.detector.set_speed(ev.spindle_speed_rad_s)     # at the signal's end so far
+        det = None if self._signal_stale(now) else self.detector.state
+        if ev.verdict in (STALE_INPUT,):
+            det = None          # no operating point: nothing to fuse with
+        st = self._fusion().fuse(ev, det, now)
+        self.last_fused = st
+        node = self.node
+        f = None if det is None else det.chatter_frequency_hz
+        node._last_extras = list(node._last_extras) + [
+            ("model_verdict", st.model.verdict),
+            ("model_mismatch", "true" if st.model_mismatch else "false"),
+            ("mismatch", st.mismatch or "none"),
+            ("measured_chatter_frequency_hz", O.format_value(f if det is not None and det.chatter else None)),
+            ("chatter_indicator_db", O.format_value(None if det is None else det.indicator_db))]
+        return st.evaluation
+
+    # ------------------------------------------------------------------ chunks
+    def _on_chunk(self, msg, info=None) -> None:
+        node = self.node
+        if not node.active:
+            return
+        try:
+            stamp = node._stamp_ns()
+            now = time.monotonic()
+            data = np.frombuffer(msg.data, dtype=self.dtype) if len(msg.data) else np.zeros(0)
+            self.chunks += 1
+            self.samples += data.size
+            self.last_chunk_mono = now
+            node._record(self.topic, self.type_name, {
+                "layout": {"dim": [{"label": d.label, "size": d.size, "stride": d.stride}
+                                   for d in msg.layout.dim],
+                           "data_offset": msg.layout.data_offset},
+                "data": data}, stamp)
+            src = None
+            if info is not None:
+                ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
+                    info, "source_timestamp", None)
+                if ts:
+                    src = ts / 1e9
+            before = self.detector.state
+            st = self.detector.add_chunk(data, stamp_s=src if src is not None else time.time())
+            changed = (st.chatter != before.chatter or (st.status == WAITING) != (before.status == WAITING))
+            new_events = self.detector.events[self._events_seen:]
+            self._events_seen = len(self.detector.events)
+            if self.detector.clock.gaps != self._gaps_seen:
+                gap = self.detector.gap_log[-1]
+                self._gaps_seen = self.detector.clock.gaps
+                self._last_gap_mono = now
+                node._log.warning(f"vibration: gap of {gap.missing_s * 1e3:.0f} ms "
+                                  f"(~{gap.missing_samples} samples) before a chunk; the "
+                                  f"analysis restarts (gaps so far: {self._gaps_seen})",
+                                  throttle_duration_sec=2.0)
+                if self.rerun is not None:
+                    self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
+                changed = True
+            if changed or new_events or self.last_fused is None:
+                if node.inputs.complete:
+                    node._emit(node._evaluate_now(None, stamp))
+            for e in new_events:
+                if e.kind == "onset":
+                    self._observed_point(stamp, e)
+                if self.rerun is not None:
+                    self.rerun.log_event(
+                        f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
+                        if e.kind == "onset" else "chatter cleared", stamp,
+                        "ERROR" if e.kind == "onset" else "INFO")
+            if self.rerun is not None:
+                self.rerun.log(st, self.detector.spectrum, stamp)
+            self._publish_status(stamp, force=changed or bool(new_events))
+        except Exception as exc:
+            node._callback_failed("vibration", exc)
+
+    def _observed_point(self, stamp: int, e) -> None:
+        node = self.node
+        model = self.last_fused.model if self.last_fused is not None else None
+        speed = e.spindle_speed_rad_s
+        depth = None if model is None else model.depth_of_cut_m
+        point = ObservedPoint(stamp_ns=time.time_ns(), spindle_speed_rad_s=speed,
+                              depth_of_cut_m=depth, chatter_frequency_hz=e.chatter_frequency_hz,
+                              indicator_db=e.indicator_db,
+                              model_verdict="none" if model is None else model.verdict,
+                              map_limit_depth_m=None if model is None else model.limit_depth_m,
+                              model_mismatch=bool(self.last_fused and self.last_fused.model_mismatch))
+        self.observed += 1
+        values = [float(speed), math.nan if depth is None else float(depth),
+                  float(e.chatter_frequency_hz or math.nan), float(e.indicator_db or math.nan)]
+        msg = Float64MultiArray(data=values)
+        msg.layout.dim = [MultiArrayDimension(label="speed_rad_s,depth_m,frequency_hz,indicator_db",
+                                              size=4, stride=4)]
+        self.pub_observed.publish(msg)
+        node._record(self.observed_topic, FLOAT64_MULTI_ARRAY, {
+            "layout": {"dim": [{"label": msg.layout.dim[0].label, "size": 4, "stride": 4}],
+                       "data_offset": 0}, "data": values}, stamp)
+        if self.observed_path is not None:
+            try:
+                append_point(self.observed_path, point)
+                self.observed_error = None
+            except OSError as exc:
+                self.observed_error = f"cannot append to {self.observed_path}: {exc.strerror}"
+                node._log.error(f"vibration: observed boundary point not saved: {self.observed_error}")
+
+    # ------------------------------------------------------------------ status
+    def status(self) -> tuple[int, str, list[tuple[str, str]]]:
+        """(level, message, key-values) of the vibration status."""
+        det = self.detector.state
+        s = self.settings
+        now = time.monotonic()
+        fmt = O.format_value
+        speed = self.detector.latest_speed()
+        pred = self.detector.frequencies.at(speed) if speed else np.zeros(0)
+        need_s = s.needed_s(speed) if speed else None
+        fused = self.last_fused
+        if self._signal_stale(now):
+            level = WARN
+            msg = (f"vibration: no signal on {self.topic} for "
+                   f"{'ever' if self.last_chunk_mono is None else f'{now - self.last_chunk_mono:.1f} s'}"
+                   f"; chatter is judged from the model alone")
+            state = "stale"
+        elif det.chatter:
+            level = ERROR
+            msg = (f"vibration: CHATTER at {det.chatter_frequency_hz or 0:.0f} Hz, indicator "
+                   f"{det.indicator_db or 0:.1f} dB (threshold {s.threshold_db:g} dB)")
+            state = CHATTER
+        elif det.status == WAITING:
+            level = OK
+            msg = f"vibration: no decision yet: {det.reason}"
+            state = WAITING
+        else:
+            level = OK
+            msg = (f"vibration: clean, indicator {det.indicator_db:.1f} dB (threshold "
+                   f"{s.threshold_db:g} dB)")
+            state = det.status
+        if self._last_gap_mono is not None and now - self._last_gap_mono < GAP_WARN_S:
+            level = max(level, WARN)
+            msg += f"; {self._gaps_seen} gap(s) in the signal, the last {now - self._last_gap_mono:.0f} s ago"
+        if fused is not None and fused.model_mismatch:
+            msg += f"; model mismatch ({fused.mismatch})"
+        if self.observed_error:
+            level = max(level, WARN)
+            msg += f"; {self.observed_error}"
+        gap = self.detector.gap_log[-1] if self.detector.gap_log else None
+        values = [
+            ("state", state), ("chatter", fmt(bool(det.chatter))),
+            ("indicator_db", fmt(det.indicator_db)), ("threshold_db", fmt(s.threshold_db)),
+            ("release_db", fmt(s.release_db)),
+            ("chatter_frequency_hz", fmt(det.chatter_frequency_hz)),
+            ("predicted_chatter_frequencies_hz", " ".join(f"{p:.0f}" for p in pred) or "none"),
+            ("tooth_passing_frequency_hz", fmt(None if not speed else s.teeth * speed / (2 * math.pi))),
+            ("spindle_speed_rad_s", fmt(speed)),
+            ("needed_s", fmt(need_s)),
+            ("sample_rate_hz", fmt(s.sample_rate_hz)),
+            ("chunks", str(self.chunks)), ("samples", str(self.samples)),
+            ("gaps", str(self.detector.clock.gaps)),
+            ("missing_s", fmt(self.detector.clock.missing_s)),
+            ("last_gap_s", fmt(None if gap is None else gap.missing_s)),
+            ("model_verdict", "none" if fused is None else fused.model.verdict),
+            ("model_mismatch", "true" if fused is not None and fused.model_mismatch else "false"),
+            ("mismatch", "none" if fused is None or fused.mismatch is None else fused.mismatch),
+            ("observed_points", str(self.observed)),
+            ("observed_points_file", str(self.observed_path) if self.observed_path else "none"),
+        ]
+        if self.detector.clock.rate_warning:
+            level = max(level, WARN)
+            msg += "; " + self.detector.clock.rate_warning
+        return level, msg, values
+
+    def _publish_status(self, stamp: int, force: bool = False) -> None:
+        node = self.node
+        level, msg, values = self.status()
+        sig = (level, values[0][1], values[18][1])
+        period = node.settings["diagnostics_period_s"] * 1e9
+        steady = time.monotonic_ns()
+        if not force and sig == self._status_sig and steady - self._last_status_ns < period:
+            return
+        self._status_sig = sig
+        self._last_status_ns = steady
+        out = O.Output(node.outputs.names["diagnostics"], O.DIAGNOSTIC_ARRAY, O.status_array(
+            level=level, name=self.status_name, message=msg, hardware_id=node._hardware_id,
+            values=values, stamp_ns=stamp))
+        node.output_publishers.publish(out)
+        node._record(*out, stamp)
+
+    def heartbeat(self) -> None:
+        """Publish the status if its period elapsed (the signal may have stopped)."""
+        if not self.node.active:
+            return
+        try:
+            self._publish_status(self.node._stamp_ns())
+        except Exception as exc:
+            self.node._callback_failed("vibration status", exc)
+
+    def destroy(self) -> None:
+        for kill, handle in ((self.node.destroy_timer, self.timer),
+                             (self.node.destroy_publisher, self.pub_observed)):
+            try:
+                kill(handle)
+            except Exception:
+                pass
+
+
+__all__ = ["VibrationInput", "VIBRATION_QOS", "TOPIC", "OBSERVED_TOPIC", "EXTRA_KEYS",
+           "settings_of", "TYPES"]

@@ -1,0 +1,168 @@
+"""The node's vibration input over real DDS (ros/vibration.py): the bundled chatter bag's
+chunks, speeds and depths published to an in-process node; ``chatter_detected`` on the
+stability status with the model's verdict beside it, ``~/warning``, the vibration status,
+the observed boundary point (topic and file next to the map), the raw chunks in the MCAP,
+and a gap found from the chunks' timing.  Expectations come from the bag's recorded
+ground truth, not from pinned numbers.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from conftest import isolated_domain_id  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Float32MultiArray, Float64, Float64MultiArray  # noqa: E402
+
+from chatter_monitor.bags import rosbag2  # noqa: E402
+from chatter_monitor.bags import vibration as V  # noqa: E402
+from chatter_monitor.monitor.observed import read_points  # noqa: E402
+from chatter_monitor.recording.multiarray import decode_multi_array  # noqa: E402
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
+
+from ros_harness import Harness, wait_for  # noqa: E402
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[1]
+BAGS = ROOT / "bags"
+
+
+@pytest.fixture(scope="module")
+def context():
+    os.environ["ROS_DOMAIN_ID"] = str(isolated_domain_id(23))
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def map_file(tmp_path) -> Path:
+    return StabilityMap.load(BAGS / "stability_map.json.gz").save(tmp_path / "stability_map.json.gz")
+
+
+def _bag(name):
+    info = rosbag2.open_bag(BAGS / name)
+    items = [(m.log_time_ns, m.topic, m.data) for m in rosbag2.BagReader(info).messages()]
+    return info.custom_data, items
+
+
+class Feeder:
+    def __init__(self, h: Harness):
+        self.h = h
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_vib = h.tester.create_publisher(Float32MultiArray, "vibration", qos)
+        wait_for(lambda: self.pub_vib.get_subscription_count() >= 1, what="vibration matched")
+        self.vib = h.monitor.vibration
+
+    def chunk(self, data: np.ndarray):
+        target = self.vib.chunks + 1
+        self.pub_vib.publish(Float32MultiArray(data=data.astype(np.float32).tolist()))
+        wait_for(lambda: self.vib.chunks >= target, what="chunk received")
+
+    def value(self, pub, v):
+        target = self.h.monitor.input_count + 1
+        pub.publish(Float64(data=float(v)))
+        wait_for(lambda: self.h.monitor.input_count >= target, what="input received")
+
+    def replay(self, items, until_s=None):
+        """Publish in bag order, each message received before the next (faster than real
+        time: the detector times by its sample clock)."""
+        t0 = items[0][0]
+        for t, topic, data in items:
+            if until_s is not None and (t - t0) / 1e9 > until_s:
+                break
+            if topic == V.VIBRATION_TOPIC:
+                self.chunk(decode_multi_array(data))
+            elif topic == V.SPEED_TOPIC:
+                self.value(self.h.pub_speed, rosbag2.decode_float64(data))
+            else:
+                self.value(self.h.pub_depth, rosbag2.decode_float64(data))
+
+
+def test_chatter_bag_through_the_node(context, map_file, tmp_path):
+    meta, items = _bag("vibration_chatter")
+    truth = float(meta["chatter_monitor.ground_truth_onset_s"])
+    # (the feed is not paced: a gap tolerance of 10 s keeps a slow moment of a loaded
+    # machine from counting as lost samples; gaps are tested below with real timing)
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0,
+                mcap_dir=str(tmp_path / "rec"))
+    try:
+        observed = []
+        h.tester.create_subscription(Float64MultiArray, "/chatter_monitor/observed_boundary",
+                                     lambda m: observed.append(list(m.data)),
+                                     rclpy.qos.QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                                          durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL))
+        f = Feeder(h)
+        f.replay(items, until_s=truth + 1.0)
+        st = wait_for(lambda: next((s for s in reversed(h.stability)
+                                    if s.verdict == "chatter_detected"), None),
+                      what="chatter_detected on ~/status")
+        assert st.level == 2
+        assert st.values["model_verdict"] in ("chatter", "stable", "near_limit")
+        f_meas = float(st.values["measured_chatter_frequency_hz"])
+        assert f_meas == pytest.approx(float(meta["chatter_monitor.expected_chatter_frequency_hz"]),
+                                       rel=0.05)
+        assert f"{f_meas:.0f} Hz" in st.message and "model" in st.message
+        wait_for(lambda: any(s.verdict == "chatter_detected" for s in h.diagnostics),
+                 what="chatter_detected on /diagnostics")
+        wait_for(lambda: any("chatter measured" in w for w in h.warnings), what="warning")
+        vib = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                                and s.values.get("state") == "chatter"], what="vibration status")[-1]
+        assert vib.level == 2 and float(vib.values["threshold_db"]) == 15.0
+        assert float(vib.values["indicator_db"]) >= 15.0 and vib.values["gaps"] == "0"
+        # the onset came after the ground truth's growth started (sample clock)
+        onset = h.monitor.vibration.detector.first_onset()
+        assert 0.0 < onset.t_s - truth < 0.6
+        # observed boundary point: topic and the file next to the map
+        wait_for(lambda: observed, what="observed boundary point")
+        speed, depth, freq, _ = observed[0]
+        assert freq == pytest.approx(f_meas, rel=0.05) and depth > 0 and speed > 0
+        rows = read_points(map_file.parent / "stability_map.observed.csv")
+        assert len(rows) == 1 and float(rows[0]["chatter_frequency_hz"]) == pytest.approx(freq)
+    finally:
+        h.close()
+    # the raw chunks are in the MCAP
+    from chatter_monitor.recording.mcap_read import MessageStream
+    files = sorted((tmp_path / "rec").glob("*.mcap"))
+    stream = MessageStream(files[0], topics={"/vibration"})
+    chunks = [m for m in stream]
+    stream.close()
+    assert len(chunks) > 20 and all(m.type_name == "std_msgs/msg/Float32MultiArray" for m in chunks)
+    ref = decode_multi_array(next(d for _, t, d in items if t == V.VIBRATION_TOPIC))
+    assert np.array_equal(np.asarray(chunks[0].message.data, dtype=float), ref)
+
+
+def test_gap_in_the_chunks_is_reported(context, map_file):
+    meta, items = _bag("vibration_forced")
+    chunks = [decode_multi_array(d) for _, t, d in items if t == V.VIBRATION_TOPIC][:14]
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0)
+    try:
+        f = Feeder(h)
+        f.value(h.pub_speed, next(rosbag2.decode_float64(d) for _, t, d in items if t == V.SPEED_TOPIC))
+        f.value(h.pub_depth, next(rosbag2.decode_float64(d) for _, t, d in items if t == V.DEPTH_TOPIC))
+        period = 1024 / 20000.0
+        start = time.monotonic()
+        for k, c in enumerate(chunks):
+            if k == 10:                           # chunks 10 and 11 are lost
+                continue
+            if k == 11:
+                continue
+            while time.monotonic() < start + (k + 1) * period:
+                time.sleep(0.001)
+            f.chunk(c)
+        vib = h.monitor.vibration
+        assert vib.detector.clock.gaps == 1
+        assert vib.detector.gap_log[0].missing_s == pytest.approx(2 * period, abs=0.02)
+        st = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                               and s.values.get("gaps") == "1"], what="gap on the status")[-1]
+        assert st.level >= 1 and "gap" in st.message
+    finally:
+        h.close()
