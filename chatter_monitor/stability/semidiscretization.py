@@ -128,13 +128,22 @@ def steps_for(cutting: CuttingConfig, speed, steps_in_cut: int, chatter_frequenc
     return np.clip(np.maximum(m_cut, m_wave), 2, MAX_STEPS).astype(int)
 
 
-def discretise(structure, cutting: CuttingConfig, speed: float, steps: int) -> Discretisation:
-    """Exact step matrices of the structure at ``speed`` (rad/s) for ``steps`` per tooth period."""
+def state_space(structure, speed: float):
+    """First-order form x' = A x + B f of the structure at ``speed`` (rad/s), x = (q, q'),
+    f the tip force (y, z): A (2n x 2n), B (2n x 2), and the stiffness and tip-shape
+    matrices K (n x n) and psi (n x 2) of eq. (29)."""
     mass, damp, stiff, psi = structure.real_system(speed)
     n = mass.shape[0]
     minv = np.linalg.inv(mass)
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ stiff, -minv @ damp]])
     bmat = np.vstack([np.zeros((n, 2)), minv @ psi])
+    return a, bmat, stiff, psi
+
+
+def discretise(structure, cutting: CuttingConfig, speed: float, steps: int) -> Discretisation:
+    """Exact step matrices of the structure at ``speed`` (rad/s) for ``steps`` per tooth period."""
+    a, bmat, _, psi = state_space(structure, speed)
+    n = psi.shape[0]
     period = 2 * np.pi / (cutting.teeth * speed)
     dt = period / steps
     ns = 2 * n

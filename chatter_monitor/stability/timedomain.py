@@ -28,7 +28,7 @@ from chatter_monitor.model.config import CuttingConfig
 from chatter_monitor.core.errors import SolverError
 from chatter_monitor.stability.receptance import FrfStructure, Structure
 from chatter_monitor.stability.semidiscretization import (cell_averaged_directional_matrix,
-                                                          cut_window_fraction)
+                                                          cut_window_fraction, state_space)
 
 #: least time steps inside each tooth's cut window (growth rate within ~2 % of the
 #: converged value on Example 4 at half immersion and at 160-180 deg, test_timedomain)
@@ -86,11 +86,8 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
         raise SolverError(f"depths_m: must be >= 0, got {depths.tolist()}", parameter="depths_m")
     if not (np.isfinite(duration) and duration > 0):
         raise SolverError(f"duration_s: must be > 0, got {duration}", parameter="duration_s")
-    mass, damp, stiff, psi = structure.real_system(speed)
-    n = mass.shape[0]
-    minv = np.linalg.inv(mass)
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ stiff, -minv @ damp]])
-    bmat = np.vstack([np.zeros((n, 2)), minv @ psi])
+    a, bmat, stiff, psi = state_space(structure, speed)
+    n = psi.shape[0]
     tau = 2 * np.pi / (cutting.teeth * speed)
     w_max = float(np.max(np.abs(np.linalg.eigvals(a).imag)))
     if max_step is None:
