@@ -29,10 +29,12 @@ class _FailedRecorder:
     message_count = 0
     dropped_count = 0
 
-    def __init__(self, error: str):
+    def __init__(self, error: str, dropped: int = 0):
         self.error = error
+        self.dropped_count = dropped      # messages not recorded since the failure
 
     def write(self, *args, **kwargs) -> bool:
+        self.dropped_count += 1
         return False
 
     def close(self) -> None:
@@ -123,13 +125,17 @@ class Recorders:
     def record(self, topic: str, type_name: str, message: Any, log_time_ns: int) -> None:
         """Write one message to the MCAP (if recording); never raises."""
         rec = self.mcap
-        if rec is None or not rec.healthy:
+        if rec is None:
+            return
+        if not rec.healthy:          # recording failed: what it misses is counted (mcap_dropped)
+            rec.dropped_count = getattr(rec, "dropped_count", 0) + 1
             return
         try:
             rec.write(topic, type_name, message, log_time_ns)
         except Exception as exc:  # a recorder bug must not stop monitoring
             self.mcap = _FailedRecorder(f"MCAP recording disabled: {topic}: "
-                                        f"{type(exc).__name__}: {exc}")
+                                        f"{type(exc).__name__}: {str(exc)[:200]}",
+                                        dropped=getattr(rec, "dropped_count", 0) + 1)
             try:
                 rec.close()       # keep what was recorded so far
             except Exception:
