@@ -243,6 +243,14 @@ def read_summary(path: str | os.PathLike):
             return None
 
 
+def _qos_list(text: str, path) -> list:
+    """A channel's offered_qos_profiles (YAML text in the MCAP) as a list, read with the
+    bounded loader (an alias bomb in a hostile file's channel metadata is an error)."""
+    from chatter_monitor.core import yamlio
+    value = yamlio.loads(text or "", source=f"{path}: offered_qos_profiles", error=BagError)
+    return value if isinstance(value, list) else []
+
+
 def write_rosbag2_metadata(bag_dir: str | os.PathLike, paths=None, *, ros_distro: str = "jazzy") -> Path:
     """Write ``metadata.yaml`` (rosbag2 version 9) so ``bag_dir`` is a rosbag2 bag of its MCAP files.
 
@@ -275,7 +283,7 @@ def write_rosbag2_metadata(bag_dir: str | os.PathLike, paths=None, *, ros_distro
                 entry = topics[topic] = {
                     "topic_metadata": {
                         "name": topic, "type": type_name, "serialization_format": "cdr",
-                        "offered_qos_profiles": yaml.safe_load(meta.get("offered_qos_profiles", "")) or [],
+                        "offered_qos_profiles": _qos_list(meta.get("offered_qos_profiles", ""), path),
                         "type_description_hash": meta.get("topic_type_hash", ""),
                     },
                     "message_count": 0,
