@@ -427,3 +427,12 @@ def test_readme_config_table_is_the_schema():
     assert got == config.markdown_table(), (
         "README configuration table is out of date; regenerate it with\n"
         "  python -c 'from chatter_monitor.model import config; print(config.markdown_table())'")
+
+
+def test_settings_bound_strings_and_numbers():
+    from chatter_monitor.monitor.settings import validate_value
+    msg = one_line_error(lambda: validate_value("hardware_id", "x" * 1_000_000), ConfigError,
+                         "hardware_id: longer than 256 characters")
+    assert len(msg) < 200
+    one_line_error(lambda: validate_value("warn_margin", 10 ** 400), ConfigError, "warn_margin: must be in")
+    assert validate_value("hardware_id", "spindle-1") == "spindle-1"
