@@ -139,34 +139,41 @@ def loads(text: str, source: str = "<string>", error: type[Exception] = ConfigEr
         raise error(f"{source}: invalid YAML: {type(exc).__name__}") from None
 
 
-def read_text(path: str | Path, *, what: str = "a YAML file", limit: int = MAX_CHARS,
-              error: type[Exception] = ConfigError) -> str:
-    """Read a small UTF-8 text file: regular files only (not a FIFO or ``/dev/zero``),
-    at most ``limit`` bytes; every failure is one ``error`` line naming the file."""
+def read_bytes(path: str | Path, *, what: str, limit: int, error: type[Exception] = ConfigError,
+               missing: str = "no such file") -> bytes:
+    """The bytes of a bounded regular file (not a FIFO or ``/dev/zero``, at most ``limit``
+    bytes); every failure is one ``error`` line naming the file."""
     p = Path(path)
     try:
         st = p.stat()
     except FileNotFoundError:
-        raise error(f"{p}: no such file") from None
+        raise error(f"{p}: {missing}") from None
     except OSError as exc:
         raise error(f"{p}: cannot read: {exc.strerror}") from None
     if stat.S_ISDIR(st.st_mode):
         raise error(f"{p}: is a directory, expected {what}") from None
     if not stat.S_ISREG(st.st_mode):
         raise error(f"{p}: not a regular file (a device, FIFO or socket), expected {what}")
+    size = f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit // 1024} KiB"
     if st.st_size > limit:
-        raise error(f"{p}: {st.st_size} bytes, larger than the {limit // 1024} KiB allowed for {what}")
+        raise error(f"{p}: {st.st_size} bytes, larger than the {size} allowed for {what}")
     try:
         with open(p, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:
         raise error(f"{p}: cannot read: {exc.strerror}") from None
     if len(data) > limit:
-        raise error(f"{p}: larger than the {limit // 1024} KiB allowed for {what}")
+        raise error(f"{p}: larger than the {size} allowed for {what}")
+    return data
+
+
+def read_text(path: str | Path, *, what: str = "a YAML file", limit: int = MAX_CHARS,
+              error: type[Exception] = ConfigError) -> str:
+    """Read a small UTF-8 text file (:func:`read_bytes`)."""
     try:
-        return data.decode("utf-8")
+        return read_bytes(path, what=what, limit=limit, error=error).decode("utf-8")
     except UnicodeDecodeError:
-        raise error(f"{p}: not a UTF-8 text file") from None
+        raise error(f"{Path(path)}: not a UTF-8 text file") from None
 
 
 def load_file(path: str | Path, error: type[Exception] = ConfigError) -> Any:

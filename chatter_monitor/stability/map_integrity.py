@@ -21,12 +21,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import stat
 import zlib
 from pathlib import Path
 from typing import Any
 
 from chatter_monitor.core.errors import MapFileError
+from chatter_monitor.core.yamlio import read_bytes
 
 #: Largest map file read from disk, bytes (a 2000-speed map is 0.2 MB gzip, 0.5 MB JSON).
 MAX_FILE_BYTES = 64 << 20
@@ -46,24 +46,8 @@ def canonical_checksum(d: dict[str, Any]) -> str:
 def read_json(path: str | Path) -> Any:
     """The parsed JSON of a (possibly gzip) map file, with size and nesting bounded."""
     p = Path(path)
-    try:
-        st = p.stat()
-    except FileNotFoundError:
-        raise MapFileError(f"{p}: no such stability map file") from None
-    except OSError as exc:
-        raise MapFileError(f"{p}: cannot read: {exc.strerror}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise MapFileError(f"{p}: is a directory, expected a stability map file")
-    if not stat.S_ISREG(st.st_mode):
-        raise MapFileError(f"{p}: not a regular file (a device, FIFO or socket)")
-    if st.st_size > MAX_FILE_BYTES:
-        raise MapFileError(f"{p}: {st.st_size} bytes, more than the {MAX_FILE_BYTES >> 20} MiB "
-                           f"a stability map may have")
-    try:
-        with open(p, "rb") as fh:
-            raw = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise MapFileError(f"{p}: cannot read: {exc.strerror}") from None
+    raw = read_bytes(p, what="a stability map file", limit=MAX_FILE_BYTES, error=MapFileError,
+                     missing="no such stability map file")
     if raw[:2] == b"\x1f\x8b":
         raw = _gunzip(raw, p)
     elif len(raw) > MAX_JSON_BYTES:
