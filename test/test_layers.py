@@ -1,7 +1,7 @@
 """The layout's rule, checked by reading every module's imports (AST, function-level too).
 
-Layers, lowest first: core < model < stability < monitor < recording < bags < ros < cli
-(plus detection, beside monitor).  A module may import its own layer and the
+Layers, lowest first: core < model < stability < detection < monitor < recording < bags
+< ros < cli.  A module may import its own layer and the
 layers below; only ros/ and cli/ may import rclpy (and the ROS message
 packages); the physics (core, model, stability) imports none of monitor,
 recording, bags, ros, cli.
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "chatter_monitor"
-ORDER = ["core", "model", "stability", "monitor", "recording", "bags", "ros", "cli"]
+ORDER = ["core", "model", "stability", "detection", "monitor", "recording", "bags", "ros", "cli"]
 RANK = {name: i for i, name in enumerate(ORDER)}
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "std_msgs", "diagnostic_msgs", "sensor_msgs",
                 "builtin_interfaces", "lifecycle_msgs", "std_srvs", "launch", "launch_ros",
