@@ -139,28 +139,36 @@ class Harness:
         wait_for(lambda: pub.get_subscription_count() >= 1, what=f"{topic} matched")
         return pub
 
+    def _last_status(self, n_before: int, count: int) -> Status:
+        """The status of the last of ``count`` evaluations: each input is answered by exactly
+        one ~/status message, in order (one reliable writer), so it is the last one once
+        ``count`` more have arrived (two evaluations may share a stamp under sim time)."""
+        stamp = self.monitor.evaluation.stamp_ns
+        return wait_for(lambda: len(self.stability) >= n_before + count
+                        and self.stability[-1].stamp_ns == stamp and self.stability[-1],
+                        what="status of the evaluation")
+
     def publish_and_wait(self, pub, msg, count: int = 1) -> Status:
         """Publish ``msg`` (``count`` inputs for the node); the status of that evaluation."""
+        n_before = len(self.stability)
         target = self.monitor.input_count + count
         pub.publish(msg)
         wait_for(lambda: self.monitor.input_count >= target, what="input received")
-        stamp = self.monitor.evaluation.stamp_ns
-        return wait_for(lambda: next((s for s in reversed(self.stability) if s.stamp_ns == stamp),
-                                     None), what="status of the evaluation")
+        return self._last_status(n_before, count)
 
     def send(self, speed=None, depth=None) -> Status:
         """Publish speed and/or depth; the status of the last resulting evaluation."""
-        target = self.monitor.input_count
+        n_before = len(self.stability)
+        base = self.monitor.input_count
+        count = 0
         if speed is not None:
             self.pub_speed.publish(Float64(data=float(speed)))
-            target += 1
+            count += 1
         if depth is not None:
             self.pub_depth.publish(Float64(data=float(depth)))
-            target += 1
-        wait_for(lambda: self.monitor.input_count >= target, what="inputs received")
-        stamp = self.monitor.evaluation.stamp_ns
-        return wait_for(lambda: next((s for s in reversed(self.stability) if s.stamp_ns == stamp),
-                                     None), what="status of the evaluation")
+            count += 1
+        wait_for(lambda: self.monitor.input_count >= base + count, what="inputs received")
+        return self._last_status(n_before, count)
 
     def call(self, srv_type, name, request, timeout=5.0):
         client = self.tester.create_client(srv_type, name)

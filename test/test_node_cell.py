@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 
 import numpy as np
@@ -238,16 +239,32 @@ def test_sim_time_without_clock_is_stale_and_stamps_follow_clock(make):
     assert st.verdict == "stale" and st.stamp_ns == 0
     clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
         depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-    t_sim = 1_000_000_000_000                               # 1000 s of sim time
-    msg = Clock()
-    msg.clock.sec = 1000
-    wait_for(lambda: (clock.publish(msg), h.monitor._stamp_ns() >= t_sim)[1], what="clock")
-    s = h.send(speed=500.0, depth=0.3 * MM)
-    assert s.verdict == "stable" and s.stamp_ns == t_sim     # stamps are the ROS clock
+    t_sim = 1_000_000_000_000                               # sim time starts at 1000 s
+    ticking = threading.Event()
+    ticking.set()
+
+    def tick():                                             # a clock at 100 Hz, 10 ms a tick
+        k = 0
+        while ticking.is_set():
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(t_sim + k * 10_000_000, 1_000_000_000)
+            clock.publish(msg)
+            k += 1
+            time.sleep(0.01)
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        wait_for(lambda: h.monitor._stamp_ns() >= t_sim, what="sim clock")
+        s = h.send(speed=500.0, depth=0.3 * MM)
+        assert s.verdict == "stable", s.message
+        assert t_sim <= s.stamp_ns < t_sim + 60 * 10**9      # stamps are the ROS (sim) clock
+    finally:
+        ticking.clear()
+        thread.join(2)
     # the clock stops: STALE after stale_timeout_s of steady time
     st = wait_for(lambda: [d for d in h.diagnostics if "/clock has not advanced" in d.message],
                   timeout=4, what="stopped clock")[-1]
-    assert st.verdict == "stale"
+    assert st.verdict == "stale" and st.stamp_ns >= t_sim
 
 
 # --------------------------------------------------------------------------- lifecycle

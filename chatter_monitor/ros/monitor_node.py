@@ -151,6 +151,8 @@ class MonitorCore:
     """
 
     recorders: Recorders | None = None
+    _sim_active: bool | None = None          # see _sim()
+    _ros_clock = None                        # the node's clock (its object never changes)
     vibration = None          # ros/vibration.py (issue 9): None unless vibration_sample_rate_hz > 0
     active = False
     configured = False
@@ -332,6 +334,8 @@ class MonitorCore:
         self._type_problems: dict[str, str] = {}     # per input: publishers of another type
         self._offered_recorded: set[str] = set()
         self._last_extras: list[tuple[str, str]] = []
+        self._extras_key = None
+        self._extras_head: list[tuple[str, str]] = []
         self._last_diag = (None, None)               # (level, verdict) last on /diagnostics
         self._last_diag_ns = None                    # its time (see _age_now_ns)
         self._last_diag_steady_ns = 0
@@ -456,10 +460,17 @@ class MonitorCore:
     # ================================================================ time
     def _stamp_ns(self) -> int:
         """ROS time (sim time under use_sim_time): stamps of statuses and recordings."""
-        return self.get_clock().now().nanoseconds
+        clock = self._ros_clock
+        if clock is None:
+            clock = self._ros_clock = self.get_clock()
+        return clock.now().nanoseconds
 
     def _sim(self) -> bool:
-        return bool(getattr(self.get_clock(), "ros_time_is_active", False))
+        """use_sim_time in force (cached; refreshed by the 20 Hz housekeeping timer)."""
+        sim = self._sim_active
+        if sim is None:
+            sim = self._sim_active = bool(getattr(self.get_clock(), "ros_time_is_active", False))
+        return sim
 
     def _age_now_ns(self) -> int:
         """The clock input ages and the diagnostics period are measured on."""
@@ -601,9 +612,13 @@ class MonitorCore:
         return "waiting for spindle_speed and depth_of_cut (or operating_point)"
 
     def _stale_reason(self, now_age_ns: int) -> str | None:
-        clock = self._clock_problem()
-        problems = {**self._problems, **self._type_problems}
+        clock = self._clock_problem() if self._sim() else None
+        problems = ({**self._problems, **self._type_problems}
+                    if self._problems or self._type_problems else None)
         why = self.inputs.staleness(now_age_ns, problems)
+        if why is None and clock is None and (self._library is None or self.active_tool is not None):
+            return None                                     # the 1 kHz path
+        problems = problems or {}
         if why is not None and not self.inputs.complete and OPERATING_POINT in problems:
             why += "; " + problems[OPERATING_POINT]
         if why is not None and why.startswith("waiting for spindle_speed and depth_of_cut"):
@@ -647,10 +662,13 @@ class MonitorCore:
         else:
             age = abs(seen[SPEED] - seen[DEPTH]) / 1e9
         paired = "none" if age is None else ("true" if age * 1e9 <= self._pairing_ns else "false")
-        return [("active_tool", "none" if self.active_tool is None else str(self.active_tool)),
-                ("speed_override", O.format_value(self._override)),
-                ("input", self._source),
-                ("other_input_age_s", O.format_value(age)),
+        key = (self.active_tool, self._override, self._source)
+        if key != self._extras_key:                        # changes rarely: format once
+            self._extras_key = key
+            self._extras_head = [
+                ("active_tool", "none" if self.active_tool is None else str(self.active_tool)),
+                ("speed_override", O.format_value(self._override)), ("input", self._source)]
+        return [*self._extras_head, ("other_input_age_s", "none" if age is None else repr(age)),
                 ("paired", paired)]
 
     def _emit(self, ev: Evaluation, *, force_diagnostics: bool = False) -> None:
@@ -720,6 +738,7 @@ class MonitorCore:
         if not self.active:
             return
         try:
+            self._sim_active = None                     # use_sim_time may have changed
             steady = time.monotonic_ns()
             if steady >= self._next_graph_check_ns:
                 self._next_graph_check_ns = steady + int(GRAPH_CHECK_PERIOD_S * 1e9)
