@@ -28,6 +28,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- chatter-monitor plot (pictures); python3-matplotlib is a rosdep key of python.yaml -->
+  <exec_depend>python3-matplotlib</exec_depend>
   <!-- mcap, mcap-ros2-support, rosbags, rerun-sdk, zstandard and lz4 have no rosdep key in rosdistro
        (looked up in rosdep/python.yaml: no python3-mcap*, python3-rerun*, python3-zstandard):
        they are installed from PyPI with requirements.txt, see README "Installing in a ROS

@@ -23,8 +23,15 @@
 #   entry 0 deg, exit 90 deg); Kt = 796 MPa, Kr = 0.212 (Altintas, Manufacturing
 #   Automation, 2nd ed., ch. 3, Al 7075-T6 cutting constants).
 # - Spindle: 0-24 000 rpm (a common HSK-63 high-speed milling spindle).
-# The map (speeds from 1 % of the spindle's maximum up to it) has stable pockets
-# several mm deep between the lobes; `chatter-monitor plot` shows them.
+# - Map method: zero-order (zoa).  A 2-flute cutter at half immersion has a strongly
+#   interrupted cut (harmonic content 0.8), for which `method: auto` picks the
+#   semi-discretisation; measured here on a 150-speed grid it gives the same map
+#   structure (critical depth 0.359 vs 0.370 mm, pocket peaks 3.17 mm at 7256 rpm
+#   and 7.06 mm at 14273 rpm vs 3.34 mm at 7258 rpm and 6.57 mm at 14514 rpm) at
+#   about 100 times the cost, so the preset uses zoa: a 2000-speed map in seconds.
+#   Set `map.method: sd` for the flip lobes.
+# The map (speeds from 1 % of the spindle's maximum, 240 rpm, up to 24 000 rpm) has
+# stable pockets several mm deep between the lobes; `chatter-monitor plot` shows them.
 name: cfrp-milling-bar-32mm-LD6
 material: {density: 1600, E11: 135e9, E22: 8.8e9, G12: 4.5e9, nu12: 0.3}
 bar:
@@ -38,4 +45,4 @@ galerkin: {rotary_inertia: energy}
 modes: 6
 cutting: {teeth: 2, Kt: 796e6, Kr: 0.212, entry_angle_deg: 0, exit_angle_deg: 90}
 spindle: {min_rpm: 0, max_rpm: 24000}
-map: {speed_points: 2000, depth_max_m: 0.01}
+map: {speed_points: 2000, depth_max_m: 0.01, method: zoa}

@@ -79,16 +79,19 @@ def test_save_writes_map_series_points_and_warnings(tmp_path):
 
     for key in SERIES:
         assert rows[(f"/{key}", True)] == 1    # SeriesLines styling, static
-    assert rows[("/cell/spindle/speed_rad_s", False)] == n
+    assert rows[("/cell/spindle/speed_rpm", False)] == n
     assert rows[("/cell/stability/level", False)] == n + 1
-    assert rows[("/cell/cut/depth_m", False)] == n          # the invalid row has no depth
-    assert ("/cell/spindle/recommended_speed_rad_s", False) not in rows   # always None here
+    assert rows[("/cell/cut/depth_mm", False)] == n          # the invalid row has no depth
+    assert ("/cell/spindle/recommended_speed_rpm", False) not in rows   # always None here
     # one point per 50 ms plus the two verdict changes (at 400 and 600 ms fall on the grid)
     assert rows[("/map/operating_point", False)] == 20
     assert rows[("/map/trail", False)] == 20
-    assert rows[("/cell/warnings", False)] == 2
-    for static in ("/map/unstable", "/map/lobes/lobe_0", "/map/lobes/high_speed_1", "/map/threshold",
-                   "/map/axes", "/map/ticks", "/map/title"):
+    assert rows[("/map/readout", False)] == 20
+    # the two warnings and the timed start row; nothing static on the warnings entity
+    assert rows[("/cell/warnings", False)] == 3
+    assert ("/cell/warnings", True) not in rows
+    for static in ("/map/unstable", "/map/lobes/lobe_0_0", "/map/lobes/high_speed_1_1", "/map/threshold",
+                   "/map/frame", "/map/ticks", "/map/tick_labels", "/map/axis_titles"):
         assert rows[(static, True)] == 1, static
     assert RrdReader(path).blueprints(), "blueprint sent"
 
@@ -110,7 +113,7 @@ def test_log_evaluation_flushes_itself_when_the_buffer_is_full(tmp_path):
         rec.log_evaluation(ev(), T0 + i * MS)
     assert len(rec._times) == 50
     rec.close()
-    assert rrd_rows(path)[("/cell/spindle/speed_rad_s", False)] == 250
+    assert rrd_rows(path)[("/cell/spindle/speed_rpm", False)] == 250
 
 
 def test_modes_are_normalised():
@@ -225,4 +228,4 @@ def test_flush_from_another_thread_keeps_rows_aligned(tmp_path):
     rec.close()
     assert rec.healthy, rec.error
     rows = rrd_rows(path)
-    assert rows[("/cell/spindle/speed_rad_s", False)] == rows[("/cell/cut/depth_m", False)] == 5000
+    assert rows[("/cell/spindle/speed_rpm", False)] == rows[("/cell/cut/depth_mm", False)] == 5000

@@ -10,7 +10,8 @@ from typing import Any
 from chatter_monitor.core.jsonio import clean_json
 from chatter_monitor.model import config as config_mod
 
-__all__ = ["add_config_arguments", "clean_json", "fmt_opt", "load_config", "print_json"]
+__all__ = ["add_config_arguments", "add_unit_arguments", "clean_json", "display_units", "fmt_opt",
+           "load_config", "print_json"]
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,3 +32,19 @@ def print_json(obj: Any) -> None:
 
 def fmt_opt(value: float | None, spec: str = ".1f", none: str = "none found") -> str:
     return none if value is None else format(value, spec)
+
+
+def add_unit_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--speed-unit rpm|rad_s`` and ``--depth-unit mm|m``: the units of every number this
+    command prints and of every speed/depth value it reads (JSON keeps its SI keys)."""
+    from chatter_monitor.core.units import DEPTH_UNITS, SPEED_UNITS
+    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rpm",
+                        help="unit of spindle speeds read and printed; default rpm")
+    parser.add_argument("--depth-unit", choices=tuple(DEPTH_UNITS), default="mm",
+                        help="unit of depths of cut read and printed; default mm")
+
+
+def display_units(args: argparse.Namespace):
+    """The :class:`~chatter_monitor.core.units.DisplayUnits` of ``--speed-unit`` / ``--depth-unit``."""
+    from chatter_monitor.core.units import DisplayUnits
+    return DisplayUnits(getattr(args, "speed_unit", "rpm"), getattr(args, "depth_unit", "mm"))

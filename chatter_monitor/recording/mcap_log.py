@@ -209,7 +209,7 @@ class McapRecorder:
         self.chunk_interval_s = chunk_interval_s
         self.qos_profiles = {**DEFAULT_QOS_PROFILES, **(qos_profiles or {})}
         self._clock_ns = clock_ns
-        self._schemas: dict[str, str] = dict(SCHEMAS)
+        self._schemas: dict[str, str] = {}          # register_schema: types rosbags lacks
         self._encoders: dict[str, Callable[[Any], bytes]] = {}
         self._start_ns = clock_ns()
         self._stamp = datetime.fromtimestamp(self._start_ns / 1e9, tz=timezone.utc).strftime("%Y%m%dT%H%M%SZ")
@@ -275,9 +275,9 @@ class McapRecorder:
         dropped and ``last_warning`` says why).  An unknown ``type_name`` is a
         programming error and raises :class:`ConfigError`.
         """
-        if type_name not in self._schemas:
+        if type_name not in self._schemas and type_name not in SCHEMAS:
             raise ConfigError(f"mcap: no schema for message type {type_name!r} "
-                              f"(known: {', '.join(sorted(self._schemas))})")
+                              f"(not in rosbags' Jazzy type store; register_schema it)")
         if not self._healthy or self._closed or self._file is None:
             self.dropped_count += 1
             return False
@@ -364,8 +364,9 @@ class McapRecorder:
     def _encoder(self, type_name: str) -> Callable[[Any], bytes]:
         enc = self._encoders.get(type_name)
         if enc is None:
-            generic = generic_encoder(type_name, self._schemas[type_name])
-            fast = FAST_ENCODERS.get(type_name) if self._schemas[type_name] == SCHEMAS.get(type_name) else None
+            registered = self._schemas.get(type_name)
+            generic = generic_encoder(type_name, registered or SCHEMAS[type_name])
+            fast = FAST_ENCODERS.get(type_name) if registered is None else None
             enc = generic if fast is None else _with_fallback(fast, generic)
             self._encoders[type_name] = enc
         return enc
@@ -374,7 +375,8 @@ class McapRecorder:
         schema_id = f.schema_ids.get(type_name)
         if schema_id is None:
             schema_id = f.writer.register_schema(type_name, SchemaEncoding.ROS2,
-                                                 self._schemas[type_name].encode())
+                                                 (self._schemas.get(type_name)
+                                                  or SCHEMAS[type_name]).encode())
             f.schema_ids[type_name] = schema_id
         metadata = {"offered_qos_profiles": self.qos_profiles.get(topic, DEFAULT_QOS)}
         if type_name in TYPE_HASHES:

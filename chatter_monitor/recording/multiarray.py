@@ -1,13 +1,12 @@
-"""``std_msgs/msg/Float32MultiArray`` and ``Float64MultiArray``: definitions, type hashes
-and fast CDR encoders for the vibration chunks (issue 9).  No ROS import.
+"""``std_msgs/msg/Float32MultiArray`` and ``Float64MultiArray``: fast CDR encoders for the
+vibration chunks (issue 9).  No ROS import.
 
-Registered into :data:`chatter_monitor.recording.schemas.SCHEMAS`,
-``TYPE_HASHES`` and ``FAST_ENCODERS`` (additively) when ``schemas`` is imported,
+Registered into :data:`chatter_monitor.recording.schemas.FAST_ENCODERS` (additively) when
+``schemas`` is imported (definitions and type hashes come from rosbags' type store there),
 so the MCAP recorder writes the raw chunks like any other message.
 
 Message dicts: ``{"layout": {"dim": [{"label": str, "size": int, "stride": int}],
-"data_offset": int}, "data": sequence or numpy array}``.  The texts are the Jazzy
-``std_msgs`` ``.msg`` files, comments included (rosbag2 stores them so).
+"data_offset": int}, "data": sequence or numpy array}``.
 """
 
 from __future__ import annotations
@@ -16,77 +15,8 @@ import struct
 
 import numpy as np
 
-SEPARATOR = "=" * 80
 FLOAT32_MULTI_ARRAY = "std_msgs/msg/Float32MultiArray"
 FLOAT64_MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
-
-_HEAD = """\
-# This was originally provided as an example message.
-# It is deprecated as of Foxy
-# It is recommended to create your own semantically meaningful message.
-# However if you would like to continue using this please use the equivalent in example_msgs.
-"""
-
-_ARRAY = _HEAD + """
-# Please look at the MultiArrayLayout message definition for
-# documentation on all multiarrays.
-
-MultiArrayLayout  layout        # specification of data layout
-{kind}[]         data          # array of data
-"""
-
-_LAYOUT = _HEAD + """
-# The multiarray declares a generic multi-dimensional array of a
-# particular data type.  Dimensions are ordered from outer most
-# to inner most.
-#
-# Accessors should ALWAYS be written in terms of dimension stride
-# and specified outer-most dimension first.
-#
-# multiarray(i,j,k) = data[data_offset + dim_stride[1]*i + dim_stride[2]*j + k]
-#
-# A standard, 3-channel 640x480 image with interleaved color channels
-# would be specified as:
-#
-# dim[0].label  = "height"
-# dim[0].size   = 480
-# dim[0].stride = 3*640*480 = 921600  (note dim[0] stride is just size of image)
-# dim[1].label  = "width"
-# dim[1].size   = 640
-# dim[1].stride = 3*640 = 1920
-# dim[2].label  = "channel"
-# dim[2].size   = 3
-# dim[2].stride = 3
-#
-# multiarray(i,j,k) refers to the ith row, jth column, and kth channel.
-
-MultiArrayDimension[] dim # Array of dimension properties
-uint32 data_offset        # padding bytes at front of data
-"""
-
-_DIMENSION = _HEAD + """
-string label   # label of given dimension
-uint32 size    # size of given dimension (in type units)
-uint32 stride  # stride of given dimension
-"""
-
-
-def _concatenate(own: str, deps: list[tuple[str, str]]) -> str:
-    parts = [own.rstrip("\n")]
-    for name, text in deps:
-        parts.append(f"{SEPARATOR}\nMSG: {name}\n{text.rstrip(chr(10))}")
-    return "\n".join(parts) + "\n"
-
-
-SCHEMAS = {
-    name: _concatenate(_ARRAY.format(kind=kind), [("std_msgs/MultiArrayLayout", _LAYOUT),
-                                                  ("std_msgs/MultiArrayDimension", _DIMENSION)])
-    for name, kind in ((FLOAT32_MULTI_ARRAY, "float32"), (FLOAT64_MULTI_ARRAY, "float64"))
-}
-TYPE_HASHES = {
-    FLOAT32_MULTI_ARRAY: "RIHS01_0599f6f85b4bfca379873a0b4375a0aca022156bd2d7021275d116ed1fa8bfe0",
-    FLOAT64_MULTI_ARRAY: "RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f",
-}
 
 _pack_I = struct.Struct("<I").pack
 _pack_II = struct.Struct("<II").pack
@@ -164,12 +94,12 @@ def decode_multi_array(data: bytes, type_name: str = FLOAT32_MULTI_ARRAY) -> np.
                          offset=pos).astype(float)
 
 
-def register(schemas: dict, hashes: dict, encoders: dict) -> None:
-    for table, own in ((schemas, SCHEMAS), (hashes, TYPE_HASHES), (encoders, FAST_ENCODERS)):
-        for k, v in own.items():
-            table.setdefault(k, v)
+def register(encoders: dict) -> None:
+    """Add the fast encoders (definitions and hashes come from rosbags' type store)."""
+    for k, v in FAST_ENCODERS.items():
+        encoders.setdefault(k, v)
 
 
-__all__ = ["FLOAT32_MULTI_ARRAY", "FLOAT64_MULTI_ARRAY", "SCHEMAS", "TYPE_HASHES", "FAST_ENCODERS",
+__all__ = ["FLOAT32_MULTI_ARRAY", "FLOAT64_MULTI_ARRAY", "FAST_ENCODERS",
            "encode_float32_multi_array", "encode_float64_multi_array", "chunk_message",
            "decode_multi_array", "register"]

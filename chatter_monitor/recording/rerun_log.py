@@ -1,21 +1,21 @@
 """Rerun logging of the stability map, the operating point and the margins.
 
-Plot frame of the map view (Rerun 2-D views have y pointing down and no axis
-ticks of their own): x = spindle speed in krad/s, y = -(depth of cut in mm),
-so deeper cuts are drawn higher.  The axes, tick labels and units are drawn
-as static entities; the operating point's label carries its real values.
+The map view (:mod:`chatter_monitor.recording.rerun_map`) draws the picture's
+range (:func:`~chatter_monitor.recording.map_view.default_view`) on a fixed plot
+frame, so speed and depth have independent scales despite the 2-D view's 1:1
+aspect; every number a person reads is in the display units (``units``: rpm
+and mm by default).
 
 Entities (timeline ``receipt_time``: the message receipt time, integer ns):
 
-- static ``map/unstable`` (filled unstable intervals: one thick vertical line
-  per grid speed and interval), ``map/lobes/<kind>_<j>``, ``map/threshold``,
-  ``map/axes``, ``map/ticks``, ``map/title``;
+- static ``map/...`` (see :mod:`~chatter_monitor.recording.rerun_map`);
 - temporal ``map/operating_point`` (coloured by verdict), ``map/trail``,
-  scalar series ``cell/spindle/speed_rad_s``,
-  ``cell/spindle/recommended_speed_rad_s``, ``cell/cut/depth_m``,
-  ``cell/cut/limit_depth_m``, ``cell/stability/depth_margin``,
-  ``cell/stability/threshold_margin``, ``cell/stability/level``, and the text
-  log ``cell/warnings``.
+  ``map/readout``; scalar series in display units with the unit in the path,
+  e.g. ``cell/spindle/speed_rpm``, ``cell/spindle/recommended_speed_rpm``,
+  ``cell/cut/depth_mm``, ``cell/cut/limit_depth_mm``, and
+  ``cell/stability/depth_margin``, ``cell/stability/threshold_margin``,
+  ``cell/stability/level``; the text log ``cell/warnings`` (only timed rows: a
+  static row on the same entity would hide every timed one in the viewer).
 
 Cost: :meth:`RerunRecorder.log_evaluation` only appends to buffers; :meth:`flush`
 (the node's 10-20 Hz timer) sends them with ``send_columns``.  The map point
@@ -43,6 +43,10 @@ from urllib.parse import urlparse
 import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.units import SHOP, DisplayUnits
+from chatter_monitor.recording import rerun_map
+from chatter_monitor.recording.map_view import MapView, default_view
+from chatter_monitor.recording.palette import VERDICT_COLORS
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, NEAR_THRESHOLD, OK,
                           STABLE, STALE, STALE_INPUT, WARN)
 
@@ -50,30 +54,42 @@ MODES = ("off", "spawn", "connect", "save")
 DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 TIMELINE = "receipt_time"
 
-VERDICT_COLORS = {
-    STABLE: (40, 170, 60, 255), NEAR_LIMIT: (230, 190, 0, 255), CHATTER: (220, 30, 30, 255),
-    NEAR_THRESHOLD: (245, 130, 0, 255), ABOVE_THRESHOLD: (190, 0, 190, 255),
-    STALE_INPUT: (140, 140, 140, 255), INVALID_INPUT: (60, 60, 60, 255),
-}
+TRAIL_COLOR = (70, 70, 70, 255)   # the operating point's recent path (under the point)
 _TEXT_LEVEL = {OK: "INFO", WARN: "WARN", ERROR: "ERROR", STALE: "WARN"}
 
-#: scalar series: entity path -> (Evaluation field, scale to plotted unit, legend name)
-SERIES = {
-    "cell/spindle/speed_rad_s": ("spindle_speed_rad_s", 1.0, "spindle speed (rad/s)"),
-    "cell/spindle/recommended_speed_rad_s": ("recommended_spindle_speed_rad_s", 1.0,
-                                             "recommended speed (rad/s)"),
-    "cell/cut/depth_m": ("depth_of_cut_m", 1.0, "depth of cut (m)"),
-    "cell/cut/limit_depth_m": ("limit_depth_m", 1.0, "limit depth (m)"),
-    "cell/stability/depth_margin": ("depth_margin", 1.0, "depth margin (fraction)"),
-    "cell/stability/threshold_margin": ("threshold_margin", 1.0, "threshold margin (fraction)"),
-    "cell/stability/level": ("level", 1.0, "diagnostic level (0 OK, 1 WARN, 2 ERROR, 3 STALE)"),
-}
-_SERIES_COLORS = {
-    "cell/spindle/speed_rad_s": (30, 110, 220, 255), "cell/spindle/recommended_speed_rad_s": (40, 170, 60, 255),
-    "cell/cut/depth_m": (30, 110, 220, 255), "cell/cut/limit_depth_m": (220, 30, 30, 255),
-    "cell/stability/depth_margin": (30, 110, 220, 255), "cell/stability/threshold_margin": (245, 130, 0, 255),
-    "cell/stability/level": (120, 120, 120, 255),
-}
+#: scalar series: (path stem, Evaluation field, kind: 'speed' | 'depth' | '' , legend name, colour);
+#: speed and depth series are plotted in the display unit, whose name ends the path
+SERIES_SPEC = (
+    ("cell/spindle/speed", "spindle_speed_rad_s", "speed", "spindle speed", (30, 110, 220, 255)),
+    ("cell/spindle/recommended_speed", "recommended_spindle_speed_rad_s", "speed", "recommended speed",
+     (40, 170, 60, 255)),
+    ("cell/cut/depth", "depth_of_cut_m", "depth", "depth of cut", (30, 110, 220, 255)),
+    ("cell/cut/limit_depth", "limit_depth_m", "depth", "limit depth", (220, 30, 30, 255)),
+    ("cell/stability/depth_margin", "depth_margin", "", "depth margin (fraction)", (30, 110, 220, 255)),
+    ("cell/stability/threshold_margin", "threshold_margin", "", "threshold margin (fraction)",
+     (245, 130, 0, 255)),
+    ("cell/stability/level", "level", "", "diagnostic level (0 OK, 1 WARN, 2 ERROR, 3 STALE)",
+     (120, 120, 120, 255)),
+)
+
+
+def series_table(units: DisplayUnits) -> dict[str, tuple[str, float, str, tuple]]:
+    """entity path -> (Evaluation field, SI-to-display factor, legend name, colour)."""
+    out = {}
+    for stem, fieldname, kind, name, color in SERIES_SPEC:
+        if kind == "speed":
+            out[f"{stem}_{units.speed_unit}"] = (fieldname, 1.0 / units.speed_scale,
+                                                 f"{name} ({units.speed_symbol})", color)
+        elif kind == "depth":
+            out[f"{stem}_{units.depth_unit}"] = (fieldname, 1.0 / units.depth_scale,
+                                                 f"{name} ({units.depth_symbol})", color)
+        else:
+            out[stem] = (fieldname, 1.0, name, color)
+    return out
+
+
+#: the default (rpm, mm) series table
+SERIES = series_table(SHOP)
 
 
 def normalise_mode(mode) -> str:
@@ -116,7 +132,7 @@ class RerunRecorder:
                  application_id: str = "chatter_monitor", recording_id: str | None = None,
                  stability_map=None, trail_points: int = 40, point_period_s: float = 0.05,
                  time_window_s: float = 30.0, spawn_port: int = 9876, close_timeout_s: float = 2.0,
-                 max_buffer_rows: int = 2000):
+                 max_buffer_rows: int = 2000, units: DisplayUnits = SHOP, view: MapView | None = None):
         self.mode = normalise_mode(mode)
         self.url = url or (f"rerun+http://127.0.0.1:{spawn_port}/proxy" if self.mode == "spawn" else DEFAULT_URL)
         if self.mode == "connect" and urlparse(self.url).scheme not in ("rerun", "rerun+http", "rerun+https"):
@@ -125,6 +141,12 @@ class RerunRecorder:
             raise ConfigError("rerun_path: required when rerun_mode is save")
         self.path = Path(path) if path else None
         self.stability_map = stability_map
+        self.units = units
+        self.series = series_table(units)
+        self.frame = None
+        if stability_map is not None:
+            self.frame = rerun_map.MapFrame(view or default_view(stability_map), units)
+        self._started_logged = False
         self.trail_points = int(trail_points)
         self.point_period_ns = int(point_period_s * 1e9)
         self.time_window_s = float(time_window_s)
@@ -200,14 +222,14 @@ class RerunRecorder:
         with self._lock:  # the node may flush from a timer thread
             self._times.append(t)
             for key, values in self._values.items():
-                values.append(getattr(evaluation, SERIES[key][0]))
+                values.append(getattr(evaluation, self.series[key][0]))
             if (speed is not None and depth is not None and math.isfinite(speed) and math.isfinite(depth)
                     and (self._last_point_ns is None or verdict != self._last_verdict
                          or t - self._last_point_ns >= self.point_period_ns)):
                 self._last_point_ns = t
-                xy = (speed / 1000.0, -depth * 1000.0)
+                xy = self.frame.xy(speed, depth) if self.frame is not None else (speed, depth)
                 self._trail.append(xy)
-                self._points.append((t, xy, verdict, tuple(self._trail)))
+                self._points.append((t, xy, verdict, tuple(self._trail), speed, depth))
             self._last_verdict = verdict
             full = len(self._times) >= self.max_buffer_rows
         if full:
@@ -235,10 +257,16 @@ class RerunRecorder:
             return
         rr = self._rr
         try:
+            if not self._started_logged:
+                # the start row is timed (at the first data): a static row would hide the others
+                first = min([x[0] for x in texts] + times[:1] + [p[0] for p in points[:1]])
+                texts = [(first, "chatter_monitor Rerun log started", "INFO")] + list(texts)
+                self._started_logged = True
             if times:
                 t = np.asarray(times, dtype=np.int64)
                 for key, vals in values.items():
-                    arr = np.array([np.nan if v is None else float(v) for v in vals], dtype=float)
+                    scale = self.series[key][1]
+                    arr = np.array([np.nan if v is None else float(v) * scale for v in vals], dtype=float)
                     keep = np.isfinite(arr)
                     if not keep.any():
                         continue
@@ -253,10 +281,23 @@ class RerunRecorder:
                     columns=rr.Points2D.columns(
                         positions=np.array([p[1] for p in points], dtype=float),
                         colors=np.array([VERDICT_COLORS.get(p[2], (0, 0, 0, 255)) for p in points], dtype=np.uint8),
-                        labels=[f"{p[2]}: {p[1][0]:.3f} krad/s, {-p[1][1]:.3f} mm" for p in points]))
+                        radii=np.full(len(points), -6.0, dtype=np.float32),
+                        draw_order=np.full(len(points), 10.0, dtype=np.float32)))
                 self.rec.send_columns(
                     "map/trail", indexes=index,
-                    columns=rr.LineStrips2D.columns(strips=[np.array(p[3], dtype=float) for p in points]))
+                    columns=rr.LineStrips2D.columns(
+                        strips=[np.array(p[3], dtype=float) for p in points],
+                        colors=np.tile(np.array(TRAIL_COLOR, dtype=np.uint8), (len(points), 1)),
+                        radii=np.full(len(points), -1.5, dtype=np.float32),
+                        draw_order=np.full(len(points), 9.0, dtype=np.float32)))
+                u = self.units
+                self.rec.send_columns(
+                    "map/readout", indexes=index,
+                    columns=rr.Points2D.columns(
+                        positions=np.array([rerun_map.READOUT_POSITION] * len(points), dtype=float),
+                        colors=np.array([VERDICT_COLORS.get(p[2], (0, 0, 0, 255)) for p in points], dtype=np.uint8),
+                        labels=[f"now: {p[2]}, {u.speed_text(p[4])}, {u.depth_text(p[5])}" for p in points],
+                        radii=np.zeros(len(points), dtype=np.float32)))
             if texts:
                 self.rec.send_columns(
                     "cell/warnings",
@@ -308,84 +349,49 @@ class RerunRecorder:
 
     # ------------------------------------------------------------------ layout
     def blueprint(self):
-        """Map view on the left; speed, depth and margin plots and the warning log on the right."""
+        """Map view on the left (zoomed on the picture's range); speed, depth and margin
+        plots and the warning log on the right."""
         import rerun.blueprint as rrb
+        u = self.units
+        map_kw = {}
+        if self.frame is not None:
+            xr, yr = self.frame.bounds()
+            map_kw["visual_bounds"] = rrb.VisualBounds2D(x_range=xr, y_range=yr)
         window = rrb.VisibleTimeRange(TIMELINE,
                                       start=rrb.TimeRangeBoundary.cursor_relative(seconds=-self.time_window_s),
                                       end=rrb.TimeRangeBoundary.cursor_relative())
         return rrb.Blueprint(
             rrb.Horizontal(
-                rrb.Spatial2DView(origin="map", name="Stability map: x speed (krad/s), y depth (mm, up)"),
+                rrb.Spatial2DView(origin="map", name=f"Stability map: spindle speed ({u.speed_symbol}) "
+                                                     f"x depth of cut ({u.depth_symbol})", **map_kw),
                 rrb.Vertical(
-                    rrb.TimeSeriesView(origin="cell/spindle", name="Spindle speed (rad/s)", time_ranges=window),
-                    rrb.TimeSeriesView(origin="cell/cut", name="Depth of cut and limit depth (m)",
+                    rrb.TimeSeriesView(origin="cell/spindle", name=f"Spindle speed ({u.speed_symbol})",
+                                       time_ranges=window),
+                    rrb.TimeSeriesView(origin="cell/cut", name=f"Depth of cut and limit depth ({u.depth_symbol})",
                                        time_ranges=window),
                     rrb.TimeSeriesView(origin="cell/stability", name="Margins (fraction) and level",
                                        time_ranges=window),
                     rrb.TextLogView(origin="cell/warnings", name="Warnings"),
-                    row_shares=[2, 2, 2, 1],
+                    row_shares=[2, 2, 2, 3],
                 ),
                 column_shares=[3, 2],
             ),
-            collapse_panels=False,
+            # room for the views: side panels collapsed (one click opens them), time controls kept
+            rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+            rrb.TimePanel(state="collapsed"),
         )
 
     def _log_static(self) -> None:
         rr = self._rr
-        for key, (_, _, name) in SERIES.items():
-            self.rec.log(key, rr.SeriesLines(names=name, colors=[_SERIES_COLORS[key]]), static=True)
-        self.rec.log("cell/warnings", rr.TextLog("chatter_monitor Rerun log started", level="INFO"), static=True)
-        m = self.stability_map
-        if m is None:
-            return
-        s0, s1 = (v / 1000.0 for v in m.speed_range)
-        dmax = m.depth_max * 1000.0
-        # filled unstable regions: a vertical bar per grid speed and interval, as wide as the grid step
-        speeds_k = m.speeds / 1000.0
-        step = np.diff(speeds_k)
-        width = np.concatenate([step[:1], np.minimum(step[:-1], step[1:]), step[-1:]]) if step.size > 1 else step
-        strips, radii = [], []
-        for i, iv in enumerate(m.intervals):
-            for lo, hi in iv:
-                strips.append([[speeds_k[i], -lo * 1000.0], [speeds_k[i], -hi * 1000.0]])
-                radii.append(width[min(i, width.size - 1)] * 0.5)
-        if strips:
-            self.rec.log("map/unstable", rr.LineStrips2D(strips, radii=radii, colors=[(250, 170, 170, 255)],
-                                                         draw_order=1.0), static=True)
-        for c in m.lobes:
-            pts = np.column_stack([np.asarray(c.speeds_rad_s, float) / 1000.0,
-                                   -np.asarray(c.depths_m, float) * 1000.0])
-            pts = pts[np.all(np.isfinite(pts), axis=1)]
-            if len(pts) < 2:
-                continue
-            color = (160, 0, 0, 255) if c.kind == "lobe" else (120, 0, 160, 255)
-            self.rec.log(f"map/lobes/{c.kind}_{c.index}",
-                         rr.LineStrips2D([pts], colors=[color], radii=[-1.5], draw_order=2.0,
-                                         labels=[f"{c.kind} {c.index}"], show_labels=False), static=True)
-        if m.system_threshold is not None and math.isfinite(m.system_threshold):
-            x = m.system_threshold / 1000.0
-            self.rec.log("map/threshold", rr.LineStrips2D(
-                [[[x, 0.0], [x, -dmax]]], colors=[(245, 130, 0, 255)], radii=[-2.0], draw_order=3.0,
-                labels=[f"instability threshold {m.system_threshold:.0f} rad/s"], show_labels=True), static=True)
-        # axes with ticks and unit labels (2-D views draw none)
-        self.rec.log("map/axes", rr.LineStrips2D([[[s0, -dmax], [s0, 0.0], [s1, 0.0]]],
-                                                 colors=[(90, 90, 90, 255)], radii=[-1.0], draw_order=0.5),
-                     static=True)
-        xt = _nice_ticks(s0, s1)
-        yt = _nice_ticks(0.0, dmax)
-        tick_pos = [[x, 0.0] for x in xt] + [[s0, -y] for y in yt]
-        tick_lab = [f"{x:g}" for x in xt] + [f"{y:g}" for y in yt]
-        self.rec.log("map/ticks", rr.Points2D(tick_pos, labels=tick_lab, show_labels=True, radii=[-2.0],
-                                              colors=[(90, 90, 90, 255)]), static=True)
-        self.rec.log("map/title", rr.Points2D(
-            [[(s0 + s1) / 2, dmax * 0.06], [s0, -dmax * 1.04]],
-            labels=["spindle speed (krad/s)", "depth of cut (mm)"], show_labels=True, radii=[0.0],
-            colors=[(0, 0, 0, 0)]), static=True)
+        for key, (_, _, name, color) in self.series.items():
+            self.rec.log(key, rr.SeriesLines(names=name, colors=[color]), static=True)
+        if self.stability_map is not None:
+            rerun_map.log_static_map(self.rec, rr, self.stability_map, self.frame)
 
     # ------------------------------------------------------------------ internals
     def _reset_buffers(self) -> None:
         self._times: list[int] = []
-        self._values: dict[str, list] = {key: [] for key in SERIES}
+        self._values: dict[str, list] = {key: [] for key in self.series}
         self._points: list = []
         self._texts: list = []
 
@@ -440,13 +446,4 @@ class RerunRecorder:
             self._stop.wait(2.0)
 
 
-def _nice_ticks(lo: float, hi: float, count: int = 6) -> list[float]:
-    """About ``count`` round tick values covering [lo, hi]."""
-    span = hi - lo
-    if not (span > 0 and math.isfinite(span)):
-        return [lo]
-    raw = span / count
-    mag = 10 ** math.floor(math.log10(raw))
-    step = next(m * mag for m in (1, 2, 2.5, 5, 10) if m * mag >= raw)
-    first = math.ceil(lo / step) * step
-    return [round(first + k * step, 10) for k in range(int((hi - first) / step + 1e-9) + 1)]
+_nice_ticks = rerun_map.nice_ticks   # (kept for callers of the old name)

@@ -1,12 +1,13 @@
-"""ROS 2 message definitions (ros2msg texts, type hashes) and the fast CDR encoders.
+"""ROS 2 message definitions and type hashes (from rosbags' Jazzy type store) and the fast
+CDR encoders of the recorded types.
 
-The definitions are the ``ros2msg`` texts that rosbag2 stores in an MCAP
-Schema record: the type's own ``.msg`` text followed, for every dependency,
-by a line of 80 ``=``, a ``MSG: pkg/Type`` line and the dependency's text
-(the concatenation of ROS 1 ``gendeps``, reused by rosbag2_storage_mcap).
-They are copied from the Jazzy ``std_msgs``/``diagnostic_msgs``/
-``builtin_interfaces`` packages, comments included, so that a recorded file
-carries the same schema text as one recorded by ``ros2 bag record``.
+:data:`SCHEMAS` (type name -> ``ros2msg`` text in rosbag2's concatenated form: the type's
+fields, then for each dependency a line of 80 ``=``, ``MSG: pkg/Type`` and its fields) and
+:data:`TYPE_HASHES` (type name -> RIHS01 hash, REP 2011) are computed on first use from
+rosbags' ROS 2 Jazzy type store, which holds std_msgs, diagnostic_msgs, sensor_msgs,
+geometry_msgs, ...: the same source as the bag writer (:mod:`chatter_monitor.bags.rosbag2`),
+so recordings and bags carry the same definitions.  A type the store does not know can be
+added with ``McapRecorder.register_schema``.
 
 Messages are plain dicts built by :mod:`chatter_monitor.monitor.outputs`
 (the mcap_ros2 encoder also accepts any object with the same attributes, e.g.
@@ -16,6 +17,7 @@ an rclpy message).  No ROS import here.
 from __future__ import annotations
 
 import struct
+from functools import lru_cache
 from typing import Any, Callable
 
 # the message builders and type names live with the fan-out (re-exported here)
@@ -25,112 +27,43 @@ from chatter_monitor.monitor.outputs import (DIAGNOSTIC_ARRAY, DIAGNOSTIC_KEYS, 
 
 SEPARATOR = "=" * 80
 
-_TIME = """\
-# This message communicates ROS Time defined here:
-# https://design.ros2.org/articles/clock_and_time.html
 
-# The seconds component, valid over all int32 values.
-int32 sec
-
-# The nanoseconds component, valid in the range [0, 1e9), to be added to the seconds component.
-# e.g.
-# The time -1.7 seconds is represented as {sec: -2, nanosec: 3e8}
-# The time 1.7 seconds is represented as {sec: 1, nanosec: 7e8}
-uint32 nanosec
-"""
-
-_HEADER = """\
-# Standard metadata for higher-level stamped data types.
-# This is generally used to communicate timestamped data
-# in a particular coordinate frame.
-
-# Two-integer timestamp that is expressed as seconds and nanoseconds.
-builtin_interfaces/Time stamp
-
-# Transform frame with which this data is associated.
-string frame_id
-"""
-
-_FLOAT64 = """\
-# This was originally provided as an example message.
-# It is deprecated as of Foxy
-# It is recommended to create your own semantically meaningful message.
-# However if you would like to continue using this please use the equivalent in example_msgs.
-
-float64 data
-"""
-
-_STRING = """\
-# This was originally provided as an example message.
-# It is deprecated as of Foxy
-# It is recommended to create your own semantically meaningful message.
-# However if you would like to continue using this please use the equivalent in example_msgs.
-
-string data
-"""
-
-_DIAGNOSTIC_ARRAY = """\
-# This message is used to send diagnostic information about the state of the robot.
-std_msgs/Header header # for timestamp
-DiagnosticStatus[] status # an array of components being reported on
-"""
-
-_DIAGNOSTIC_STATUS = """\
-# This message holds the status of an individual component of the robot.
-
-# Possible levels of operations.
-byte OK=0
-byte WARN=1
-byte ERROR=2
-byte STALE=3
-
-# Level of operation enumerated above.
-byte level
-# A description of the test/component reporting.
-string name
-# A description of the status.
-string message
-# A hardware unique string.
-string hardware_id
-# An array of values associated with the status.
-KeyValue[] values
-"""
-
-_KEY_VALUE = """\
-# What to label this value when viewing.
-string key
-# A value to track over time.
-string value
-"""
+@lru_cache(maxsize=1)
+def typestore():
+    """rosbags' ROS 2 Jazzy type store (loaded once, ~0.1 s)."""
+    from rosbags.typesys import Stores, get_typestore
+    return get_typestore(Stores.ROS2_JAZZY)
 
 
-def _concatenate(own: str, deps: list[tuple[str, str]]) -> str:
-    parts = [own.rstrip("\n")]
-    for name, text in deps:
-        parts.append(f"{SEPARATOR}\nMSG: {name}\n{text.rstrip(chr(10))}")
-    return "\n".join(parts) + "\n"
+class _FromTypestore(dict):
+    """type name -> value computed on first use from :func:`typestore`; ``in`` is true for
+    every type the store knows or that was added; KeyError for any other name."""
 
+    def __init__(self, compute: Callable[[str], str]):
+        super().__init__()
+        self._compute = compute
+
+    def __missing__(self, type_name: str) -> str:
+        if type_name not in typestore().types:
+            raise KeyError(type_name)
+        value = self[type_name] = self._compute(type_name)
+        return value
+
+    def __contains__(self, type_name: object) -> bool:
+        return dict.__contains__(self, type_name) or type_name in typestore().types
+
+    def get(self, type_name: str, default: Any = None) -> Any:
+        try:
+            return self[type_name]
+        except KeyError:
+            return default
 
 
 #: ROS 2 type name -> ros2msg definition text (with dependencies), as rosbag2 stores it.
-SCHEMAS: dict[str, str] = {
-    FLOAT64: _concatenate(_FLOAT64, []),
-    STRING: _concatenate(_STRING, []),
-    DIAGNOSTIC_ARRAY: _concatenate(_DIAGNOSTIC_ARRAY, [
-        ("std_msgs/Header", _HEADER),
-        ("builtin_interfaces/Time", _TIME),
-        ("diagnostic_msgs/DiagnosticStatus", _DIAGNOSTIC_STATUS),
-        ("diagnostic_msgs/KeyValue", _KEY_VALUE),
-    ]),
-}
+SCHEMAS: dict[str, str] = _FromTypestore(lambda t: typestore().generate_msgdef(t, ros_version=2)[0])
+#: ROS 2 type name -> RIHS01 type hash (rosbag2's ``topic_type_hash``).
+TYPE_HASHES: dict[str, str] = _FromTypestore(lambda t: typestore().hash_rihs01(t))
 
-#: ROS 2 Jazzy type hashes (RIHS01, REP 2011) that rosbag2 stores as the channel's
-#: ``topic_type_hash``; checked against the definitions above in the tests (rosbags).
-TYPE_HASHES: dict[str, str] = {
-    FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
-    STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
-    DIAGNOSTIC_ARRAY: "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e",
-}
 
 # ------------------------------------------------------------------ fast CDR
 # Hand-written little-endian XCDR1 encoders for the three types, for dict
@@ -212,7 +145,7 @@ FAST_ENCODERS: dict[str, Callable[[dict], bytes]] = {
 # issue 9: the vibration chunks (std_msgs/Float32MultiArray, Float64MultiArray), additively
 from chatter_monitor.recording.multiarray import register as _register_multiarray  # noqa: E402
 
-_register_multiarray(SCHEMAS, TYPE_HASHES, FAST_ENCODERS)
+_register_multiarray(FAST_ENCODERS)
 
 
 __all__ = ["generic_encoder", "SCHEMAS", "TYPE_HASHES", "FAST_ENCODERS", "FLOAT64", "STRING", "DIAGNOSTIC_ARRAY", "STATUS_NAME", "DIAGNOSTIC_KEYS",

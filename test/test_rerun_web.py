@@ -1,0 +1,177 @@
+"""The Rerun recording as a person sees it: Rerun's web viewer in headless Chromium.
+
+A small recording made for the test (the bundled map and 4 s of operating points
+ending in chatter, with its warnings) is served by ``rerun --serve-web`` and
+rendered by Chromium with software WebGL; the screenshot is then read as pixels:
+
+- the map view's frame (drawn in pure blue) is found, and has the plot frame's
+  aspect (speed and depth scaled independently, not a 6:1 strip);
+- at data coordinates chosen from the map -- a point well inside an unstable
+  interval, one well inside the stable region -- the pixels have the unstable
+  fill's and the white paper's colour;
+- the last operating point's pixels have the chatter verdict's colour;
+- the Warnings panel shows rows of each level logged (ERROR and WARN text).
+
+Screenshots are kept in ``$TEST_ARTIFACTS_DIR/rerun_web/`` (default
+``test-artifacts/`` in the work tree).  Skipped, with the reason, only when no
+Chromium is installed (``.ci/run`` installs Debian's ``chromium``).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from chatter_monitor.core.units import SHOP
+from chatter_monitor.monitor.evaluation import CHATTER, ERROR, WARN
+from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.recording import palette, rerun_map
+from chatter_monitor.recording.map_view import default_view
+from chatter_monitor.stability.stability_map import StabilityMap
+
+from rerun_browser import Chromium, RerunWebServer, find_chromium
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLED_MAP = ROOT / "bags" / "stability_map.json.gz"
+T0 = 1_750_000_000_000_000_000
+ERROR_TEXT = ((150, 200), (0, 45), (10, 65))      # Rerun's ERROR level text (light theme), RGB ranges
+WARN_TEXT = ((170, 255), (110, 200), (0, 60))     # its WARN level text (amber)
+
+
+def artefact_dir() -> Path:
+    d = Path(os.environ.get("TEST_ARTIFACTS_DIR", ROOT / "test-artifacts")) / "rerun_web"
+    d.mkdir(parents=True, exist_ok=True)
+    return d
+
+
+def solid_point(smap, frame, view, want_unstable: bool, px_margin: int = 10):
+    """(speed, depth) in the view whose whole neighbourhood of +-px_margin plot pixels
+    (in both directions) is unstable (or stable): found on the map, not assumed."""
+    speeds = smap.speeds[(smap.speeds > view.speed_low_rad_s) & (smap.speeds < view.speed_high_rad_s)]
+    dx = (view.speed_high_rad_s - view.speed_low_rad_s) / rerun_map.WIDTH * px_margin
+    dy = view.depth_max_m / rerun_map.HEIGHT * px_margin
+    depths = np.linspace(0.1, 0.9, 17) * view.depth_max_m
+    for s in speeds[::7]:
+        for d in depths:
+            stencil = [(s + a * dx, d + b * dy) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+            if all(view.speed_low_rad_s < x < view.speed_high_rad_s and
+                   smap.speed_range[0] <= x <= smap.speed_range[1] and
+                   (not smap.is_stable(x, y)) == want_unstable and
+                   (smap.system_threshold is None or x < smap.system_threshold) for x, y in stencil):
+                return float(s), float(d)
+    raise AssertionError(f"no {'unstable' if want_unstable else 'stable'} area of {px_margin} px in the view")
+
+
+def make_recording(path: Path):
+    """4 s at 10 Hz from a stable point into chatter; the warnings as the node logs them."""
+    from chatter_monitor.recording.rerun_log import RerunRecorder
+    smap = StabilityMap.load(BUNDLED_MAP)
+    view = default_view(smap)
+    frame = rerun_map.MapFrame(view, SHOP)
+    stable = solid_point(smap, frame, view, want_unstable=False)
+    chatter = solid_point(smap, frame, view, want_unstable=True)
+    evaluator = Evaluator(smap, units=SHOP)
+    rec = RerunRecorder("save", path=path, stability_map=smap, units=SHOP, point_period_s=0.0)
+    previous, warnings = None, []
+    n = 40
+    for i in range(n):
+        f = min(1.0, i / (n - 10))
+        speed = stable[0] + f * (chatter[0] - stable[0])
+        depth = stable[1] + f * (chatter[1] - stable[1])
+        ev = evaluator.evaluate(speed, depth, T0 + i * 100_000_000)
+        rec.log_evaluation(ev, ev.stamp_ns)
+        if ev.verdict != previous and ev.level in (WARN, ERROR):
+            rec.log_warning(ev.message, ev.stamp_ns, ev.level)
+            warnings.append(ev)
+        previous = ev.verdict
+    rec.log_warning("near limit: test row at WARN level", T0 + n * 100_000_000, WARN)
+    rec.close()
+    assert ev.verdict == CHATTER
+    return smap, view, frame, stable, chatter, ev, warnings
+
+
+def find_frame(img: np.ndarray):
+    """Bounding box (x0, y0, x1, y1) of the map view's pure-blue frame, or None."""
+    blue = (img[:, :, 0] < 30) & (img[:, :, 1] < 30) & (img[:, :, 2] > 225)
+    blue[:, int(img.shape[1] * 0.75):] = False
+    ys, xs = np.nonzero(blue)
+    if xs.size < 200:
+        return None
+    return xs.min(), ys.min(), xs.max(), ys.max()
+
+
+def to_screen(box, px, py):
+    x0, y0, x1, y1 = box
+    return (int(round(x0 + px / rerun_map.WIDTH * (x1 - x0))),
+            int(round(y0 + py / rerun_map.HEIGHT * (y1 - y0))))
+
+
+def colour_share(img, x, y, color, r=3, tol=12):
+    patch = img[y - r:y + r + 1, x - r:x + r + 1, :3].astype(int)
+    return float(np.mean(np.all(np.abs(patch - np.asarray(color[:3])) <= tol, axis=2)))
+
+
+def count_in_range(region, ranges):
+    m = np.ones(region.shape[:2], dtype=bool)
+    for ch, (lo, hi) in enumerate(ranges):
+        m &= (region[:, :, ch] >= lo) & (region[:, :, ch] <= hi)
+    return int(m.sum())
+
+
+@pytest.mark.slow
+def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
+    chromium = find_chromium()
+    if chromium is None:
+        pytest.skip("no Chromium installed (Debian package 'chromium'; .ci/run installs it with apt-get)")
+    from PIL import Image
+
+    out = artefact_dir()
+    rrd = tmp_path / "web_test.rrd"
+    smap, view, frame, stable, chatter, last, warnings = make_recording(rrd)
+    assert warnings, "the trajectory must produce at least one warning"
+    server = RerunWebServer(rrd, tmp_path / "rerun_serve.log")
+    browser = Chromium(chromium, width=1600, height=1000, log=tmp_path / "chromium.log")
+    checks: dict[str, object] = {}
+    try:
+        browser.open(server.url)
+        deadline = time.monotonic() + 75.0
+        shot = None
+        while time.monotonic() < deadline:
+            time.sleep(3.0)
+            shot = browser.screenshot(out / "rerun_web_viewer.png")
+            img = np.asarray(Image.open(shot).convert("RGB"))
+            box = find_frame(img)
+            if box is None:
+                continue
+            fill_xy = to_screen(box, *frame.xy(*chatter, clamp=False))
+            paper_xy = to_screen(box, *frame.xy(*stable, clamp=False))
+            point_xy = to_screen(box, *frame.xy(last.spindle_speed_rad_s, last.depth_of_cut_m))
+            right = img[:, box[2] + 20:, :]
+            checks = {
+                "frame aspect": (box[2] - box[0]) / max(1, box[3] - box[1]),
+                # the fill is checked a few pixels off the point marker's centre (the marker covers it)
+                "unstable fill": colour_share(img, fill_xy[0] + 12, fill_xy[1] - 12, palette.UNSTABLE_FILL, r=2),
+                "stable paper": colour_share(img, paper_xy[0] + 12, paper_xy[1] + 12, (255, 255, 255), r=2),
+                # (points are shaded like spheres: darker towards the rim)
+                "operating point": colour_share(img, *point_xy, palette.VERDICT_COLORS[CHATTER], r=2, tol=45),
+                "ERROR rows": count_in_range(right, ERROR_TEXT),
+                "WARN rows": count_in_range(right, WARN_TEXT),
+            }
+            if (checks["unstable fill"] > 0.9 and checks["stable paper"] > 0.9
+                    and checks["operating point"] > 0.5 and checks["ERROR rows"] > 15 and checks["WARN rows"] > 15):
+                break
+        assert shot is not None
+    finally:
+        browser.close()
+        server.close()
+    (out / "checks.txt").write_text("\n".join(f"{k}: {v}" for k, v in checks.items()) + "\n")
+    assert checks, f"the map view's frame never appeared (screenshot {shot})"
+    assert checks["frame aspect"] == pytest.approx(rerun_map.WIDTH / rerun_map.HEIGHT, rel=0.03), checks
+    assert checks["unstable fill"] > 0.9, (checks, shot)
+    assert checks["stable paper"] > 0.9, (checks, shot)
+    assert checks["operating point"] > 0.5, (checks, shot)
+    assert checks["ERROR rows"] > 15 and checks["WARN rows"] > 15, (checks, shot)
