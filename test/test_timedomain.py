@@ -134,3 +134,37 @@ def test_bad_physics_input_is_a_solver_error_in_physics_names(lumped, kwargs, fr
     flag = info.value.for_option({"speed_rad_s": "--speed", "depths_m": "--depth",
                                   "duration_s": "--duration"})
     assert str(flag).startswith(("--speed: must", "--depth: must", "--duration: must"))
+
+
+# --------------------------------------------------------------------------- step from the cut (issue 8)
+EX4 = CONFIG / "example4_lumped.yaml"
+
+
+@pytest.mark.parametrize("over,speed,depth,converged", [
+    ([], 640.0, 3.55e-3, 7.4),                                   # issue: about +7 1/s (chatter)
+    (["cutting.entry_angle_deg=160", "cutting.exit_angle_deg=180"], 600.0, 8.0e-3, -5.0),  # about -5
+])
+def test_growth_rate_converges_with_the_step(over, speed, depth, converged):
+    """Example 4 near a boundary: the growth rate converges as the step shrinks
+    (differences fall by >= 2.5x per halving) to the issue's independent value and
+    to the semi-discretisation's Floquet rate log|mu|/T (an implicit monodromy, not
+    this explicit integrator); the default step (>= 32 steps in each tooth's cut
+    window) is within 0.6 1/s and has the right sign, where the old 16 steps per
+    tooth period gave -4.5 and +1.0 1/s."""
+    from chatter_monitor.stability import semidiscretization as sd
+    cfg = config.load(EX4, over)
+    st = build_structure(cfg)
+    window = min(sd.cut_window_fraction(cfg.cutting), 1.0)
+    base = int(np.ceil(8 / window))
+    rates = [simulate(st, cfg.cutting, speed, [depth], duration=0.6, steps_per_tooth=m).growth_rate_per_s[0]
+             for m in (base, 2 * base, 4 * base)]
+    d = np.abs(np.diff(rates))
+    assert d[0] > 2.5 * d[1]
+    assert rates[-1] == pytest.approx(converged, abs=0.5)
+    period = 2 * np.pi / (cfg.cutting.teeth * speed)
+    mu = abs(sd.floquet_multipliers(st, cfg.cutting, speed, depth, steps=64)[0])
+    assert rates[-1] == pytest.approx(np.log(mu) / period, abs=0.4)
+    auto = simulate(st, cfg.cutting, speed, [depth], duration=0.6)
+    assert auto.steps_in_cut >= 32
+    assert auto.growth_rate_per_s[0] == pytest.approx(rates[-1], abs=0.6)
+    assert np.sign(auto.growth_rate_per_s[0]) == np.sign(converged)
