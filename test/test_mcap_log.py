@@ -86,17 +86,26 @@ def test_schema_texts_are_rosbag2_style_and_match_jazzy_type_hashes():
     for dep in ("std_msgs/Header", "builtin_interfaces/Time", "diagnostic_msgs/DiagnosticStatus",
                 "diagnostic_msgs/KeyValue"):
         assert f"{'=' * 80}\nMSG: {dep}\n" in text
+    # the texts parse back to the same types: their hashes (computed from the parsed text
+    # in an empty store) are Jazzy's published RIHS01 hashes
     typesys = pytest.importorskip("rosbags.typesys")
     store = typesys.get_typestore(typesys.Stores.EMPTY)
-    for name, definition in schemas.SCHEMAS.items():
-        store.register(typesys.get_types_from_msg(definition, name))
-    jazzy = typesys.get_typestore(typesys.Stores.ROS2_JAZZY)
-    for name, digest in schemas.TYPE_HASHES.items():
-        assert store.hash_rihs01(name) == digest == jazzy.hash_rihs01(name)
+    for name in schemas.FAST_ENCODERS:
+        store.register(typesys.get_types_from_msg(schemas.SCHEMAS[name], name))
+    published = {   # ROS 2 Jazzy's type_description .json files
+        schemas.FLOAT64: "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
+        schemas.STRING: "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+        schemas.DIAGNOSTIC_ARRAY:
+            "RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e"}
+    for name in schemas.FAST_ENCODERS:
+        assert store.hash_rihs01(name) == schemas.TYPE_HASHES[name]
+    for name, digest in published.items():
+        assert schemas.TYPE_HASHES[name] == digest
+    assert "nope/msg/Nothing" not in schemas.SCHEMAS and schemas.SCHEMAS.get("nope/msg/X") is None
 
 
 def test_fast_encoders_are_byte_identical_to_mcap_ros2():
-    generic = {t: schemas.generic_encoder(t, text) for t, text in schemas.SCHEMAS.items()}
+    generic = {t: schemas.generic_encoder(t, schemas.SCHEMAS[t]) for t in schemas.FAST_ENCODERS}
     for frame_id in ("", "a", "ab", "abc", "abcd"):
         for hardware_id in ("", "x", "cell-7 é"):
             for ev in (evaluation(), evaluation(limit_depth_m=None, message="")):
@@ -230,12 +239,13 @@ def test_unwritable_directory_disables_recording(tmp_path):
 
 def test_unknown_type_is_a_config_error_and_bad_message_is_dropped(tmp_path):
     with McapRecorder(tmp_path) as rec:
-        with pytest.raises(ConfigError, match="no schema for message type 'std_msgs/msg/Int8'"):
-            rec.write("/x", "std_msgs/msg/Int8", {"data": 1}, T0)
+        with pytest.raises(ConfigError, match="no schema for message type 'my_msgs/msg/Thing'"):
+            rec.write("/x", "my_msgs/msg/Thing", {"data": 1}, T0)
+        assert rec.write("/i", "std_msgs/msg/Int8", {"data": 1}, T0)   # any Jazzy type
         assert rec.write("/x", schemas.FLOAT64, {"data": "not a number"}, T0) is False
         assert rec.healthy and "cannot encode std_msgs/msg/Float64" in rec.last_warning
         assert rec.write("/x", schemas.FLOAT64, {"data": 2.0}, T0)
-    assert [m.message.data for m in read_messages(rec.paths[0])] == [2.0]
+    assert [m.message.data for m in read_messages(rec.paths[0])] == [1, 2.0]
 
 
 def test_enospc_from_the_kernel_disables_recording(tmp_path):
