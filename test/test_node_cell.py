@@ -267,6 +267,62 @@ def test_sim_time_without_clock_is_stale_and_stamps_follow_clock(make):
     assert st.verdict == "stale" and st.stamp_ns >= t_sim
 
 
+def test_sim_time_input_staleness_follows_the_ros_clock(make):
+    """A sim clock running 10x faster than the wall: inputs go stale after stale_timeout_s of
+    SIM time (0.5 s sim = 0.05 s wall); ages measured on the steady clock would make it
+    0.5 s of wall time = 5 s of sim time."""
+    h = make(use_sim_time=True, stale_timeout_s=0.5)
+    clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    ticking = threading.Event()
+    ticking.set()
+
+    def tick():                                  # 5 ms of wall time = 50 ms of sim time
+        k = 0
+        while ticking.is_set():
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(2_000_000_000_000 + k * 50_000_000,
+                                                      1_000_000_000)
+            clock.publish(msg)
+            k += 1
+            time.sleep(0.005)
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        wait_for(lambda: h.monitor._stamp_ns() >= 2_000_000_000_000, what="sim clock")
+        s = h.send(speed=500.0, depth=0.3 * MM)
+        stale = wait_for(lambda: [x for x in h.stability if x.verdict == "stale"
+                                  and x.stamp_ns > s.stamp_ns], timeout=4, what="stale")[0]
+    finally:
+        ticking.clear()
+        thread.join(2)
+    assert "no spindle_speed for" in stale.message and "/clock" not in stale.message
+    assert 0.5e9 <= stale.stamp_ns - s.stamp_ns < 4.5e9        # sim-time ages, not steady
+
+
+def test_full_domain_id_range_works_over_dds():
+    """ROS_DOMAIN_ID 232 (the top of Fast DDS's range, which the demo accepts) carries data."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=232)
+    try:
+        node = rclpy.create_node("domain_232_probe", context=ctx)
+        got = []
+        node.create_subscription(Float64, "/domain_probe", lambda m: got.append(m.data), 10)
+        pub = node.create_publisher(Float64, "/domain_probe", 10)
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(node)
+        deadline = time.monotonic() + 10
+        while not got and time.monotonic() < deadline:
+            pub.publish(Float64(data=232.0))
+            executor.spin_once(timeout_sec=0.05)
+        assert got and got[0] == 232.0
+        assert ctx.get_domain_id() == 232
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
 # --------------------------------------------------------------------------- lifecycle
 def test_lifecycle_nothing_before_activation_recordings_kept_until_cleanup(context, maps, tmp_path):
     from lifecycle_msgs.msg import Transition

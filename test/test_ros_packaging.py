@@ -198,3 +198,19 @@ def test_aggregator_example_routes_each_spindle_to_its_own_analyzer():
             assert len(hits) == 1, (name, hits)
             seen.add(name)
     assert len(seen) == 4
+
+
+def test_recovered_recording_directory_opens_in_replay(tmp_path):
+    """After a crash and the next start's indexing, replay (as well as rosbags) opens the dir."""
+    from chatter_monitor.recording import bag_index
+    from chatter_monitor.ros.replay import ReplayPlan
+    from chatter_monitor.recording.mcap_log import McapRecorder
+    rec = McapRecorder(tmp_path, chunk_interval_s=None)
+    for i in range(6):
+        rec.write("/spindle_speed", "std_msgs/msg/Float64", {"data": 500.0 + i}, 10**18 + i * 10**7)
+        rec.write("/depth_of_cut", "std_msgs/msg/Float64", {"data": 1e-4}, 10**18 + i * 10**7 + 1)
+    rec.flush()                                   # then "SIGKILL": no close()
+    bag_index.reindex(tmp_path)
+    plan = ReplayPlan(str(tmp_path))
+    assert plan.count == 12 and set(plan.topics) == {"/spindle_speed", "/depth_of_cut"}
+    assert list(tmp_path.glob("*.mcap.truncated"))          # the original is kept

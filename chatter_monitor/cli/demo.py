@@ -276,8 +276,11 @@ def run(args: argparse.Namespace) -> int:
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
     os.environ["ROS_DOMAIN_ID"] = str(domain)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    # absolute paths: the node resolves relative map/config paths against its base_dir
+    # (the package share directory), not the working directory
     node_cmd = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
-                "-p", f"stability_map:={map_path}", "-p", f"cutter_config:={config_path}",
+                "-p", f"stability_map:={Path(map_path).resolve()}",
+                "-p", f"cutter_config:={Path(config_path).resolve()}",
                 "-p", f"mcap_dir:={out}", "-p", "rerun_mode:=save", "-p", f"rerun_path:={rrd}"]
     proc = replay = None
     listener = None
