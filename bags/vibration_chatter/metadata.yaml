@@ -4,8 +4,8 @@ rosbag2_bagfile_information:
   custom_data:
     chatter_monitor.description: 'depth ramped into a lobe at fixed speed: chatter
       starts'
-    chatter_monitor.expected_chatter_frequency_hz: '1410.2844741504218'
-    chatter_monitor.expected_detection_onset_s: '3.63367713'
+    chatter_monitor.expected_chatter_frequency_hz: '1413.3669223444233'
+    chatter_monitor.expected_detection_onset_s: '3.62332713'
     chatter_monitor.expected_verdicts: stable chatter chatter_detected stable
     chatter_monitor.ground_truth_onset_s: '3.368432436746777'
     chatter_monitor.map_config_hash: 

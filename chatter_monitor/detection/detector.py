@@ -13,6 +13,14 @@ listening bands (the map's predicted chatter frequencies +-``band_fraction``,
 :mod:`.listening`; the whole band without a map), in dB above that floor.
 Its frequency (parabolic interpolation) is the measured chatter frequency.
 
+The fine resolution: a second analysis with ``long_factor`` x longer
+segments (only while the speed is steady) separates chatter that lies closer
+to a spindle harmonic than the short window resolves.  Its indicator counts
+``fine_margin_db`` (6 dB) less: it has 4x the bins, and at its resolution the
+noise-excited response of a stable, lightly damped mode (a few Hz wide)
+already looks like a line -- at full value it gave ~7 false alarms a minute
+on stable 40 dB-SNR cuts in the benchmark.
+
 Why this choice: the energy ratio of non-synchronous to synchronous content
 depends on how strong the forced vibration is -- heavy tooth-passing
 vibration hides chatter, a light cut exaggerates it -- and on the broadband
@@ -69,6 +77,7 @@ class DetectorSettings:
     segment_revolutions: float = 16.0
     min_segment_s: float = 0.04
     long_factor: int = 4                  # second, finer analysis (0 or 1: off)
+    fine_margin_db: float = 6.0           # the finer analysis counts this much less
     segments: int = 2
     band_fraction: float = 0.15
     speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
@@ -85,6 +94,7 @@ class DetectorSettings:
                   ("min_duration_revolutions", self.min_duration_revolutions, 0.0, 1000.0),
                   ("segment_revolutions", self.segment_revolutions, 2.0, 200.0),
                   ("min_segment_s", self.min_segment_s, 0.0, 10.0),
+                  ("fine_margin_db", self.fine_margin_db, 0.0, 30.0),
                   ("band_fraction", self.band_fraction, 0.01, 1.0),
                   ("speed_tolerance", self.speed_tolerance, 0.0, 0.1),
                   ("gap_tolerance_s", self.gap_tolerance_s, 1e-4, 10.0),
@@ -353,6 +363,8 @@ class ChatterDetector:
                 if self._fine is None or self.analyses - self._fine[0] >= 4 or self._fine[1] != seg_l:
                     self._fine = (self.analyses, seg_l, self._line(t, speed, seg_l, predicted, keep=False))
                 fine = self._fine[2]
+                if fine is not None:
+                    fine = (fine[0] - s.fine_margin_db, fine[1], fine[2])
                 if fine is not None and (best is None or fine[0] > best[0]):
                     best = fine
             else:

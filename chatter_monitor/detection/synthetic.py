@@ -255,11 +255,25 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # ---- control grid: growth rate, frequencies, amplitude law
     ct = np.arange(0.0, cut.duration_s + CONTROL_DT, CONTROL_DT)
     sigma = np.interp(ct, knot_t, [p.growth_rate_per_s for p in pts])
-    fc = np.interp(ct, knot_t, [p.frequency_hz for p in pts])
+    # frequencies: the coherent chatter line follows the knots where the model grows
+    # (and keeps the last such frequency while it rings down after a stable knot: the
+    # mode that chattered decays at its own frequency); the seed is the least-damped
+    # mode of the stable knots
+    grow = [i for i, p in enumerate(pts) if p.growth_rate_per_s > 0]
+    calm = [i for i, p in enumerate(pts) if p.growth_rate_per_s <= 0] or [0]
+    if grow:
+        fc = np.interp(ct, knot_t[grow], [pts[i].frequency_hz for i in grow])
+    else:
+        fc = np.full(ct.size, pts[0].frequency_hz)
+    f_seed = np.interp(ct, knot_t[calm], [pts[i].frequency_hz for i in calm])
     speed_c = _interp_profile(cut.speed_knots, ct)
     depth_c = _interp_profile(cut.depth_knots, ct)
-    # sidebands: nearest knot's relative amplitudes
-    nearest = np.clip(np.searchsorted(knot_t, ct), 0, len(pts) - 1)
+    # sidebands: relative amplitudes of the nearest growing knot (of the first knot if none)
+    idx_grow = np.asarray(grow or [0])
+    pos = np.clip(np.searchsorted(knot_t[idx_grow], ct), 0, idx_grow.size - 1)
+    prev = np.clip(pos - 1, 0, idx_grow.size - 1)
+    pick = np.where(np.abs(knot_t[idx_grow][prev] - ct) < np.abs(knot_t[idx_grow][pos] - ct), prev, pos)
+    nearest = idx_grow[pick]
     positive = np.nonzero(sigma > 0)[0]
     onset = None
     if positive.size:
@@ -345,7 +359,9 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     rho = math.exp(-decay / fs)
     w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
     env = scipy.signal.lfilter([math.sqrt(1 - rho ** 2) / math.sqrt(2)], [1.0, -rho], w)
-    seed_part = a0 * np.real(env * np.exp(1j * phase_c))
+    fs_t = np.interp(t, ct, f_seed)
+    phase_s = 2 * np.pi * np.concatenate([[0.0], np.cumsum(0.5 * (fs_t[1:] + fs_t[:-1]) / fs)])
+    seed_part = a0 * np.real(env * np.exp(1j * phase_s))
     chatter = np.maximum(amp_t - a0, 0.0) * carrier + seed_part
 
     noise = noise_rms * rng.standard_normal(n)

@@ -1,0 +1,192 @@
+"""Chatter detection on synthetic sensor signals: latency, detection rate, false alarms.
+
+    python test/benchmarks/bench_detection.py [--map bags/stability_map.json.gz]
+        [--speeds 8] [--snr 10 20 30] [--factors 2 3] [--false-alarm-minutes 10]
+
+Signals from ``chatter_monitor/detection/synthetic.py`` (time-domain simulation of the
+map's cutter for the regenerative part, receptance forced response with runout, white
+sensor noise at the stated SNR), 20 kHz, 1024-sample chunks, the node's default
+detector settings and the map's listening bands.
+
+Latency: a depth step at 0.5 s from half the map's limit to ``factor`` x the limit at
+each speed; the ground truth onset is the generator's (the time the simulated growth
+rate turns positive, i.e. the step).  Latency = first chatter decision - onset, in ms
+and in spindle revolutions; target (issue 9): within max(10 revolutions, 100 ms) at
+SNR >= 10 dB.  A case is detected if a decision comes within 1 s.  Printed per case
+with the simulated growth rate sigma: a line that starts at the noise-excited seed
+needs ~ln(A_threshold / A_seed) / sigma to become visible at all, so the latency of
+slowly growing chatter is bounded below by physics, not by the detector.
+
+False alarms: stable cuts (half the map's limit) with strong forced vibration (10 %
+runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a structural
+mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minutes``;
+target 0.  Also printed: the detector's cost per 1024-sample chunk.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+from chatter_monitor.detection.detector import DetectorSettings, detect_signal  # noqa: E402
+from chatter_monitor.detection.listening import ChatterFrequencies  # noqa: E402
+from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
+from chatter_monitor.model.config import reconstruct  # noqa: E402
+from chatter_monitor.stability.receptance import build_structure  # noqa: E402
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
+
+FS = 20000.0
+CHUNK = 1024
+
+
+def limit(m, speed):
+    iv = m.intervals_at(speed)
+    return float(iv[:, 0].min()) if iv.size else float(m.depth_max)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
+    ap.add_argument("--speeds", type=int, default=8)
+    ap.add_argument("--snr", type=float, nargs="+", default=[10.0, 20.0, 30.0])
+    ap.add_argument("--factors", type=float, nargs="+", default=[2.0, 3.0])
+    ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
+    args = ap.parse_args()
+
+    m = StabilityMap.load(args.map)
+    cfg = reconstruct(m.config)
+    st = build_structure(cfg)
+    teeth = cfg.cutting.teeth
+    freqs = ChatterFrequencies(m)
+    settings = DetectorSettings(FS, teeth)
+    cache: dict = {}
+    lo = max(m.speed_range[0] * 1.5, 800.0)
+    hi = min(0.4 * FS * 2 * math.pi / teeth, 0.6 * (m.system_threshold or m.speed_range[1]))
+    speeds = np.geomspace(lo, hi, args.speeds)
+
+    print(f"map {args.map}: {teeth} teeth; {FS:g} Hz, {CHUNK}-sample chunks; detector "
+          f"threshold {settings.threshold_db:g} dB, release {settings.release_db:g} dB, "
+          f"window {settings.window_revolutions():g} revolutions (>= "
+          f"{1.5 * settings.min_segment_s * 1e3:.0f} ms)")
+    print()
+    print("latency (depth step at 0.5 s into factor x the map's limit; onset = generator's)")
+    print(f"{'speed':>7} {'f_spin':>7} {'factor':>6} {'SNR':>4} {'sigma':>7} {'f_c':>6} "
+          f"{'latency':>9} {'revs':>6} {'target':>8} {'met':>4}  measured f")
+    print(f"{'rad/s':>7} {'Hz':>7} {'':>6} {'dB':>4} {'1/s':>7} {'Hz':>6} {'ms':>9} {'':>6} "
+          f"{'ms':>8}")
+    rows = []
+    t_start = time.perf_counter()
+    for speed in speeds:
+        lim = limit(m, float(speed))
+        for factor in args.factors:
+            for snr in args.snr:
+                cut = SyntheticCut(FS, 1.5, [(0.0, float(speed))],
+                                   [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
+                                   snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor))
+                sig = synthesise(cut, st, cfg.cutting, cache)
+                if not sig.chatters:
+                    print(f"{speed:7.0f} {'':>7} {factor:6.1f} {snr:4.0f}  (time-domain model: "
+                          f"stable at this depth, not a chatter case)")
+                    continue
+                det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                                    speed_times_s=sig.speed_times_s, chunk=CHUNK)
+                on = next((e for e in det.events if e.kind == "onset" and e.t_s > sig.onset_s),
+                          None)
+                early = [e for e in det.events if e.kind == "onset" and e.t_s <= sig.onset_s]
+                f_spin = speed / (2 * math.pi)
+                target = max(10.0 / f_spin, 0.1)
+                p = max(sig.points, key=lambda q: q.growth_rate_per_s)
+                lat = None if on is None or on.t_s - sig.onset_s > 1.0 else on.t_s - sig.onset_s
+                rows.append((speed, factor, snr, p.growth_rate_per_s, lat, target, bool(early)))
+                print(f"{speed:7.0f} {f_spin:7.1f} {factor:6.1f} {snr:4.0f} "
+                      f"{p.growth_rate_per_s:7.1f} {p.frequency_hz:6.0f} "
+                      + (f"{lat * 1e3:9.0f} {lat * f_spin:6.1f}" if lat is not None else
+                         f"{'missed':>9} {'':>6}")
+                      + f" {target * 1e3:8.0f} {('yes' if lat is not None and lat <= target else 'no'):>4}"
+                      + (f"  {on.chatter_frequency_hz:.0f} Hz" if on is not None else "")
+                      + ("  (EARLY decision before the onset!)" if early else ""))
+    n = len(rows)
+    found = [r for r in rows if r[4] is not None]
+    met = [r for r in found if r[4] <= r[5]]
+    early = sum(r[6] for r in rows)
+    lats = np.array([r[4] for r in found]) if found else np.zeros(0)
+    print()
+    print(f"chatter cases: {n}; detected within 1 s: {len(found)} ({100.0 * len(found) / max(n, 1):.1f} %, "
+          f"target >= 95 %); within max(10 rev, 100 ms): {len(met)} "
+          f"({100.0 * len(met) / max(n, 1):.1f} %); decisions before the onset: {early}")
+    if lats.size:
+        print(f"latency median {np.median(lats) * 1e3:.0f} ms, p90 {np.percentile(lats, 90) * 1e3:.0f} ms, "
+              f"max {lats.max() * 1e3:.0f} ms")
+    for snr in args.snr:
+        sel = [r for r in rows if r[2] == snr]
+        ok = [r for r in sel if r[4] is not None]
+        print(f"  SNR {snr:4.0f} dB: detected {len(ok)}/{len(sel)}, within target "
+              f"{sum(r[4] <= r[5] for r in ok)}/{len(sel)}"
+              + (f", median {np.median([r[4] for r in ok]) * 1e3:.0f} ms" if ok else ""))
+    for factor in args.factors:
+        sel = [r for r in rows if r[1] == factor]
+        ok = [r for r in sel if r[4] is not None]
+        sig_med = np.median([r[3] for r in sel]) if sel else float("nan")
+        print(f"  depth {factor:g} x limit (median sigma {sig_med:.0f} 1/s): detected {len(ok)}/{len(sel)}, "
+              f"within target {sum(r[4] <= r[5] for r in ok)}/{len(sel)}")
+    print(f"(latency part: {time.perf_counter() - t_start:.0f} s)")
+
+    # ---------------------------------------------------------------- false alarms
+    print()
+    print(f"false alarms: stable cuts at half the limit, runout 10 %, SNR 40 dB, "
+          f"{args.false_alarm_minutes:g} min in 30 s pieces")
+    cand = np.linspace(speeds[0], speeds[-1], 300)
+    rec = st.receptance(np.outer(cand, teeth * np.arange(1, 3)), cand)
+    resonant = cand[np.argsort(np.abs(rec.yy).max(axis=1))[::-1]]
+    picks = []
+    for s in resonant:
+        if all(abs(s - q) > 0.05 * q for q in picks):
+            picks.append(float(s))
+        if len(picks) >= 3:
+            break
+    fa_speeds = picks + [float(s) for s in speeds]
+    pieces = int(math.ceil(args.false_alarm_minutes * 2))
+    alarms = 0
+    total_s = 0.0
+    analyses = 0
+    cost = []
+    for k in range(pieces):
+        speed = fa_speeds[k % len(fa_speeds)]
+        lim = limit(m, speed)
+        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                           seed=1000 + k)
+        sig = synthesise(cut, st, cfg.cutting, cache)
+        if sig.chatters:
+            print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
+            continue
+        t0 = time.perf_counter()
+        det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                            speed_times_s=sig.speed_times_s, chunk=CHUNK)
+        cost.append((time.perf_counter() - t0) / (sig.x.size / CHUNK))
+        n_on = sum(e.kind == "onset" for e in det.events)
+        alarms += n_on
+        total_s += cut.duration_s
+        analyses += det.analyses
+        if n_on:
+            e = next(e for e in det.events if e.kind == "onset")
+            print(f"  FALSE ALARM at {speed:.0f} rad/s, t = {e.t_s:.2f} s, {e.chatter_frequency_hz:.0f} Hz, "
+                  f"{e.indicator_db:.1f} dB")
+    print(f"  {total_s / 60:.1f} min of stable signal at {len(set(fa_speeds))} speeds "
+          f"({', '.join(f'{s:.0f}' for s in fa_speeds[:3])} rad/s resonant), {analyses} analyses: "
+          f"{alarms} false alarms (target 0)")
+    if cost:
+        print(f"  detector cost: {np.median(cost) * 1e3:.2f} ms per {CHUNK}-sample chunk (median; "
+              f"a chunk is {CHUNK / FS * 1e3:.1f} ms of signal)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
