@@ -141,12 +141,11 @@ class Harness:
 
     def _last_status(self, n_before: int, count: int) -> Status:
         """The status of the last of ``count`` evaluations: each input is answered by exactly
-        one ~/status message, in order (one reliable writer), so it is the last one once
-        ``count`` more have arrived (two evaluations may share a stamp under sim time)."""
-        stamp = self.monitor.evaluation.stamp_ns
-        return wait_for(lambda: len(self.stability) >= n_before + count
-                        and self.stability[-1].stamp_ns == stamp and self.stability[-1],
-                        what="status of the evaluation")
+        one ~/status message, in order (one reliable writer), so it is the ``count``-th one to
+        arrive (matching by stamp fails: two evaluations may share a sim-time stamp, and the
+        node counts an input before it has evaluated it)."""
+        wait_for(lambda: len(self.stability) >= n_before + count, what="status of the evaluation")
+        return self.stability[n_before + count - 1]
 
     def publish_and_wait(self, pub, msg, count: int = 1) -> Status:
         """Publish ``msg`` (``count`` inputs for the node); the status of that evaluation."""

@@ -140,8 +140,8 @@ def test_publisher_of_another_type_is_named_on_stale(make):
         bridge = rclpy.create_node("cnc_bridge", context=other)
         bridge.create_publisher(String, "/spindle_speed", 10)
         h.pub_depth.publish(Float64(data=0.3 * MM))
-        st = wait_for(lambda: [d for d in h.diagnostics if "wrong type" in d.message], timeout=6,
-                      what="wrong type on /diagnostics")[-1]
+        st = wait_for(lambda: [d for d in h.diagnostics if "/cnc_bridge (" in d.message],
+                      timeout=8, what="wrong-type publisher named on /diagnostics")[-1]
         assert st.verdict == "stale" and "waiting for spindle_speed" in st.message
         assert "/cnc_bridge (std_msgs/msg/String)" in st.message
         assert "expected std_msgs/msg/Float32 (speed_message_type float32)" in st.message

@@ -136,7 +136,7 @@ def _load_one(tool: Tool):
     return tool.number, smap, notes
 
 
-def _is_current(tool: Tool) -> bool:
+def is_current(tool: Tool) -> bool:
     """True when the tool's map can be loaded without computing (cheap to do in-process)."""
     from chatter_monitor.model import config as config_module
     from chatter_monitor.stability.stability_map import StabilityMap
@@ -159,7 +159,7 @@ def load_maps(library: ToolLibrary, *, workers: int | None = None,
     maps = {}
     todo = []
     for number, tool in sorted(library.tools.items()):
-        if _is_current(tool):
+        if is_current(tool):
             maps[number] = _load_one(tool)[1]
             log(f"{tool.label()}: {tool.stability_map} is current")
         else:
@@ -188,4 +188,4 @@ def load_maps(library: ToolLibrary, *, workers: int | None = None,
     return maps
 
 
-__all__ = ["Tool", "ToolLibrary", "load_library", "load_maps"]
+__all__ = ["Tool", "ToolLibrary", "load_library", "load_maps", "is_current"]

@@ -110,6 +110,9 @@ def foreign_publishers(node, topic: str, expected_type: str) -> list[str]:
     out = []
     for info in node.get_publishers_info_by_topic(topic):
         if info.topic_type != expected_type:
+            if "_NODE_NAME_UNKNOWN_" in info.node_name:   # discovery has not named it yet
+                out.append(f"a not yet named node ({info.topic_type})")
+                continue
             ns = info.node_namespace.rstrip("/")
             out.append(f"{ns}/{info.node_name} ({info.topic_type})")
     return sorted(out)

@@ -94,15 +94,15 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
 from chatter_monitor.core.errors import ChatterMonitorError, ConfigError
-from chatter_monitor.monitor import mapcache
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
                                                 stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
+from chatter_monitor.monitor.mapset import MapSet, load as load_mapset
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
 from chatter_monitor.ros import input_types as IT
-from chatter_monitor.ros import msgdefs, naming
+from chatter_monitor.ros import naming
 from chatter_monitor.ros import params as P
 from chatter_monitor.ros import paths
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
@@ -151,6 +151,7 @@ class MonitorCore:
     """
 
     recorders: Recorders | None = None
+    mapset: MapSet | None = None             # the map(s), evaluators, active tool
     _sim_active: bool | None = None          # see _sim()
     _ros_clock = None                        # the node's clock (its object never changes)
     vibration = None          # ros/vibration.py (issue 9): None unless vibration_sample_rate_hz > 0
@@ -235,8 +236,7 @@ class MonitorCore:
             self.settings.update(changed)
             if self.configured:
                 if {"warn_margin", "threshold_warn_fraction", "hysteresis"} & set(changed):
-                    self._evaluators = {k: self._make_evaluator(m) for k, m in self._maps.items()}
-                    self._select_evaluator()
+                    self.mapset.rebuild(self._make_evaluator)
                 self._apply_settings()
             self._log.info("parameters changed: " + ", ".join(f"{k}={v!r}" for k, v in changed.items()))
         except Exception as exc:  # pragma: no cover - validated in _on_set_parameters
@@ -258,58 +258,39 @@ class MonitorCore:
 
     # ================================================================ maps
     def load_maps(self, progress=None, *, compute: bool = True) -> tuple[dict, Any]:
-        """The maps the current parameters name: ({tool or None: map}, tool library or None).
-        Raises ConfigError / MapFileError; with ``compute=False`` a map that is not current
-        is an error instead of being computed (the reload service)."""
+        """The maps the current parameters name (:func:`chatter_monitor.monitor.mapset.load`,
+        relative paths resolved against ``base_dir``)."""
         s = self.settings
         base = paths.base_directory(s["base_dir"])
-        if s["tools_file"]:
-            from chatter_monitor.monitor.tools import _is_current, load_library, load_maps
-            library = load_library(paths.resolve(s["tools_file"], base))
-            if not compute:
-                stale = [t.label() for t in library.tools.values() if not _is_current(t)]
-                if stale:
-                    raise ConfigError(f"tools_file: the maps of {', '.join(stale)} are not "
-                                      f"current; compute them first (chatter-monitor lobes "
-                                      f"--tools {library.path})")
-            return load_maps(library, log=self._log.info), library
-        map_path = paths.resolve(s["stability_map"], base)
-        config_path = paths.resolve(s["cutter_config"], base)
-        if not compute:
-            from chatter_monitor.monitor.tools import Tool, _is_current
-            if not _is_current(Tool(-1, config_path, map_path)):
-                raise ConfigError(f"stability_map: {map_path or '(none)'} is missing or not "
-                                  f"current for {config_path or 'its configuration'}; compute it "
-                                  f"first (chatter-monitor lobes)")
-        smap = mapcache.load_or_compute(map_path or None, config_path or None,
-                                        progress=progress or self._log_progress, log=self._log.info)
-        self._log.info(f"stability map {map_path or '(not cached)'}, cutter configuration "
-                       f"{config_path or '(the map as it is)'} (relative paths from {base})")
-        return {None: smap}, None
+        found = load_mapset(paths.resolve(s["stability_map"], base),
+                            paths.resolve(s["cutter_config"], base),
+                            paths.resolve(s["tools_file"], base), compute=compute,
+                            progress=progress or self._log_progress, log=self._log.info)
+        if found[1] is None:
+            self._log.info(f"stability map {paths.resolve(s['stability_map'], base) or '(not cached)'}"
+                           f", cutter configuration {paths.resolve(s['cutter_config'], base) or '(none)'}"
+                           f" (relative paths from {base})")
+        return found
 
     def _install_maps(self, maps: dict, library) -> None:
         """Make these maps the node's (evaluators built now: a tool change is a lookup)."""
-        previous = getattr(self, "active_tool", None)
-        self._maps = maps
-        self._library = library
-        self._evaluators = {k: self._make_evaluator(m) for k, m in maps.items()}
-        self._tool_error = None
-        self.active_tool = None if library is None else (
-            library.default_tool if previous is None else previous)
-        self._select_evaluator()
-        if library is not None and self.active_tool is not None:
-            self.switch_tool(self.active_tool)      # a tool no longer listed: invalid_input
-        for key, m in maps.items():
-            self._log.info(
-                (f"tool {key}: " if key is not None else "") +
-                f"stability map: {m.speeds.size} speeds {m.speed_range[0]:.0f}-"
-                f"{m.speed_range[1]:.0f} rad/s, depth up to {m.depth_max * 1e3:.2f} mm, system "
-                f"threshold " + (f"{m.system_threshold:.0f} rad/s" if m.system_threshold else "none"))
+        previous = self.mapset.active_tool if self.mapset is not None else None
+        self.mapset = MapSet(maps, library, self._make_evaluator, previous)
+        for line in self.mapset.describe():
+            self._log.info(line)
 
-    def _select_evaluator(self) -> None:
-        key = self.active_tool if self._library is not None else None
-        self.evaluator = self._evaluators.get(key) or next(iter(self._evaluators.values()))
-        self.stability_map = self._maps.get(key) or next(iter(self._maps.values()))
+    # the active map and its evaluator (views of self.mapset)
+    evaluator = property(lambda self: self.mapset.evaluator)
+    stability_map = property(lambda self: self.mapset.stability_map)
+    active_tool = property(lambda self: self.mapset.active_tool)
+    _maps = property(lambda self: self.mapset.maps)
+    _library = property(lambda self: self.mapset.library)
+    _evaluators = property(lambda self: self.mapset.evaluators)
+    _tool_error = property(lambda self: self.mapset.tool_error)
+
+    def switch_tool(self, number: int) -> None:
+        """Make ``number`` the active tool (unknown: invalid_input until a known one comes)."""
+        self.mapset.switch(number)
 
     # ================================================================ configure
     def _configure(self, progress=None) -> None:
@@ -317,7 +298,7 @@ class MonitorCore:
         Nothing is published yet."""
         self._fqn = self.get_fully_qualified_name()
         maps, library = self.load_maps(progress)
-        self.active_tool = None
+        self.mapset = None
         self._install_maps(maps, library)
         s = self.settings
         self._speed_type = IT.SPEED_TYPES[s["speed_message_type"]]
@@ -382,8 +363,6 @@ class MonitorCore:
             qos.setdefault(topic, qos_profile_yaml(**O.INPUT_QOS.as_dict()))
         self.recorders = Recorders(s, self.stability_map, chunk_size=MCAP_CHUNK_BYTES,
                                    say=self._say, qos_profiles=qos)
-        for _, type_name in self._input_topics.values():
-            msgdefs.register(self.recorders.mcap, type_name)
         self._record = self.recorders.record
         from chatter_monitor.ros.vibration import VibrationInput      # issue 9
         self.vibration = VibrationInput.create(self)
@@ -591,21 +570,6 @@ class MonitorCore:
             self._emit(self._evaluate_now(TOOL_NUMBER, stamp))
         except Exception as exc:
             self._callback_failed("tool_number", exc)
-
-    def switch_tool(self, number: int) -> None:
-        """Make ``number`` the active tool (unknown: invalid_input until a known one comes)."""
-        if number in self._evaluators:
-            if self.evaluator is not self._evaluators[number]:
-                self.evaluator = self._evaluators[number]
-                self.stability_map = self._maps[number]
-                self.evaluator.reset()
-            self.active_tool = number
-            self._tool_error = None
-        else:
-            self.active_tool = number
-            self._tool_error = (f"tool {number} is not in the tool library "
-                                f"{self._library.path} (tools: "
-                                f"{', '.join(map(str, sorted(self._evaluators)))})")
 
     # ================================================================ evaluation
     def _waiting_text(self) -> str:
