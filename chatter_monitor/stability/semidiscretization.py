@@ -52,7 +52,7 @@ STEPS_PER_CHATTER_PERIOD = 8
 #: most steps per tooth period (the eigenvalue problem grows as n_s + 2 m)
 MAX_STEPS = 80
 #: boundary refinement stops when the bracket is this small (relative depth)
-REFINE_TOL = 2e-4
+REFINE_TOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -192,47 +192,60 @@ def monodromy(discs: list[Discretisation], cutting: CuttingConfig, depths: np.nd
     nd = depths.shape[1]
     ns = discs[0].e.shape[0]
     dim = ns + 2 * m
-    e = np.stack([d.e for d in discs])[:, None]                 # (S,1,ns,ns)
-    g0 = np.stack([d.g0 for d in discs])[:, None]               # (S,1,ns,2)
-    g1 = np.stack([d.g1 for d in discs])[:, None]
+    e = np.stack([d.e for d in discs])                          # (S,ns,ns)
+    g0 = np.stack([d.g0 for d in discs])                        # (S,ns,2)
+    g1 = np.stack([d.g1 for d in discs])
     ct = discs[0].ctip                                          # (2, ns), same for all speeds
     anodes = discs[0].a_nodes                                   # (m+1,2,2), speed-independent
-    beta = (0.5 * cutting.Kt * depths)[:, :, None, None]        # (S,P,1,1)
-    x = np.zeros((nsp, nd, ns, dim))
-    x[..., :ns, :ns] = np.eye(ns)
+    beta = 0.5 * cutting.Kt * depths                            # (S,P)
+    bq = beta[:, None, :, None]                                 # (S,1,P,1)
+    # layout (S, rows, P, D): the matrix products run over all depths at once
+    x = np.zeros((nsp, ns, nd, dim))
+    x[:, np.arange(ns), :, np.arange(ns)] = 1.0
+    pd_ = nd * dim
 
     def delayed(j):
         """beta-free columns of the initial history entry d_j = tip_{-j} (a selector)."""
         sel = np.zeros((2, dim))
         sel[0, ns + 2 * (j - 1)] = 1.0
         sel[1, ns + 2 * (j - 1) + 1] = 1.0
-        return sel
+        return sel[None, :, None, :]
 
     g01 = g0 - g1
     tips = []
+    xs = x.reshape(nsp, ns, pd_)
+    rhs = np.empty_like(xs)
+    tmp = np.empty_like(xs)
     for k in range(m):
-        tip = np.einsum("ai,spid->spad", ct, x)                 # tip_k
+        tip = (ct @ xs).reshape(nsp, 2, nd, dim)                # tip_k
         tips.append(tip)
         # delayed tip of step k is tip_{k-m} = d_{m-k} of the initial history
-        u = beta * np.einsum("ab,spbd->spad", anodes[k], tip - delayed(m - k))
-        rhs = e @ x + g01 @ u
+        du = (anodes[k] @ (tip - delayed(m - k)).reshape(nsp, 2, pd_)).reshape(nsp, 2, nd, dim) * bq
+        np.matmul(e, xs, out=rhs)
+        rhs += np.matmul(g01, du.reshape(nsp, 2, pd_), out=tmp)
         # the step's end: u_{k+1} = beta A_{k+1} (tip_{k+1} - tip_{k+1-m}), taken implicitly:
         # (I - U C) x+ = rhs - U tip_{k+1-m},  U = beta G1 A_{k+1}
-        umat = beta * (g1 @ anodes[k + 1])                      # (S,P,ns,2)
-        back = tips[0] if k == m - 1 else delayed(m - 1 - k)
-        rhs = rhs - umat @ back
-        cu = np.einsum("ai,spib->spab", ct, umat)               # (S,P,2,2)
-        crhs = np.einsum("ai,spid->spad", ct, rhs)
+        ga = g1 @ anodes[k + 1]                                  # (S,ns,2)
+        back = (tips[0] if k == m - 1 else delayed(m - 1 - k)) * bq
+        back = np.broadcast_to(back, (nsp, 2, nd, dim)).reshape(nsp, 2, pd_)
+        rhs -= np.matmul(ga, back, out=tmp)
+        cga = ct @ ga                                           # (S,2,2)
+        cu = beta[:, :, None, None] * cga[:, None]              # (S,P,2,2)
+        crhs = (ct @ rhs).reshape(nsp, 2, nd, dim)
         # (I - C U)^-1 in closed form (2 x 2)
-        a11, a12 = 1.0 - cu[..., 0, 0], -cu[..., 0, 1]
+        a11, a12 = 1.0 - cu[..., 0, 0], -cu[..., 0, 1]          # (S,P)
         a21, a22 = -cu[..., 1, 0], 1.0 - cu[..., 1, 1]
-        det = (a11 * a22 - a12 * a21)[..., None]
-        sol0 = (a22[..., None] * crhs[..., 0, :] - a12[..., None] * crhs[..., 1, :]) / det
-        sol1 = (a11[..., None] * crhs[..., 1, :] - a21[..., None] * crhs[..., 0, :]) / det
-        x = rhs + umat[..., 0:1] * sol0[..., None, :] + umat[..., 1:2] * sol1[..., None, :]
+        det = a11 * a22 - a12 * a21
+        sol = np.empty_like(crhs)
+        sol[:, 0] = ((a22 / det)[..., None] * crhs[:, 0] - (a12 / det)[..., None] * crhs[:, 1])
+        sol[:, 1] = ((a11 / det)[..., None] * crhs[:, 1] - (a21 / det)[..., None] * crhs[:, 0])
+        sol *= bq
+        rhs += np.matmul(ga, sol.reshape(nsp, 2, pd_), out=tmp)
+        xs, rhs = rhs, xs
+    x = xs.reshape(nsp, ns, nd, dim)
     # new history d_j = tip_{m-j}, j = 1..m
-    hist = np.stack(tips[::-1], axis=2).reshape(nsp, nd, 2 * m, dim)
-    phi = np.concatenate([x, hist], axis=2)
+    hist = np.stack(tips[::-1], axis=1).reshape(nsp, 2 * m, nd, dim)
+    phi = np.concatenate([x, hist], axis=1).transpose(0, 2, 1, 3)
     return phi
 
 
@@ -244,27 +257,37 @@ def spectral_radius(discs: list[Discretisation], cutting: CuttingConfig, depths)
     return np.max(np.abs(np.linalg.eigvals(phi)), axis=-1)
 
 
-def chatter_frequency(disc: Discretisation, cutting: CuttingConfig, depth: float) -> tuple[float, float]:
-    """(chatter frequency rad/s, |multiplier|) of the dominant Floquet mode at one depth.
+def dominant_chatter_frequencies(discs: list[Discretisation], cutting: CuttingConfig,
+                        depths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(chatter frequencies rad/s, |multiplier|) of the dominant Floquet mode, one
+    depth (m) per discretisation (all with the same m).
 
     The dominant multiplier mu = exp(s T) fixes the frequency only modulo the
     tooth-passing frequency; the harmonic is the strongest DFT component of
     the eigenvector's tip samples over the period with exp(s t) removed.
     """
-    m = disc.steps
-    phi = monodromy([disc], cutting, np.array([depth]))[0, 0]
+    m = discs[0].steps
+    ns = discs[0].e.shape[0]
+    phi = monodromy(discs, cutting, np.asarray(depths, dtype=float)[:, None])[:, 0]
     mu, vec = np.linalg.eig(phi)
-    i = int(np.argmax(np.abs(mu)))
-    ns = disc.e.shape[0]
-    period = m * disc.dt
-    s = np.log(mu[i] + 0j) / period
-    tips = vec[ns:, i].reshape(m, 2)[::-1]            # tip_{k-m} .. tip_{k-1}: one period, in time order
-    t = disc.dt * np.arange(m)
-    q = tips * np.exp(-s * t)[:, None]
-    spec = np.sum(np.abs(np.fft.fft(q, axis=0)) ** 2, axis=1)
-    k = np.fft.fftfreq(m, d=1.0 / m)[int(np.argmax(spec))]
-    omega = abs(s.imag + 2 * np.pi * k / period)
-    return float(omega), float(abs(mu[i]))
+    i = np.argmax(np.abs(mu), axis=-1)
+    rows = np.arange(len(discs))
+    mu_i = mu[rows, i]
+    period = np.array([m * d.dt for d in discs])
+    s = np.log(mu_i + 0j) / period
+    tips = vec[rows, ns:, i].reshape(len(discs), m, 2)[:, ::-1]     # one period, in time order
+    t = discs[0].dt * np.arange(m) / discs[0].dt                    # step index
+    q = tips * np.exp(-s[:, None] * (t[None, :] * (period / m)[:, None]))[..., None]
+    spec = np.sum(np.abs(np.fft.fft(q, axis=1)) ** 2, axis=2)
+    k = np.fft.fftfreq(m, d=1.0 / m)[np.argmax(spec, axis=1)]
+    omega = np.abs(s.imag + 2 * np.pi * k / period)
+    return omega, np.abs(mu_i)
+
+
+def chatter_frequency(disc: Discretisation, cutting: CuttingConfig, depth: float) -> tuple[float, float]:
+    """(chatter frequency rad/s, |multiplier|) of the dominant Floquet mode at one depth (m)."""
+    w, r = dominant_chatter_frequencies([disc], cutting, np.array([float(depth)]))
+    return float(w[0]), float(r[0])
 
 
 @dataclass
@@ -283,7 +306,7 @@ def stability_intervals(structure, cutting: CuttingConfig, speeds: np.ndarray, d
                         *, steps_in_cut: int = 8, depth_points: int = 16, refine: int = 14,
                         chatter_frequencies: np.ndarray | None = None,
                         seed_depths: list | None = None,
-                        chunk: int = 64, progress=None) -> SdBoundaries:
+                        chunk: int = 16, progress=None) -> SdBoundaries:
     """Unstable depth intervals in [0, depth_max] at each speed (rad/s).
 
     Per speed: the spectral radius on a geometric depth grid from 1e-4
@@ -371,8 +394,8 @@ def stability_intervals(structure, cutting: CuttingConfig, speeds: np.ndarray, d
         act = np.nonzero(active)[0]
         for m in np.unique(steps[rows[act]]):
             k = act[steps[rows[act]] == m]
-            for start in range(0, k.size, chunk):
-                kk = k[start:start + chunk]
+            for start in range(0, k.size, 16 * chunk):      # one depth each: wide batches
+                kk = k[start:start + 16 * chunk]
                 f[kk] = np.log(spectral_radius([discs[r] for r in rows[kk]], cutting,
                                                b[kk][:, None])[:, 0])
         left = np.sign(f) == np.sign(flo)
@@ -405,8 +428,11 @@ def stability_intervals(structure, cutting: CuttingConfig, speeds: np.ndarray, d
         intervals.append(np.array(ivs, dtype=float).reshape(-1, 2))
     kinds = np.where(status[rows, cols], "high_speed", "lobe") if rows.size else np.zeros(0, dtype=str)
     freqs = np.zeros(rows.size)
-    for n, (r, b) in enumerate(zip(rows, bnd)):
-        freqs[n] = chatter_frequency(discs[r], cutting, float(b))[0]
+    for m in np.unique(steps[rows]) if rows.size else []:
+        k = np.nonzero(steps[rows] == m)[0]
+        for start in range(0, k.size, 8 * chunk):
+            kk = k[start:start + 8 * chunk]
+            freqs[kk] = dominant_chatter_frequencies([discs[r] for r in rows[kk]], cutting, bnd[kk])[0]
     if progress is not None:
         progress(1.0, f"semi-discretisation: {speeds.size} speeds, {rows.size} boundaries")
     return SdBoundaries(intervals=intervals, speed_index=rows, depth=bnd, chatter_frequency=freqs,
