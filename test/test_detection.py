@@ -261,6 +261,17 @@ def test_gap_detection_chunk_clock():
     assert g.missing_samples == pytest.approx(n, abs=200)
     assert clock.gaps == 1
     assert clock.check(n, 10.0 + dt * 43 + 0.002) is None        # stream re-anchored
+    for k in range(44, 70):                                       # ... and confirmed lost
+        clock.check(n, 10.0 + dt * k + 0.002)
+    assert clock.gaps == 1 and clock.late == 0
+    # a chunk delivered 60 ms late, the next ones on time: late, nothing lost
+    late = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        late.check(n, dt * k + 0.001)
+    assert late.check(n, dt * 21 + 0.06) is not None              # looks like a gap at first
+    for k in range(22, 30):
+        late.check(n, dt * k + 0.001)
+    assert late.gaps == 0 and late.late == 1 and late.missing_s == pytest.approx(0.0, abs=1e-9)
 
 
 def test_detector_restarts_after_gap():

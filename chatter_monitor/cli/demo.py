@@ -30,7 +30,9 @@ from pathlib import Path
 from chatter_monitor.core.errors import ChatterMonitorError
 
 DEFAULT_CONFIG = "config/example2_sigma05.yaml"
-DEFAULT_BAGS = ("speed_sweep", "depth_step", "high_speed")
+DEFAULT_BAGS = ("speed_sweep", "depth_step", "high_speed", "vibration_chatter")
+#: the node's vibration input (issue 9): the vibration bags' sample rate
+VIBRATION_SAMPLE_RATE_HZ = 20000.0
 STATUS_NAME = "chatter_monitor: cutting stability"
 PACKAGE = "chatter_monitor"
 
@@ -109,6 +111,8 @@ class Listener:
         self.lock = threading.Lock()
         self.warnings: list[tuple[float, str]] = []
         self.diagnostics: list[tuple[float, str]] = []   # (receipt monotonic, verdict)
+        self.model_verdicts: list[tuple[float, str]] = []   # issue 9: the model's beside it
+        self._vibration_state: str | None = None
         self.current_bag: str | None = None
         self.t0 = time.monotonic()
         self.node.create_subscription(
@@ -138,11 +142,39 @@ class Listener:
 
     def _on_diag(self, msg) -> None:
         for status in msg.status:
+            if status.name.endswith(": vibration"):      # issue 9: the detection, as it changes
+                self._on_vibration(status)
+                continue
             if status.name != STATUS_NAME:
                 continue
             verdict = next((kv.value for kv in status.values if kv.key == "verdict"), "")
+            model = next((kv.value for kv in status.values if kv.key == "model_verdict"), verdict)
             with self.lock:
                 self.diagnostics.append((time.monotonic(), verdict))
+                self.model_verdicts.append((time.monotonic(), model))
+
+    def _on_vibration(self, status) -> None:
+        values = {kv.key: kv.value for kv in status.values}
+        state = values.get("state", "")
+        if state == self._vibration_state or state == "stale":
+            self._vibration_state = state
+            return
+        self._vibration_state = state
+        t = time.monotonic() - self.t0
+        bag = f"[{self.current_bag}] " if self.current_bag else ""
+        print(f"  {t:7.2f} s  {bag}DETECTION: {status.message} | MODEL: "
+              f"{values.get('model_verdict', 'none')}"
+              + (f" | model_mismatch: {values.get('mismatch')}" if values.get("model_mismatch") == "true" else ""),
+              file=self.out, flush=True)
+
+    def model_between(self, t_from: float, t_to: float) -> list[str]:
+        with self.lock:
+            items = [v for t, v in self.model_verdicts if t_from <= t <= t_to]
+        seq: list[str] = []
+        for v in items:
+            if v != "stale" and (not seq or seq[-1] != v):
+                seq.append(v)
+        return seq
 
     def verdicts_between(self, t_from: float, t_to: float) -> list[str]:
         with self.lock:
@@ -281,7 +313,8 @@ def run(args: argparse.Namespace) -> int:
     node_cmd = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
                 "-p", f"stability_map:={Path(map_path).resolve()}",
                 "-p", f"cutter_config:={Path(config_path).resolve()}",
-                "-p", f"mcap_dir:={out}", "-p", "rerun_mode:=save", "-p", f"rerun_path:={rrd}"]
+                "-p", f"mcap_dir:={out}", "-p", "rerun_mode:=save", "-p", f"rerun_path:={rrd}",
+                "-p", f"vibration_sample_rate_hz:={VIBRATION_SAMPLE_RATE_HZ}"]
     proc = replay = None
     listener = None
     results = []
@@ -315,7 +348,9 @@ def run(args: argparse.Namespace) -> int:
             time.sleep(0.5)                       # the last diagnostics are on their way
             seen = listener.verdicts_between(t_from, time.monotonic())
             results.append({"bag": str(bag), "name": name, "seen": seen, "expected": expected,
-                            "duration_s": duration})
+                            "duration_s": duration,
+                            "vibration": "/vibration" in info.topics,
+                            "model": listener.model_between(t_from, time.monotonic())})
             verdict_line = " -> ".join(seen) or "none"
             match = "" if not expected else (" (as expected)" if seen == expected else
                                              f" (expected {' -> '.join(expected)})")
@@ -387,10 +422,13 @@ def _summary(config_path, map_path, m, domain, results, warnings, mcaps, mcap_in
         f"replayed at rate {rate:g}:",
     ]
     for r in results:
-        ok = ("matches evaluate-bag" if r["seen"] == r["expected"] else
-              f"differs from evaluate-bag: {' -> '.join(r['expected'])}") if r["expected"] else ""
+        ref = "the offline fusion" if r.get("vibration") else "evaluate-bag"
+        ok = (f"matches {ref}" if r["seen"] == r["expected"] else
+              f"differs from {ref}: {' -> '.join(r['expected'])}") if r["expected"] else ""
         lines.append(f"  {r['name']:<12} {' -> '.join(r['seen']) or 'no verdicts'}"
                      + (f"  [{ok}]" if ok else ""))
+        if r.get("vibration"):   # issue 9: the detection beside the model's verdict
+            lines.append(f"  {'':<12} the model alone: {' -> '.join(r.get('model') or []) or 'none'}")
     lines += ["", f"warnings received on /chatter_monitor/warning: {len(warnings)}"]
     for t, text in warnings:
         lines.append(f"  {t:7.2f} s  {text}")

@@ -12,6 +12,10 @@ last sample should have, counted from the first chunk of the stream.
   both sides of a gap are never stitched into one spectrum.
 - earlier: the first chunk was late (transport delay); the clock moves its
   origin back (it keeps the smallest delay seen).
+- a chunk that was only late (a stalled publisher that catches up: the
+  chunks after it are on time by the old clock within ``confirm_s``) is then
+  counted as ``late`` instead of a gap; the analysis restarted anyway (it
+  never waits to find out).
 - a persistent drift of the origin beyond ``rate_tolerance`` of the elapsed
   time means the declared sample rate is wrong: reported once.
 
@@ -42,13 +46,16 @@ class ChunkClock:
     """Checks that chunks follow each other without missing samples."""
 
     def __init__(self, sample_rate_hz: float, tolerance_s: float = 0.02,
-                 rate_tolerance: float = 0.01):
+                 rate_tolerance: float = 0.01, confirm_s: float = 1.0):
         self.fs = float(sample_rate_hz)
         self.tolerance_s = float(tolerance_s)
         self.rate_tolerance = float(rate_tolerance)
+        self.confirm_s = float(confirm_s)
         self.gaps = 0
+        self.late = 0              # suspected gaps that turned out to be late deliveries
         self.missing_s = 0.0
         self.rate_warning: str | None = None
+        self._pending: list | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -66,12 +73,16 @@ class ChunkClock:
             self._first_stamp = stamp_s
             self._count = n_samples
             return None
+        self._follow_pending(n_samples, stamp_s)
         expected = self._origin + (self._count + n_samples) / self.fs
         lag = stamp_s - expected
         if lag > self.tolerance_s:
             gap = Gap(at_s=stamp_s, missing_s=lag, sample_rate_hz=self.fs)
             self.gaps += 1
             self.missing_s += lag
+            # keep the old clock for a while: if later chunks are on time by it, nothing
+            # was lost -- this chunk was late (a stalled publisher catching up)
+            self._pending = [self._origin, self._count + n_samples, gap]
             self.reset()
             self.check(n_samples, stamp_s)
             return gap
@@ -86,6 +97,23 @@ class ChunkClock:
             self.rate_warning = (f"samples arrive faster than vibration_sample_rate_hz "
                                  f"{self.fs:g} Hz (about {rate:.0f} Hz measured): check the rate")
         return None
+
+
+    def _follow_pending(self, n_samples: int, stamp_s: float) -> None:
+        p = self._pending
+        if p is None:
+            return
+        origin, count, gap = p
+        count += n_samples
+        p[1] = count
+        lag_old = stamp_s - (origin + count / self.fs)
+        if lag_old <= self.tolerance_s:          # on time by the old clock: a late chunk
+            self.gaps -= 1
+            self.late += 1
+            self.missing_s -= gap.missing_s
+            self._pending = None
+        elif stamp_s - gap.at_s > self.confirm_s:   # still late after a while: samples lost
+            self._pending = None
 
 
 class SampleRing:

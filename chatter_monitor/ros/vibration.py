@@ -241,17 +241,21 @@ class VibrationInput:
             changed = (st.chatter != before.chatter or (st.status == WAITING) != (before.status == WAITING))
             new_events = self.detector.events[self._events_seen:]
             self._events_seen = len(self.detector.events)
-            if self.detector.clock.gaps != self._gaps_seen:
+            gaps = self.detector.clock.gaps
+            if gaps > self._gaps_seen:
                 gap = self.detector.gap_log[-1]
-                self._gaps_seen = self.detector.clock.gaps
                 self._last_gap_mono = now
-                node._log.warning(f"vibration: gap of {gap.missing_s * 1e3:.0f} ms "
-                                  f"(~{gap.missing_samples} samples) before a chunk; the "
-                                  f"analysis restarts (gaps so far: {self._gaps_seen})",
+                node._log.warning(f"vibration: a chunk {gap.missing_s * 1e3:.0f} ms late "
+                                  f"(~{gap.missing_samples} samples missing or delayed); the "
+                                  f"analysis restarts (gaps so far: {gaps})",
                                   throttle_duration_sec=2.0)
                 if self.rerun is not None:
                     self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
                 changed = True
+            elif gaps < self._gaps_seen:        # it was only late: nothing lost
+                self._last_gap_mono = None
+                changed = True
+            self._gaps_seen = gaps
             if changed or new_events or self.last_fused is None:
                 if node.inputs.complete:
                     node._emit(node._evaluate_now(None, stamp))
@@ -350,6 +354,7 @@ class VibrationInput:
             ("sample_rate_hz", fmt(s.sample_rate_hz)),
             ("chunks", str(self.chunks)), ("samples", str(self.samples)),
             ("gaps", str(self.detector.clock.gaps)),
+            ("late_chunks", str(self.detector.clock.late)),
             ("missing_s", fmt(self.detector.clock.missing_s)),
             ("last_gap_s", fmt(None if gap is None else gap.missing_s)),
             ("model_verdict", "none" if fused is None else fused.model.verdict),
@@ -366,7 +371,7 @@ class VibrationInput:
     def _publish_status(self, stamp: int, force: bool = False) -> None:
         node = self.node
         level, msg, values = self.status()
-        sig = (level, values[0][1], values[18][1])
+        sig = (level, values[0][1], dict(values)["mismatch"])
         period = node.settings["diagnostics_period_s"] * 1e9
         steady = time.monotonic_ns()
         if not force and sig == self._status_sig and steady - self._last_status_ns < period:
