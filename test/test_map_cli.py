@@ -88,7 +88,7 @@ def test_check_json(lumped_map):
     smap = StabilityMap.load(out)
     i = int(np.argmin(smap.first_unstable_depth))
     speed, limit = float(smap.speeds[i]), float(smap.first_unstable_depth[i])
-    ok_proc = cli("check", out, "--speed", speed, "--depth", 0.5 * limit, "--json")
+    ok_proc = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", speed, "--depth", 0.5 * limit, "--json")
     assert ok_proc.returncode == 0                  # stable: exit 0
     ok = json.loads(ok_proc.stdout)
     assert set(ok) >= {"stable", "unstable_intervals_m", "limit_depth_m", "depth_margin",
@@ -96,11 +96,11 @@ def test_check_json(lumped_map):
     assert ok["stable"] is True
     assert ok["limit_depth_m"] == pytest.approx(limit)
     assert ok["depth_margin"] == pytest.approx(0.5)
-    bad_proc = cli("check", out, "--speed", speed, "--depth", 1.5 * limit, "--json", check=False)
+    bad_proc = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", speed, "--depth", 1.5 * limit, "--json", check=False)
     assert bad_proc.returncode == 1, bad_proc.stderr   # not stable: exit 1
     bad = json.loads(bad_proc.stdout)
     assert bad["stable"] is False and bad["exit_status"] == 1
-    plain = cli("check", out, "--speed", speed, "--depth", 1.5 * limit, check=False)
+    plain = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", speed, "--depth", 1.5 * limit, check=False)
     assert plain.returncode == 1 and "NOT STABLE" in plain.stdout
     rec = bad["recommended_spindle_speed_rad_s"]
     assert rec is not None and smap.is_stable(rec, 1.5 * limit)
@@ -115,9 +115,9 @@ def test_check_json(lumped_map):
 
 def test_check_and_simulate_bad_input(lumped_map):
     out = lumped_map[0]
-    p = cli("check", out, "--speed", 1e9, "--depth", 0.001, check=False)
+    p = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", 1e9, "--depth", 0.001, check=False)
     assert p.returncode == 2 and "outside the map" in p.stderr and "Traceback" not in p.stderr
-    p = cli("check", out, "--speed", "nan", "--depth", 0.001, check=False)
+    p = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", "nan", "--depth", 0.001, check=False)
     assert p.returncode == 2 and "Traceback" not in p.stderr
     p = cli("simulate", ROOT / "config/example4_lumped.yaml", "--speed", -5, "--depth", 0.001, check=False)
     assert p.returncode == 2 and "--speed" in p.stderr and "Traceback" not in p.stderr

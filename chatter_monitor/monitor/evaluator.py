@@ -227,6 +227,11 @@ class Evaluator:
         self._pocket_cache = (depth_m, pocket, speed_rad_s)
         return pocket
 
+    @property
+    def safe_fraction(self) -> float:
+        """Fraction of the limit depth a recommended cut may use: 1 - warn_margin - hysteresis."""
+        return self._safe_fraction
+
     def best_pockets(self, depth_m: float, count: int = 3) -> list[Pocket]:
         """The ``count`` pockets where ``depth_m`` is stable with the margin, deepest
         stable cut first (within the spindle's limits and below the threshold warning)."""

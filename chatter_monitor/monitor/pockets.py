@@ -3,17 +3,20 @@
 A *pocket at depth b* is a maximal run of grid speeds at which b is stable from
 zero depth up with the required margin, i.e. ``b <= safe_fraction x`` the lowest
 unstable depth there, and which lies inside the allowed speed range (the
-spindle's limits, below the threshold warning).  Its *centre* is the speed of
-largest margin in it -- the peak of the stability boundary between two lobes
-(the middle of the peak's plateau where the bar is stable up to the map's
-``depth_max``) -- so a recommendation sits in the middle of the pocket, never on
-one of its edges.
+spindle's limits, below the threshold warning).  Its *centre* is the grid speed
+with the most room on both axes: the largest of min(depth margin there, speed
+margin to the pocket's nearer end), where the depth margin is ``1 - b / limit``
+and the speed margin is the distance to the nearer end over half the pocket's
+width (1 in the middle, 0 at an end).  So a recommendation sits inside the
+pocket, near the peak of the boundary between two lobes, never on an edge --
+neither a lobe's flank nor the end of the allowed speed range.
 
 Units: speeds rad/s, depths m.  No ROS.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,11 +27,13 @@ class Pocket:
     """One stable pocket (rad/s, m).
 
     speed_low_rad_s, speed_high_rad_s: first and last grid speed of the run;
-    centre_speed_rad_s: the speed of largest margin (see the module docstring);
+    centre_speed_rad_s: the recommended speed (see the module docstring);
     max_stable_depth_m: the lowest unstable depth at the centre (capped at the
         map's depth_max: the map says nothing deeper);
     safe_depth_m: ``safe_fraction x max_stable_depth_m``, the deepest cut there
-        with the required margin.
+        with the required margin;
+    peak_speed_rad_s, peak_stable_depth_m: where in the pocket the stable depth is
+        largest, and that depth.
     """
 
     speed_low_rad_s: float
@@ -36,6 +41,8 @@ class Pocket:
     centre_speed_rad_s: float
     max_stable_depth_m: float
     safe_depth_m: float
+    peak_speed_rad_s: float = math.nan
+    peak_stable_depth_m: float = math.nan
 
     def distance_rad_s(self, speed_rad_s: float) -> float:
         """0 inside the pocket, else the distance to its nearer end."""
@@ -75,17 +82,18 @@ class PocketFinder:
         out = []
         for a, b in zip(starts.tolist(), ends.tolist()):
             run = self.capped[a:b + 1]
-            peak = float(run.max())
-            top = np.flatnonzero(run >= peak * (1.0 - 1e-9))
-            # the plateau around the first maximum (contiguous), centred
-            k0 = int(top[0])
-            k1 = k0
-            while k1 + 1 < run.size and run[k1 + 1] >= peak * (1.0 - 1e-9):
-                k1 += 1
-            centre = 0.5 * (self.speeds[a + k0] + self.speeds[a + k1])
-            out.append(Pocket(speed_low_rad_s=float(self.speeds[a]), speed_high_rad_s=float(self.speeds[b]),
-                              centre_speed_rad_s=float(centre), max_stable_depth_m=peak,
-                              safe_depth_m=self.safe_fraction * peak))
+            sp = self.speeds[a:b + 1]
+            half = 0.5 * (sp[-1] - sp[0])
+            room = np.minimum(sp - sp[0], sp[-1] - sp) / half if half > 0 else np.ones(sp.size)
+            depth_room = 1.0 - depth_m / run if depth_m > 0 else run / run.max()
+            score = np.minimum(room, depth_room)
+            # a pocket of one or two grid speeds has no inside: its largest depth margin
+            k = int(np.argmax(score)) if score.max() > 0 else int(np.argmax(depth_room))
+            peak = int(np.argmax(run))
+            out.append(Pocket(speed_low_rad_s=float(sp[0]), speed_high_rad_s=float(sp[-1]),
+                              centre_speed_rad_s=float(sp[k]), max_stable_depth_m=float(run[k]),
+                              safe_depth_m=self.safe_fraction * float(run[k]),
+                              peak_speed_rad_s=float(sp[peak]), peak_stable_depth_m=float(run[peak])))
         return out
 
     def nearest(self, speed_rad_s: float, depth_m: float) -> Pocket | None:
@@ -97,7 +105,8 @@ class PocketFinder:
                                          abs(p.centre_speed_rad_s - speed_rad_s)))
 
     def best(self, depth_m: float, count: int = 3) -> list[Pocket]:
-        """The ``count`` pockets at ``depth_m`` with the deepest stable cut, deepest first."""
+        """The ``count`` pockets at ``depth_m`` with the deepest stable cut at their centre,
+        deepest first."""
         return sorted(self.pockets(depth_m), key=lambda p: -p.max_stable_depth_m)[:count]
 
 
