@@ -409,10 +409,11 @@ class ChatterDetector:
         indicator = 10.0 * math.log10(max(ratio[i], 1e-30))
         peak = peak_frequency(freqs, psd, i)
         if keep:
+            f_nom = speed / (2 * math.pi)
+            harm = f_nom * np.arange(1, int(f_max // f_nom) + 1)
             self.spectrum = Spectrum(
                 t_s=t, freqs_hz=freqs, psd=psd, floor=floor, comb=comb.mask, listen=listen,
-                harmonics_hz=comb.harmonics_hz,
-                tooth_harmonics_hz=comb.harmonics_hz[s.teeth - 1::s.teeth],
+                harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
                 predicted_hz=predicted, peak_hz=peak, indicator_db=indicator)
         return indicator, peak, from_model
 

@@ -44,7 +44,7 @@ import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.core.units import SHOP, DisplayUnits
-from chatter_monitor.recording import rerun_map
+from chatter_monitor.recording import rerun_map, rerun_vibration
 from chatter_monitor.recording.map_view import MapView, default_view
 from chatter_monitor.recording.palette import VERDICT_COLORS
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, ERROR, INVALID_INPUT, NEAR_LIMIT, NEAR_THRESHOLD, OK,
@@ -132,8 +132,11 @@ class RerunRecorder:
                  application_id: str = "chatter_monitor", recording_id: str | None = None,
                  stability_map=None, trail_points: int = 40, point_period_s: float = 0.05,
                  time_window_s: float = 30.0, spawn_port: int = 9876, close_timeout_s: float = 2.0,
-                 max_buffer_rows: int = 2000, units: DisplayUnits = SHOP, view: MapView | None = None):
+                 max_buffer_rows: int = 2000, units: DisplayUnits = SHOP, view: MapView | None = None,
+                 vibration: bool = False):
         self.mode = normalise_mode(mode)
+        #: a vibration input (issue 9): its panel (recording/rerun_vibration.py) in the blueprint
+        self.vibration = bool(vibration)
         self.url = url or (f"rerun+http://127.0.0.1:{spawn_port}/proxy" if self.mode == "spawn" else DEFAULT_URL)
         if self.mode == "connect" and urlparse(self.url).scheme not in ("rerun", "rerun+http", "rerun+https"):
             raise ConfigError(f"rerun_url: {self.url!r} must start with rerun+http://, rerun+https:// or rerun://")
@@ -374,7 +377,8 @@ class RerunRecorder:
                     rrb.TextLogView(origin="cell/warnings", name="Warnings"),
                     row_shares=[2, 2, 2, 3],
                 ),
-                column_shares=[3, 2],
+                *([rerun_vibration.views()] if self.vibration else []),
+                column_shares=[3, 2, 2] if self.vibration else [3, 2],
             ),
             # room for the views: side panels collapsed (one click opens them), time controls kept
             rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),

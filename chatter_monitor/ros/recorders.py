@@ -96,7 +96,8 @@ class Recorders:
                 from chatter_monitor.recording.rerun_log import RerunRecorder
                 self.rerun = RerunRecorder(mode, url=settings["rerun_url"] or None,
                                            path=settings["rerun_path"] or None,
-                                           stability_map=stability_map)
+                                           stability_map=stability_map,
+                                           vibration=bool(settings.get("vibration_sample_rate_hz")))
             except ConfigError:      # e.g. a rerun_url that is not a Rerun URL: fatal at start-up
                 raise
             except Exception as exc:
