@@ -88,12 +88,11 @@ from typing import Any, Callable
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from chatter_monitor.core.errors import ChatterMonitorError, ConfigError
+from chatter_monitor.core.errors import ChatterMonitorError
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
                                                 stability_margin)
@@ -105,6 +104,7 @@ from chatter_monitor.ros import input_types as IT
 from chatter_monitor.ros import naming
 from chatter_monitor.ros import params as P
 from chatter_monitor.ros import paths
+from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
 from chatter_monitor.ros.recorders import Recorders
 
@@ -152,8 +152,6 @@ class MonitorCore:
 
     recorders: Recorders | None = None
     mapset: MapSet | None = None             # the map(s), evaluators, active tool
-    _sim_active: bool | None = None          # see _sim()
-    _ros_clock = None                        # the node's clock (its object never changes)
     vibration = None          # ros/vibration.py (issue 9): None unless vibration_sample_rate_hz > 0
     active = False
     configured = False
@@ -170,61 +168,13 @@ class MonitorCore:
         self.add_post_set_parameters_callback(self._post_set_parameters)
 
     def _declare_parameters(self) -> dict[str, Any]:
-        overrides = P.parameter_overrides(self)
-        values = {}
-        for spec in P.PARAMETERS:
-            desc = P.descriptor(spec)
-            try:
-                param = self.declare_parameter(spec.name, spec.default, desc)
-            except InvalidParameterTypeException:
-                given = overrides.get(spec.name)
-                given_value = getattr(given, "value", None)
-                if spec.kind == "double" and isinstance(given_value, int) \
-                        and not isinstance(given_value, bool):
-                    # YAML '2' for a float parameter: take it as 2.0 (if in range)
-                    value = P.validate_value(spec.name, given_value)
-                    param = self.declare_parameter(spec.name, value, desc, ignore_override=True)
-                else:
-                    raise ConfigError(f"{spec.name}: expected a {spec.kind}, got "
-                                      f"{given_value!r}") from None
-            except InvalidParameterValueException as exc:  # outside the descriptor's range
-                given = getattr(overrides.get(spec.name), "value", None)
-                P.validate_value(spec.name, given)        # raises with our wording
-                raise ConfigError(f"{spec.name}: {exc}") from None
-            values[spec.name] = param.value
-        known = {s.name for s in P.PARAMETERS} | {"use_sim_time", "start_type_description_service"}
-        for name in sorted(set(overrides) - known):
-            self.get_logger().warning(f"unknown parameter {name!r} ignored "
-                                      f"(known: {', '.join(s.name for s in P.PARAMETERS)})")
-        values = dict(values)
-        if not values.get("tools_file"):
-            return P.validate_all(values)
-        # with a tool library the single map is optional
-        checked = P.validate_all({**values, "stability_map": values["stability_map"] or "-"})
-        checked["stability_map"] = values["stability_map"]
-        return checked
+        return P.declare_all(self)
 
     def _pre_set_parameters(self, parameters: list[Parameter]) -> list[Parameter]:
-        """Integers for floating-point parameters become floats (``ros2 param set ... 2``)."""
-        out = []
-        for p in parameters:
-            spec = P.BY_NAME.get(p.name)
-            if spec is not None and spec.kind == "double" and p.type_ == Parameter.Type.INTEGER:
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            out.append(p)
-        return out
+        return P.integers_as_floats(parameters)
 
     def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
-        """Validate a run-time change; reject it with the reason."""
-        try:
-            for p in parameters:
-                if p.name in P.BY_NAME:
-                    P.validate_value(p.name, p.value)
-        except ConfigError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        except Exception as exc:  # never let a bad value crash the parameter service
-            return SetParametersResult(successful=False, reason=f"{type(exc).__name__}: {exc}")
-        return SetParametersResult(successful=True)
+        return P.check_changes(parameters)
 
     def _post_set_parameters(self, parameters: list[Parameter]) -> None:
         """Apply an accepted change (hysteresis state restarts with new evaluators)."""
@@ -247,7 +197,7 @@ class MonitorCore:
         self._hardware_id = s["hardware_id"] or naming.default_hardware_id(self._fqn)
         self.outputs.hardware_id = self._hardware_id
         self.inputs.set_timeout(s["stale_timeout_s"])
-        self._period_ns = int(s["diagnostics_period_s"] * 1e9)
+        self.schedule.set(s["diagnostics_period_s"], s["stale_timeout_s"])
         self._pairing_ns = int(s["pairing_window_s"] * 1e9)
 
     def _make_evaluator(self, stability_map) -> Evaluator:
@@ -297,6 +247,7 @@ class MonitorCore:
         """Load the maps, create subscriptions, publishers, services, timers and recorders.
         Nothing is published yet."""
         self._fqn = self.get_fully_qualified_name()
+        self.time = NodeTime(self)
         maps, library = self.load_maps(progress)
         self.mapset = None
         self._install_maps(maps, library)
@@ -317,10 +268,8 @@ class MonitorCore:
         self._last_extras: list[tuple[str, str]] = []
         self._extras_key = None
         self._extras_head: list[tuple[str, str]] = []
-        self._last_diag = (None, None)               # (level, verdict) last on /diagnostics
-        self._last_diag_ns = None                    # its time (see _age_now_ns)
-        self._last_diag_steady_ns = 0
-        self._clock_last = (None, 0)                 # (ROS time, steady time it was seen)
+        self.schedule = DiagnosticsSchedule(self.time, s["diagnostics_period_s"],
+                                            s["stale_timeout_s"])
         self._recording_signature: tuple | None = None
         self._next_graph_check_ns = 0
 
@@ -436,41 +385,19 @@ class MonitorCore:
         if self.recorders is not None:
             self.recorders.close()
 
-    # ================================================================ time
+    # ================================================================ time (ros/node_time.py)
     def _stamp_ns(self) -> int:
         """ROS time (sim time under use_sim_time): stamps of statuses and recordings."""
-        clock = self._ros_clock
-        if clock is None:
-            clock = self._ros_clock = self.get_clock()
-        return clock.now().nanoseconds
+        return self.time.stamp_ns()
 
     def _sim(self) -> bool:
-        """use_sim_time in force (cached; refreshed by the 20 Hz housekeeping timer)."""
-        sim = self._sim_active
-        if sim is None:
-            sim = self._sim_active = bool(getattr(self.get_clock(), "ros_time_is_active", False))
-        return sim
+        return self.time.sim()
 
     def _age_now_ns(self) -> int:
-        """The clock input ages and the diagnostics period are measured on."""
-        return self._stamp_ns() if self._sim() else time.monotonic_ns()
+        return self.time.age_now_ns()
 
     def _clock_problem(self) -> str | None:
-        """Under sim time: why the ROS clock cannot be trusted (none yet, or stopped)."""
-        if not self._sim():
-            return None
-        now = self._stamp_ns()
-        steady = time.monotonic_ns()
-        last, since = self._clock_last
-        if now != last:
-            self._clock_last = (now, steady)
-            since = steady
-        if now == 0:
-            return "use_sim_time is true but no /clock has been received"
-        stopped_s = (steady - since) / 1e9
-        if stopped_s > self.settings["stale_timeout_s"]:
-            return f"use_sim_time is true and /clock has not advanced for {stopped_s:.1f} s"
-        return None
+        return self.time.problem(self.settings["stale_timeout_s"])
 
     # ================================================================ callbacks
     def _input_events(self, name: str) -> SubscriptionEventCallbacks:
@@ -671,23 +598,13 @@ class MonitorCore:
             self.recorders.log_warning(step.warning, ev.stamp_ns, ev.level)
 
     def _diagnostics_due(self, ev: Evaluation) -> bool:
-        if (ev.level, ev.verdict) != self._last_diag:
-            return True
-        return self._period_elapsed()
+        return self.schedule.due(ev.level, ev.verdict)
 
     def _period_elapsed(self) -> bool:
-        if self._last_diag_ns is None:
-            return True
-        if self._age_now_ns() - self._last_diag_ns >= self._period_ns:
-            return True
-        # sim time that does not advance: keep the steady heartbeat (the status says STALE)
-        return self._sim() and time.monotonic_ns() - self._last_diag_steady_ns >= self._period_ns \
-            and self._clock_problem() is not None
+        return self.schedule.period_elapsed()
 
     def _diagnostics_published(self, ev: Evaluation) -> None:
-        self._last_diag = (ev.level, ev.verdict)
-        self._last_diag_ns = self._age_now_ns()
-        self._last_diag_steady_ns = time.monotonic_ns()
+        self.schedule.published(ev.level, ev.verdict)
 
     def _log_verdict(self, ev: Evaluation) -> None:
         # (rclpy fixes the severity per call site: one call per severity)
@@ -702,7 +619,7 @@ class MonitorCore:
         if not self.active:
             return
         try:
-            self._sim_active = None                     # use_sim_time may have changed
+            self.time.refresh()                         # use_sim_time may have changed
             steady = time.monotonic_ns()
             if steady >= self._next_graph_check_ns:
                 self._next_graph_check_ns = steady + int(GRAPH_CHECK_PERIOD_S * 1e9)

@@ -2,13 +2,21 @@
 
 Names, types, ranges, defaults, descriptions and validation live in
 :mod:`chatter_monitor.monitor.settings` (ROS-free, shared with the offline
-tools); this module only turns a :class:`~chatter_monitor.monitor.settings.Setting`
-into an ``rcl_interfaces/ParameterDescriptor``.
+tools); this module turns a :class:`~chatter_monitor.monitor.settings.Setting`
+into an ``rcl_interfaces/ParameterDescriptor`` and declares and checks them on a
+node (:func:`declare_all`, the set-parameters callbacks).
 """
 
 from __future__ import annotations
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from typing import Any
+
+from rcl_interfaces.msg import (FloatingPointRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.parameter import Parameter
+
+from chatter_monitor.core.errors import ConfigError
 
 from chatter_monitor.monitor.settings import (BY_NAME, DEPTH_UNITS, SETTINGS, SPEED_UNITS, Setting,
                                               validate_all, validate_value)
@@ -48,5 +56,69 @@ def parameter_overrides(node) -> dict:
     return overrides
 
 
-__all__ = ["parameter_overrides", "PARAMETERS", "BY_NAME", "SPEED_UNITS", "DEPTH_UNITS", "descriptor",
+#: parameters rclpy declares itself
+ROS_PARAMETERS = {"use_sim_time", "start_type_description_service"}
+
+
+def declare_all(node) -> dict[str, Any]:
+    """Declare every setting on ``node`` (descriptors, ranges, read-only flags); the validated
+    values (ConfigError naming the parameter and value).  An integer given for a
+    floating-point parameter (YAML ``2``) is taken as 2.0; unknown names are logged."""
+    overrides = parameter_overrides(node)
+    values = {}
+    for spec in PARAMETERS:
+        desc = descriptor(spec)
+        try:
+            param = node.declare_parameter(spec.name, spec.default, desc)
+        except InvalidParameterTypeException:
+            given_value = getattr(overrides.get(spec.name), "value", None)
+            if spec.kind == "double" and isinstance(given_value, int) \
+                    and not isinstance(given_value, bool):
+                value = validate_value(spec.name, given_value)
+                param = node.declare_parameter(spec.name, value, desc, ignore_override=True)
+            else:
+                raise ConfigError(f"{spec.name}: expected a {spec.kind}, got "
+                                  f"{given_value!r}") from None
+        except InvalidParameterValueException as exc:  # outside the descriptor's range
+            validate_value(spec.name, getattr(overrides.get(spec.name), "value", None))
+            raise ConfigError(f"{spec.name}: {exc}") from None
+        values[spec.name] = param.value
+    for name in sorted(set(overrides) - set(BY_NAME) - ROS_PARAMETERS):
+        node.get_logger().warning(f"unknown parameter {name!r} ignored "
+                                  f"(known: {', '.join(s.name for s in PARAMETERS)})")
+    if not values.get("tools_file"):
+        return validate_all(values)
+    # with a tool library the single map is optional
+    checked = validate_all({**values, "stability_map": values["stability_map"] or "-"})
+    checked["stability_map"] = values["stability_map"]
+    return checked
+
+
+def integers_as_floats(parameters: list[Parameter]) -> list[Parameter]:
+    """Pre-set callback: integers for floating-point parameters become floats
+    (``ros2 param set /chatter_monitor stale_timeout_s 2``)."""
+    out = []
+    for p in parameters:
+        spec = BY_NAME.get(p.name)
+        if spec is not None and spec.kind == "double" and p.type_ == Parameter.Type.INTEGER:
+            p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+        out.append(p)
+    return out
+
+
+def check_changes(parameters: list[Parameter]) -> SetParametersResult:
+    """On-set callback: validate a run-time change, reject it with the reason."""
+    try:
+        for p in parameters:
+            if p.name in BY_NAME:
+                validate_value(p.name, p.value)
+    except ConfigError as exc:
+        return SetParametersResult(successful=False, reason=str(exc))
+    except Exception as exc:  # never let a bad value crash the parameter service
+        return SetParametersResult(successful=False, reason=f"{type(exc).__name__}: {exc}")
+    return SetParametersResult(successful=True)
+
+
+__all__ = ["declare_all", "integers_as_floats", "check_changes", "ROS_PARAMETERS",
+           "parameter_overrides", "PARAMETERS", "BY_NAME", "SPEED_UNITS", "DEPTH_UNITS", "descriptor",
            "validate_value", "validate_all"]
