@@ -307,3 +307,23 @@ def test_params_file_keyed_for_every_node_applies_to_a_renamed_namespaced_node(l
     assert proc.returncode == 0, err
     assert str(base / "maps" / "bar.json") in err             # resolved against base_dir
     assert "unknown parameter" not in err
+
+
+def test_managed_node_process_waits_unconfigured_and_stops_cleanly(listener, tmp_path):
+    """``node --managed`` comes up unconfigured: its lifecycle services exist, nothing is
+    published (no /diagnostics publisher), and SIGINT ends it with status 0."""
+    map_path = make_map().save(tmp_path / "map.json")
+    args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--managed", "--ros-args",
+            "-p", f"stability_map:={map_path}", "-r", "__node:=managed_monitor"]
+    proc = subprocess.Popen(args, cwd=tmp_path, env=node_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: any(name == "/managed_monitor/change_state" for name, _ in
+                             listener.get_service_names_and_types()),
+                 what="lifecycle services", proc=proc)
+        publishers = {info.node_name for info in listener.get_publishers_info_by_topic("/diagnostics")}
+        assert "managed_monitor" not in publishers
+    finally:
+        out, err = stop_and_collect(proc)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err

@@ -1,6 +1,12 @@
-"""Latency publish -> /diagnostics of the monitor node vs. a bare rclpy relay (printed numbers).
+"""Latency publish -> per-evaluation status of the monitor node vs. a bare rclpy relay (printed numbers).
 
-    python test/benchmarks/bench_node_latency.py [--domain-id 47] [--seconds 5]
+    python test/benchmarks/bench_node_latency.py [--domain-id 47] [--seconds 5] [--tool-switch]
+
+The node answers every input on ``~/status`` (``/chatter_monitor/status``;
+``/diagnostics`` carries the status once a second and on changes, as
+diagnostic_updater does), so that is the topic timed here; the relay
+republishes on the same topic.  ``--tool-switch`` also times a tool change
+(the ``tool_number`` callback, in-process, two maps).
 
 In one run, for each input rate (100 Hz and 1 kHz of input messages, 90 %
 ``spindle_speed`` and 10 % ``depth_of_cut``) and each target, run as its own
@@ -9,7 +15,7 @@ process on the same topics with the same QoS:
 - ``monitor``       the chatter_monitor node (MCAP off, Rerun off);
 - ``monitor+mcap``  the same with MCAP recording of every input and output;
 - ``relay``         a bare rclpy node that republishes a DiagnosticArray (the
-                    same eight key-values, values copied) on every input.
+                    same thirteen key-values, values copied) on every input.
 
 The driver (this process) publishes the inputs with a unique value each and
 timestamps them; a diagnostic is matched to the input it answers through the
@@ -39,7 +45,9 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 KEYS = ("verdict", "spindle_speed_rad_s", "depth_of_cut_m", "limit_depth_m", "depth_margin",
-        "instability_threshold_rad_s", "threshold_margin", "recommended_spindle_speed_rad_s")
+        "instability_threshold_rad_s", "threshold_margin", "recommended_spindle_speed_rad_s",
+        "active_tool", "speed_override", "input", "other_input_age_s", "paired")
+STATUS_TOPIC = "/chatter_monitor/status"
 
 
 # ============================================================================ relay (subprocess)
@@ -57,7 +65,7 @@ def run_relay() -> int:
             super().__init__("bare_relay")
             self.speed = 0.0
             self.depth = 0.0
-            self.pub = self.create_publisher(DiagnosticArray, "/diagnostics", DIAGNOSTICS_QOS)
+            self.pub = self.create_publisher(DiagnosticArray, STATUS_TOPIC, DIAGNOSTICS_QOS)
             self.create_subscription(Float64, "spindle_speed", self.on_speed, INPUT_QOS)
             self.create_subscription(Float64, "depth_of_cut", self.on_depth, INPUT_QOS)
 
@@ -123,7 +131,7 @@ class Driver:
         self.pub_speed = self.node.create_publisher(Float64, "spindle_speed", qos)
         self.pub_depth = self.node.create_publisher(Float64, "depth_of_cut", qos)
         self.received: list[tuple[int, str, str]] = []
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, qos)
+        self.node.create_subscription(DiagnosticArray, STATUS_TOPIC, self._on_diag, qos)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -153,7 +161,7 @@ class Driver:
         while time.monotonic() < deadline:
             if self.pub_speed.get_subscription_count() >= 1 and \
                     self.pub_depth.get_subscription_count() >= 1 and \
-                    self.node.count_publishers("/diagnostics") >= 1:
+                    self.node.count_publishers(STATUS_TOPIC) >= 1:
                 return True
             time.sleep(0.01)
         return False
@@ -263,7 +271,7 @@ def run_case(driver, kind, rate, args, map_path, mcap_dir, run_id):
         except subprocess.TimeoutExpired:
             proc.kill()
             _, err = proc.communicate()
-        while driver.node.count_publishers("/diagnostics") > 0:   # gone before the next case
+        while driver.node.count_publishers(STATUS_TOPIC) > 0:   # gone before the next case
             time.sleep(0.05)
     match = re.search(r"(\d+) inputs received|inputs received: (\d+)", err or "")
     if r is not None and match:
@@ -271,18 +279,72 @@ def run_case(driver, kind, rate, args, map_path, mcap_dir, run_id):
     return r
 
 
+def bench_tool_switch(domain_id: int, n: int = 2000) -> None:
+    """Time ``switch_tool`` (the lookup) and the whole ``tool_number`` callback (lookup,
+    evaluation, publication of every output) on a node with a two-tool library."""
+    import tempfile
+
+    import rclpy
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64, Int32
+
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    from chatter_monitor.stability.stability_map import StabilityMap
+    tmp = Path(tempfile.mkdtemp(prefix="bench_tools_"))
+    speeds = np.linspace(100.0, 2000.0, 2000)
+    for name, lo in (("a", 1e-3), ("b", 2e-3)):
+        StabilityMap(speeds=speeds, depth_max=5e-3, intervals=[[[lo, 5e-3]] for _ in speeds],
+                     system_threshold=1800.0).save(tmp / f"{name}.json")
+    (tmp / "tools.yaml").write_text("default_tool: 1\ntools:\n  1: {stability_map: a.json}\n"
+                                    "  2: {stability_map: b.json}\n")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    node = MonitorNode(context=ctx, parameter_overrides=[
+        Parameter("tools_file", value=str(tmp / "tools.yaml")),
+        Parameter("stale_timeout_s", value=60.0)])
+    try:
+        node._on_speed(Float64(data=500.0))
+        node._on_depth(Float64(data=1.5e-3))
+        lookup, callback = [], []
+        for k in range(n):
+            t0 = time.perf_counter_ns()
+            node.switch_tool(1 + k % 2)
+            lookup.append(time.perf_counter_ns() - t0)
+        for k in range(n):
+            msg = Int32(data=1 + k % 2)
+            t0 = time.perf_counter_ns()
+            node._on_tool(msg)
+            callback.append(time.perf_counter_ns() - t0)
+        verdicts = {node._evaluators[t].evaluate(500.0, 1.5e-3).verdict for t in (1, 2)}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    print(f"tool switch ({n} alternating changes, 2000-speed maps; verdicts {sorted(verdicts)}):")
+    print(f"  switch_tool lookup      median {np.median(lookup) / 1e3:7.2f} us  "
+          f"p99 {np.percentile(lookup, 99) / 1e3:7.2f} us  max {max(lookup) / 1e3:7.2f} us")
+    print(f"  tool_number callback    median {np.median(callback) / 1e3:7.2f} us  "
+          f"p99 {np.percentile(callback, 99) / 1e3:7.2f} us  max {max(callback) / 1e3:7.2f} us"
+          f"  (switch + evaluation + every output published)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--relay", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--domain-id", type=int, default=47)
+    ap.add_argument("--domain-id", type=int,
+                    default=int(os.environ.get("ROS_DOMAIN_ID", "").strip() or 47),
+                    help="ROS_DOMAIN_ID (default: the exported one, else 47)")
     ap.add_argument("--seconds", type=float, default=5.0, help="publishing time per case")
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 1000.0])
     ap.add_argument("--targets", nargs="+", default=["relay", "monitor", "monitor+mcap"])
     ap.add_argument("--repeat", type=int, default=1,
                     help="repeat every case (interleaved); medians of the runs are reported")
+    ap.add_argument("--tool-switch", action="store_true",
+                    help="also time tool changes (the tool_number callback, in-process)")
     args = ap.parse_args(argv)
     if args.relay:
         return run_relay()
+    if args.tool_switch:
+        bench_tool_switch(args.domain_id)
 
     import tempfile
 
