@@ -4,8 +4,6 @@ path resolution against the share directory, domain ids, the aggregator example.
 
 from __future__ import annotations
 
-import os
-import shutil
 from pathlib import Path
 
 import pytest
