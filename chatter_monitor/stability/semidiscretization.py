@@ -315,8 +315,9 @@ def stability_intervals(structure, cutting: CuttingConfig, speeds: np.ndarray, d
     log |mu|_max (in log b; in b on the first cell).  Intervals narrower than a
     grid cell (a factor (1e4)^(1/(depth_points - 1)) in depth) can be missed,
     unless ``seed_depths`` (per speed, m) puts points next to them: the map
-    seeds every zero-order stability edge b_z with b_z (1 -+ 3 %), so every
-    pocket and island the zero-order method sees is bracketed; flip islands,
+    seeds every zero-order stability edge b_z with b_z (1 -+ 3 %) and the
+    geometric middle of each band between edges, so every pocket and island
+    the zero-order method sees is sampled inside and bracketed; flip islands,
     which it cannot see, rely on the grid.
 
     The step resolves the cut (``steps_in_cut``) and the chatter frequencies
@@ -336,8 +337,9 @@ def stability_intervals(structure, cutting: CuttingConfig, speeds: np.ndarray, d
     if seed_depths is not None:
         rows_d = []
         for sd_ in seed_depths:
-            sd_ = np.asarray(sd_, dtype=float).ravel()
-            extra = np.concatenate([sd_ * 0.97, sd_ * 1.03])
+            sd_ = np.sort(np.asarray(sd_, dtype=float).ravel())
+            mids = np.sqrt(sd_[1:] * sd_[:-1])           # inside every band between seeds
+            extra = np.concatenate([sd_ * 0.97, sd_ * 1.03, mids])
             extra = extra[(extra > 0) & (extra < depth_max)]
             rows_d.append(np.unique(np.concatenate([grid, extra])))
     width = max(r.size for r in rows_d)
