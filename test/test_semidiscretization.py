@@ -215,3 +215,18 @@ def test_cell_average_of_A_is_exact():
             a = sd.cell_averaged_directional_matrix(600.0, m, cfg.cutting)
             mean = a[:m].mean(axis=0)            # m cells of width dt cover one period
             np.testing.assert_allclose(mean * 2 * np.pi / 8, alpha_for(cfg.cutting), atol=1e-12)
+
+
+def test_measured_frf_cannot_use_sd(tmp_path):
+    """A measured FRF has no time-domain model: sd is refused with a one-line error,
+    auto falls back to zoa and says so in the map's notes."""
+    from chatter_monitor.core.errors import ConfigError
+    rows = "".join(f"{f},0,{-1e-6},0,0,0,0,0,{-1e-6}\n" for f in (100, 200, 300, 400))
+    (tmp_path / "frf.csv").write_text("frequency_hz,yy_re,yy_im,yz_re,yz_im,zy_re,zy_im,zz_re,zz_im\n"
+                                      + rows)
+    (tmp_path / "c.yaml").write_text("frf_csv: frf.csv\ncutting: {entry_angle_deg: 160, "
+                                     "exit_angle_deg: 180}\n")
+    with pytest.raises(ConfigError, match="map.method: sd needs a modal model"):
+        choose_method(config.load(tmp_path / "c.yaml", ["map.method=sd"]))
+    method, reason = choose_method(config.load(tmp_path / "c.yaml"))
+    assert method == "zoa" and reason.startswith("WARNING") and "flip" in reason

@@ -18,12 +18,16 @@
   8 teeth (h = 0.158) is off by -17 / +37 % on Example 4, so it gets sd, as do
   0-20 or 160-180 deg with 8 teeth (h = 0.71) and half immersion with 4 teeth
   (h = 0.39).
+
+A measured FRF (``frf_csv``) has no time-domain model: ``sd`` is refused,
+``auto`` falls back to zoa with a WARNING in the map's notes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.model.config import CuttingConfig, ModelConfig
 from chatter_monitor.stability.cutting import directional_matrix
 
@@ -48,9 +52,17 @@ def harmonic_content(cutting: CuttingConfig, samples: int = 4096) -> float:
 def choose_method(cfg: ModelConfig) -> tuple[str, str]:
     """('zoa' | 'sd', reason) for the configuration's ``map.method``."""
     method = cfg.map.method
+    frf = cfg.structure_kind == "frf"
+    if method == "sd" and frf:
+        raise ConfigError("map.method: sd needs a modal model (bar: or lumped:); a measured "
+                          "frf_csv has no time-domain model -- use zoa (or auto)")
     if method != "auto":
         return method, f"map.method: {method}"
     h = harmonic_content(cfg.cutting)
+    if frf and h > ZOA_HARMONIC_LIMIT:
+        return "zoa", (f"WARNING: map.method auto: harmonic content of A(t) {h:.3f} > "
+                       f"{ZOA_HARMONIC_LIMIT} calls for semi-discretisation, which a measured FRF "
+                       f"cannot use; zero-order map, may miss flip lobes at this immersion")
     if h <= ZOA_HARMONIC_LIMIT:
         return "zoa", (f"map.method auto: zero-order, harmonic content of A(t) {h:.3f} "
                        f"<= {ZOA_HARMONIC_LIMIT}")
