@@ -91,6 +91,22 @@
     rerun_url: ""
     # Output .rrd file for rerun_mode save. Default: "". Start-up only.
     rerun_path: ""
+    # Unit of the spindle speeds a person reads: warnings, /diagnostics
+    # messages and the extra keys named with it (spindle_speed_rpm, ...), the
+    # Rerun view. Inputs, ~/recommended_spindle_speed and the SI keys stay as
+    # documented. One of: rpm, rad_s. Default: rpm. Start-up only.
+    display_speed_unit: rpm
+    # Unit of the depths of cut a person reads (see display_speed_unit). One
+    # of: mm, m. Default: mm. Start-up only.
+    display_depth_unit: mm
+    # Lowest spindle speed a recommendation may use, rpm; -1: the spindle
+    # range the map records (spindle: {min_rpm, max_rpm} of its
+    # configuration), or none. Range: [-1, 1e+06]. Default: -1.0. Start-up
+    # only.
+    spindle_min_rpm: -1.0
+    # Highest spindle speed a recommendation may use, rpm; -1: the map's (see
+    # spindle_min_rpm). Range: [-1, 1e+06]. Default: -1.0. Start-up only.
+    spindle_max_rpm: -1.0
     # Sample rate of the vibration topic (accelerometer or microphone chunks,
     # std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration
     # input (the model alone). Range: [0, 1e+06]. Default: 0.0. Start-up only.

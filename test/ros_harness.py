@@ -70,7 +70,9 @@ class Harness:
                  tester_name: str = "monitor_tester", speed_msg_class=Float64, **params):
         from chatter_monitor.ros.monitor_node import MonitorNode
         node_class = node_class or MonitorNode
-        values = {"stability_map": str(map_file), "stale_timeout_s": 5.0, **params}
+        # messages in rad/s and mm: the tests' hand-made map is written in rad/s
+        values = {"stability_map": str(map_file), "stale_timeout_s": 5.0, "display_speed_unit": "rad_s",
+                  **params}
         overrides = [Parameter(k, value=v) for k, v in values.items()]
         kwargs = {"namespace": namespace} if namespace else {}
         self.monitor = node_class(context=context, parameter_overrides=overrides, **kwargs)

@@ -24,9 +24,10 @@ the Evaluation).  The ``verdict`` value is the verdict string itself.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+from chatter_monitor.core.qos import Qos
 from chatter_monitor.monitor.evaluation import ERROR, STALE_INPUT, WARN, Evaluation, stability_margin
 
 FLOAT64 = "std_msgs/msg/Float64"
@@ -50,19 +51,6 @@ DIAGNOSTIC_KEYS = (
     "threshold_margin",
     "recommended_spindle_speed_rad_s",
 )
-
-
-@dataclass(frozen=True)
-class Qos:
-    """A QoS profile by policy name (rclpy's default publisher profile by default)."""
-
-    reliability: str = "reliable"          # reliable | best_effort
-    durability: str = "volatile"           # volatile | transient_local
-    history: str = "keep_last"
-    depth: int = 10
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -157,9 +145,38 @@ def status_array(*, level: int, name: str, message: str, hardware_id: str,
                         "values": [{"key": k, "value": v} for k, v in items]}]}
 
 
+#: SI keys that get a display-unit twin (``spindle_speed_rpm`` beside ``spindle_speed_rad_s``)
+_DISPLAY_TWINS = (("spindle_speed_rad_s", "speed"), ("depth_of_cut_m", "depth"), ("limit_depth_m", "depth"),
+                  ("instability_threshold_rad_s", "speed"), ("recommended_spindle_speed_rad_s", "speed"))
+
+
+def display_values(evaluation: Evaluation, units) -> list[tuple[str, str]]:
+    """Key-values in the display units (``units``: a DisplayUnits), unit in the key name,
+    for each SI key whose display unit differs (none for rad/s and m)."""
+    out = []
+    for key, kind in _DISPLAY_TWINS:
+        stem = key.rsplit("_rad_s", 1)[0] if kind == "speed" else key.rsplit("_m", 1)[0]
+        unit = units.speed_unit if kind == "speed" else units.depth_unit
+        if unit in ("rad_s", "m"):
+            continue
+        value = getattr(evaluation, key)
+        if value is not None:
+            value = units.speed(value) if kind == "speed" else units.depth(value)
+        out.append((f"{stem}_{unit}", format_value(value)))
+    return out
+
+
+def display_keys(units) -> tuple[str, ...]:
+    """The keys :func:`display_values` adds for ``units``, in order."""
+    probe = Evaluation(verdict="stable", level=0, message="", spindle_speed_rad_s=None, depth_of_cut_m=None,
+                       limit_depth_m=None, depth_margin=None, instability_threshold_rad_s=None,
+                       threshold_margin=None, recommended_spindle_speed_rad_s=None)
+    return tuple(k for k, _ in display_values(probe, units))
+
+
 def diagnostic_array(evaluation: Evaluation, *, name: str = STATUS_NAME, hardware_id: str,
                      stamp_ns: int | None = None, frame_id: str = "",
-                     extra_values: list[tuple[str, str]] | None = None) -> dict:
+                     extra_values: list[tuple[str, str]] | None = None, units=None) -> dict:
     """The stability status of ``evaluation``, exactly as the node publishes it.
 
     ``stamp_ns`` is the header stamp (default: ``evaluation.stamp_ns``); the
@@ -168,6 +185,8 @@ def diagnostic_array(evaluation: Evaluation, *, name: str = STATUS_NAME, hardwar
     speed override).
     """
     values = [(key, format_value(getattr(evaluation, key))) for key in DIAGNOSTIC_KEYS]
+    if units is not None:           # the same numbers in the display units (issue 10)
+        values += display_values(evaluation, units)
     if extra_values:
         values += list(extra_values)
     return status_array(
@@ -198,8 +217,11 @@ class Outputs:
     """
 
     def __init__(self, hardware_id: str = "cutter_bar", names: dict[str, str] | None = None, *,
-                 stability_name: str = STATUS_NAME, recording_name: str = RECORDING_STATUS_NAME):
+                 stability_name: str = STATUS_NAME, recording_name: str = RECORDING_STATUS_NAME,
+                 units=None):
         self.hardware_id = hardware_id
+        #: display units (a DisplayUnits) of the extra unit-named diagnostic keys; None: SI only
+        self.units = units
         self.names = {t.role: (names or {}).get(t.role) or resolve(t.name) for t in TOPICS}
         self.stability_name = stability_name      # status names (the node: <fqn>: <task>)
         self.recording_name = recording_name
@@ -217,7 +239,7 @@ class Outputs:
                          extra_values: list[tuple[str, str]] | None = None) -> Output:
         return Output(self.names["diagnostics"], DIAGNOSTIC_ARRAY,
                       diagnostic_array(ev, name=self.stability_name, hardware_id=self.hardware_id,
-                                       stamp_ns=stamp_ns, extra_values=extra_values))
+                                       stamp_ns=stamp_ns, extra_values=extra_values, units=self.units))
 
     def evaluation(self, ev: Evaluation,
                    extra_values: list[tuple[str, str]] | None = None) -> Step:
@@ -245,6 +267,6 @@ class Outputs:
 
 
 __all__ = ["FLOAT64", "STRING", "DIAGNOSTIC_ARRAY", "STATUS_NAME", "RECORDING_STATUS_NAME",
-           "NODE_NAME", "DIAGNOSTIC_KEYS", "Qos", "Topic", "TOPICS", "BY_ROLE", "INPUT_QOS",
+           "NODE_NAME", "DIAGNOSTIC_KEYS", "display_values", "display_keys", "Qos", "Topic", "TOPICS", "BY_ROLE", "INPUT_QOS",
            "INPUT_ROLES", "OUTPUT_ROLES", "resolve", "Output", "Step", "Outputs", "format_value",
            "parse_value", "time_msg", "float64", "string", "status_array", "diagnostic_array"]

@@ -47,6 +47,8 @@ MAX_STRING = {"": 4096, "hardware_id": 256}
 SPEED_UNITS = {"rad_s": 1.0, "rpm": 2.0 * math.pi / 60.0}   # topic unit -> rad/s
 DEPTH_UNITS = {"m": 1.0, "mm": 1e-3}                          # topic unit -> m
 RERUN_MODES = ("off", "spawn", "connect", "save")
+DISPLAY_SPEED_UNITS = ("rpm", "rad_s")   # chatter_monitor.core.units.SPEED_UNITS
+DISPLAY_DEPTH_UNITS = ("mm", "m")
 RELIABILITIES = ("reliable", "best_effort")
 
 
@@ -142,6 +144,22 @@ SETTINGS: tuple[Setting, ...] = (
             "rerun+http://127.0.0.1:9876/proxy).", read_only=True),
     Setting("rerun_path", "", "string",
             "Output .rrd file for rerun_mode save.", read_only=True),
+    # ---- issue 10: what a person reads, and the machine's limits
+    Setting("display_speed_unit", "rpm", "string",
+            "Unit of the spindle speeds a person reads: warnings, /diagnostics messages and "
+            "the extra keys named with it (spindle_speed_rpm, ...), the Rerun view. Inputs, "
+            "~/recommended_spindle_speed and the SI keys stay as documented.",
+            choices=tuple(DISPLAY_SPEED_UNITS), read_only=True),
+    Setting("display_depth_unit", "mm", "string",
+            "Unit of the depths of cut a person reads (see display_speed_unit).",
+            choices=tuple(DISPLAY_DEPTH_UNITS), read_only=True),
+    Setting("spindle_min_rpm", -1.0, "double",
+            "Lowest spindle speed a recommendation may use, rpm; -1: the spindle range the "
+            "map records (spindle: {min_rpm, max_rpm} of its configuration), or none.",
+            lo=-1.0, hi=1e6, read_only=True),
+    Setting("spindle_max_rpm", -1.0, "double",
+            "Highest spindle speed a recommendation may use, rpm; -1: the map's (see "
+            "spindle_min_rpm).", lo=-1.0, hi=1e6, read_only=True),
     # ---- issue 9: the vibration input (chatter_monitor/ros/vibration.py)
     Setting("vibration_sample_rate_hz", 0.0, "double",
             "Sample rate of the vibration topic (accelerometer or microphone chunks, "
@@ -208,6 +226,20 @@ def validate_value(name: str, value: Any) -> Any:
     if len(value) > limit:
         raise ConfigError(f"{name}: longer than {limit} characters, got {short(value)}")
     return value
+
+
+def evaluator_options(settings: dict[str, Any]) -> dict[str, Any]:
+    """The keyword arguments of :class:`~chatter_monitor.monitor.evaluator.Evaluator` from
+    validated settings: the margins, the display units of its messages and the spindle
+    limits (rad/s; None where the setting is -1, so the map's recorded range applies)."""
+    from chatter_monitor.core.units import DisplayUnits, rpm_to_rad_s
+    out: dict[str, Any] = {name: settings.get(name, DEFAULTS[name]) for name in EVALUATOR_SETTINGS}
+    out["units"] = DisplayUnits(settings.get("display_speed_unit", DEFAULTS["display_speed_unit"]),
+                                settings.get("display_depth_unit", DEFAULTS["display_depth_unit"]))
+    for key, name in (("spindle_min_rad_s", "spindle_min_rpm"), ("spindle_max_rad_s", "spindle_max_rpm")):
+        value = settings.get(name, DEFAULTS[name])
+        out[key] = None if value < 0 else rpm_to_rad_s(value)
+    return out
 
 
 def check_evaluator(**values: Any) -> dict[str, float]:
@@ -290,4 +322,4 @@ def markdown_table() -> str:
 
 __all__ = ["Setting", "SETTINGS", "BY_NAME", "DEFAULTS", "EVALUATOR_SETTINGS", "SPEED_UNITS",
            "DEPTH_UNITS", "RERUN_MODES", "RELIABILITIES", "validate_value", "validate_all",
-           "check_evaluator", "params_yaml", "markdown_table"]
+           "check_evaluator", "evaluator_options", "params_yaml", "markdown_table"]

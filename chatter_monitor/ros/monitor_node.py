@@ -98,6 +98,7 @@ from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WAR
                                                 stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
+from chatter_monitor.monitor.settings import evaluator_options
 from chatter_monitor.monitor.mapset import MapSet, load as load_mapset
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
 from chatter_monitor.ros import input_types as IT
@@ -202,9 +203,7 @@ class MonitorCore:
 
     def _make_evaluator(self, stability_map) -> Evaluator:
         s = self.settings
-        return Evaluator(stability_map, warn_margin=s["warn_margin"],
-                         threshold_warn_fraction=s["threshold_warn_fraction"],
-                         hysteresis=s["hysteresis"])
+        return Evaluator(stability_map, **evaluator_options(s))   # margins, display units, spindle limits
 
     # ================================================================ maps
     def load_maps(self, progress=None, *, compute: bool = True) -> tuple[dict, Any]:
@@ -301,7 +300,8 @@ class MonitorCore:
             "", names={**self.output_publishers.names, SPEED: self._sub_speed.topic_name,
                        DEPTH: self._sub_depth.topic_name},
             stability_name=naming.status_name(self._fqn, naming.STABILITY_TASK),
-            recording_name=naming.status_name(self._fqn, naming.RECORDING_TASK))
+            recording_name=naming.status_name(self._fqn, naming.RECORDING_TASK),
+            units=evaluator_options(self.settings)["units"])   # unit-named keys: spindle_speed_rpm ...
         self._diag_topic = self.outputs.names["diagnostics"]
         self._status_topic = self.outputs.names["status"]
         self._apply_settings()

@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.monitor.evaluation import ERROR, OK, WARN
+from chatter_monitor.monitor.settings import evaluator_options
 
 Say = Callable[[str, str], None]        # (text, level 'info' | 'warning' | 'error')
 
@@ -97,7 +98,8 @@ class Recorders:
                 self.rerun = RerunRecorder(mode, url=settings["rerun_url"] or None,
                                            path=settings["rerun_path"] or None,
                                            stability_map=stability_map,
-                                           vibration=bool(settings.get("vibration_sample_rate_hz")))
+                                           vibration=bool(settings.get("vibration_sample_rate_hz")),
+                                           units=evaluator_options(settings)["units"])
             except ConfigError:      # e.g. a rerun_url that is not a Rerun URL: fatal at start-up
                 raise
             except Exception as exc:

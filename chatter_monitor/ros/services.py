@@ -49,6 +49,7 @@ from std_srvs.srv import Trigger
 
 from chatter_monitor.core.errors import ChatterMonitorError
 from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.monitor.settings import evaluator_options
 from chatter_monitor.ros.input_types import override_fraction
 
 QUERY_KEYS = ("verdict", "level", "message", "spindle_speed_rad_s", "depth_of_cut_m",
@@ -138,9 +139,7 @@ class MonitorServices:
         try:
             maps, library = node.load_maps(compute=False)   # everything validated first
             for m in maps.values():
-                Evaluator(m, warn_margin=node.settings["warn_margin"],
-                          threshold_warn_fraction=node.settings["threshold_warn_fraction"],
-                          hysteresis=node.settings["hysteresis"])
+                Evaluator(m, **evaluator_options(node.settings))
             if (library is None) != (node._library is None):
                 raise ChatterMonitorError("tools_file: switching between one map and a tool "
                                           "library needs a restart (the tool_number "
