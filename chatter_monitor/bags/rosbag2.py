@@ -30,106 +30,25 @@ from typing import Any, Iterable, Iterator
 
 from chatter_monitor.core import yamlio
 from chatter_monitor.core.errors import BagError
+from chatter_monitor.core.qos import Qos, parse_qos_list  # noqa: F401 (parse_qos_list re-exported)
 from chatter_monitor.recording.schemas import FAST_ENCODERS, FLOAT64, STRING
 
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9          # rosbag2 in ROS 2 Jazzy
-_INFINITE_SEC, _INFINITE_NSEC = 9223372036, 854775807   # RMW_DURATION_INFINITE as rosbag2 writes it
 
 
 # --------------------------------------------------------------------------- QoS
-@dataclass(frozen=True)
-class QosProfile:
-    """One offered QoS profile as rosbag2 stores it (policy names lower-case).
-
-    Durations are (sec, nsec); (0, 0) means the RMW default and
-    (9223372036, 854775807) infinite, as in rosbag2's own files.
-    """
-
-    history: str = "keep_last"
-    depth: int = 10
-    reliability: str = "reliable"
-    durability: str = "volatile"
-    deadline: tuple[int, int] = (_INFINITE_SEC, _INFINITE_NSEC)
-    lifespan: tuple[int, int] = (_INFINITE_SEC, _INFINITE_NSEC)
-    liveliness: str = "automatic"
-    liveliness_lease_duration: tuple[int, int] = (_INFINITE_SEC, _INFINITE_NSEC)
-    avoid_ros_namespace_conventions: bool = False
-
-    def to_dict(self) -> dict[str, Any]:
-        def dur(d):
-            return {"sec": int(d[0]), "nsec": int(d[1])}
-        return {"history": self.history, "depth": int(self.depth),
-                "reliability": self.reliability, "durability": self.durability,
-                "deadline": dur(self.deadline), "lifespan": dur(self.lifespan),
-                "liveliness": self.liveliness,
-                "liveliness_lease_duration": dur(self.liveliness_lease_duration),
-                "avoid_ros_namespace_conventions": bool(self.avoid_ros_namespace_conventions)}
-
-    def to_rosbags(self):
-        """The same profile as a :class:`rosbags.interfaces.Qos` (for the writer)."""
-        from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
-                                        QosReliability, QosTime)
-        return Qos(QosHistory[self.history.upper()], self.depth,
-                   QosReliability[self.reliability.upper()], QosDurability[self.durability.upper()],
-                   QosTime(*self.deadline), QosTime(*self.lifespan),
-                   QosLiveliness[self.liveliness.upper()],
-                   QosTime(*self.liveliness_lease_duration), self.avoid_ros_namespace_conventions)
-
-    @classmethod
-    def from_dict(cls, d: Any, source: str) -> "QosProfile":
-        if not isinstance(d, dict):
-            raise BagError(f"{source}: offered_qos_profiles entry is not a mapping")
-
-        def name(key, names):
-            v = d.get(key, getattr(cls, key))
-            if isinstance(v, int) and not isinstance(v, bool):  # metadata version <= 8 used enum values
-                return names.get(v, "unknown")
-            return str(v).lower()
-
-        def dur(key):
-            v = d.get(key)
-            if v is None:
-                return getattr(cls, key)
-            try:
-                return int(v["sec"]), int(v["nsec"])
-            except (KeyError, TypeError, ValueError):
-                raise BagError(f"{source}: offered_qos_profiles {key} must have sec and nsec") from None
-
-        try:
-            depth = int(d.get("depth", 0))
-        except (TypeError, ValueError):
-            raise BagError(f"{source}: offered_qos_profiles depth {d.get('depth')!r} "
-                           f"is not an integer") from None
-        return cls(
-            history=name("history", {0: "system_default", 1: "keep_last", 2: "keep_all", 3: "unknown"}),
-            depth=depth,
-            reliability=name("reliability", {0: "system_default", 1: "reliable", 2: "best_effort",
-                                             3: "unknown", 4: "best_available"}),
-            durability=name("durability", {0: "system_default", 1: "transient_local", 2: "volatile",
-                                           3: "unknown", 4: "best_available"}),
-            deadline=dur("deadline"), lifespan=dur("lifespan"),
-            liveliness=name("liveliness", {0: "system_default", 1: "automatic", 3: "manual_by_topic",
-                                           4: "unknown", 5: "best_available"}),
-            liveliness_lease_duration=dur("liveliness_lease_duration"),
-            avoid_ros_namespace_conventions=bool(d.get("avoid_ros_namespace_conventions", False)),
-        )
+QosProfile = Qos            # (the one QoS model, core/qos.py; the old name kept)
 
 
-def parse_qos_list(value: Any, source: str) -> list[QosProfile]:
-    """offered_qos_profiles as a YAML list (version 9) or a YAML string (versions 4-8)."""
-    if value in (None, "", []):
-        return []
-    if isinstance(value, str):
-        try:       # bounded: aliases, depth and size are limited (core/yamlio)
-            value = yamlio.loads(value, source=source, error=BagError)
-        except BagError:
-            raise BagError(f"{source}: offered_qos_profiles is not valid YAML") from None
-        if value is None:
-            return []
-    if not isinstance(value, list):
-        raise BagError(f"{source}: offered_qos_profiles must be a list")
-    return [QosProfile.from_dict(d, source) for d in value]
+def _rosbags_qos(q: Qos):
+    """``q`` as a :class:`rosbags.interfaces.Qos` (for the writer)."""
+    from rosbags.interfaces import (Qos as RQos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    return RQos(QosHistory[q.history.upper()], q.depth, QosReliability[q.reliability.upper()],
+                QosDurability[q.durability.upper()], QosTime(*q.deadline), QosTime(*q.lifespan),
+                QosLiveliness[q.liveliness.upper()], QosTime(*q.liveliness_lease_duration),
+                q.avoid_ros_namespace_conventions)
 
 
 # --------------------------------------------------------------------------- bag model
@@ -414,7 +333,7 @@ class BagWriter:
             raise BagError(f"{type_name}: unknown message type, give its msgdef")
         self._connections[name] = self._writer.add_connection(
             name, type_name, typestore=typestore,
-            offered_qos_profiles=[q.to_rosbags() for q in qos])
+            offered_qos_profiles=[_rosbags_qos(q) for q in qos])
 
     def write(self, topic: str, data: bytes, log_time_ns: int) -> None:
         conn = self._connections.get(topic)

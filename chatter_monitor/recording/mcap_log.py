@@ -40,6 +40,7 @@ from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.qos import Qos
 from chatter_monitor.recording.mcap_read import os_error_reason as _reason
 from chatter_monitor.recording.schemas import FAST_ENCODERS, SCHEMAS, TYPE_HASHES, generic_encoder
 
@@ -48,7 +49,6 @@ MAP_ATTACHMENT = "stability_map.json"
 CONFIG_ATTACHMENT = "config.yaml"
 METADATA_NAME = "chatter_monitor"
 
-_INFINITE = {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE as rosbag2 writes it
 #: rosbag2's MCAP storage plugin writes a metadata record "rosbag2" holding ROS_DISTRO
 ROSBAG2_METADATA_NAME = "rosbag2"
 
@@ -58,22 +58,10 @@ def ros_distro() -> str:
     return os.environ.get("ROS_DISTRO", "").strip() or "jazzy"
 
 
-def qos_profile_yaml(*, reliability: str = "reliable", durability: str = "volatile",
-                     history: str = "keep_last", depth: int = 10) -> str:
-    """``offered_qos_profiles`` for one publisher, as rosbag2 Jazzy (metadata v9) writes it.
-
-    Defaults are rclpy's default publisher QoS (reliable, volatile, keep_last 10).
-    """
-    for key, value, allowed in (("reliability", reliability, ("reliable", "best_effort")),
-                                ("durability", durability, ("volatile", "transient_local")),
-                                ("history", history, ("keep_last", "keep_all"))):
-        if value not in allowed:
-            raise ConfigError(f"qos {key}: {value!r} is not one of {', '.join(allowed)}")
-    inf = f"\n    sec: {_INFINITE['sec']}\n    nsec: {_INFINITE['nsec']}"
-    return (f"- history: {history}\n  depth: {int(depth)}\n  reliability: {reliability}\n"
-            f"  durability: {durability}\n  deadline:{inf}\n  lifespan:{inf}\n"
-            f"  liveliness: automatic\n  liveliness_lease_duration:{inf}\n"
-            f"  avoid_ros_namespace_conventions: false")
+def qos_profile_yaml(**policies) -> str:
+    """``offered_qos_profiles`` for one publisher, as rosbag2 Jazzy (metadata v9) writes it
+    (:meth:`chatter_monitor.core.qos.Qos.yaml`; defaults: rclpy's default publisher QoS)."""
+    return Qos(**policies).yaml()
 
 
 DEFAULT_QOS = qos_profile_yaml()
