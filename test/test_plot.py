@@ -201,3 +201,14 @@ def test_cli_writes_png_svg_html_and_reports_bad_input(tmp_path, capsys):
     assert err.count("\n") == 1 and "unknown picture type '.jpg'" in err
     assert main(["plot", str(BUNDLED_MAP), "-o", str(png), "--depth-max", "-1"]) == 2
     assert "--depth-max: must be a positive depth in mm, got -1" in capsys.readouterr().err
+
+
+def test_demo_pictures_one_per_bag_with_its_points(bundled, tmp_path):
+    from PIL import Image
+    from chatter_monitor.cli.plot import bag_pictures
+    (path,) = bag_pictures(bundled, [ROOT / "bags" / "depth_step"], tmp_path)
+    assert path.name == "lobes_depth_step.png"
+    img = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    for verdict in (STABLE, CHATTER):     # the bag steps from stable into chatter
+        color = np.asarray(palette.VERDICT_COLORS[verdict][:3])
+        assert np.count_nonzero(np.all(np.abs(img - color) <= 3, axis=2)) > 20, verdict

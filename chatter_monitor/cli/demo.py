@@ -377,9 +377,15 @@ def run(args: argparse.Namespace) -> int:
             write_rosbag2_metadata(out, mcaps[-1:])
         except Exception as exc:   # a bag index is a convenience, not the result
             _say(f"[demo] note: no metadata.yaml for {mcaps[-1]}: {exc}")
+    pictures = []
+    if not interrupted:
+        from chatter_monitor.cli.plot import bag_pictures
+        _say("[demo] drawing the lobe diagram with each bag's operating points")
+        pictures = bag_pictures(stability_map, bags, out, say=_say)
     summary = _summary(config_path, map_path, stability_map, domain, results,
                        listener.warnings if listener else [], mcaps, mcap_info, rrd, node_log,
-                       node_status, interrupted, t_map, time.monotonic() - t_start, args.rate)
+                       node_status, interrupted, t_map, time.monotonic() - t_start, args.rate,
+                       pictures=pictures)
     (out / "summary.txt").write_text(summary, encoding="utf-8")
     _say(f"[demo] wrote {out / 'summary.txt'}")
     _say("")
@@ -407,7 +413,7 @@ def _describe_mcap(path: Path) -> str:
 
 
 def _summary(config_path, map_path, m, domain, results, warnings, mcaps, mcap_info, rrd,
-             node_log, node_status, interrupted, t_map, t_total, rate) -> str:
+             node_log, node_status, interrupted, t_map, t_total, rate, pictures=()) -> str:
     thr = m.system_threshold
     lines = [
         f"chatter_monitor demo, {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M:%S UTC')}",
@@ -438,6 +444,8 @@ def _summary(config_path, map_path, m, domain, results, warnings, mcaps, mcap_in
         f"  MCAP    {mcaps[-1] if mcaps else 'none'}: {mcap_info}",
         f"  Rerun   {rrd}" + ("" if rrd.exists() else " (not written)"),
         f"  log     {node_log}",
+        *[f"  picture {path}  (lobe diagram, rpm and mm, with the bag's operating points)"
+          for path in pictures],
         "",
         "open them",
         f"  rerun {rrd}",

@@ -58,6 +58,26 @@ def bag_points(bag, smap, *, speed_unit: str = "rad_s", depth_unit: str = "m"):
                            label=f"{getattr(bag, 'name', None) or bag}")
 
 
+def bag_pictures(smap, bags, out_dir, *, say=print) -> list:
+    """``lobes_<bag>.png`` in ``out_dir`` for each bag (rpm, mm): the demo's pictures.
+    A picture that cannot be drawn is reported through ``say`` and skipped."""
+    from pathlib import Path
+
+    from chatter_monitor.core.errors import ChatterMonitorError
+    from chatter_monitor.core.units import SHOP
+    written = []
+    for bag in bags:
+        path = Path(out_dir) / f"lobes_{Path(bag).name}.png"
+        try:
+            make_picture(smap, path, units=SHOP, points=bag_points(bag, smap),
+                         title=f"{Path(bag).name} on the stability lobe diagram")
+        except (ChatterMonitorError, OSError, ValueError) as exc:
+            say(f"[demo] note: no picture for {bag}: {exc}")
+            continue
+        written.append(path)
+    return written
+
+
 def make_picture(smap, output, *, units, points=None, campbell_config=None, depth_max_m=None,
                  full_depth=False, log_depth=False, speed_range_rad_s=None, pockets=3, title=None):
     """Draw and write the picture; returns (path, view)."""
