@@ -120,6 +120,10 @@ class Listener:
         for topic in topics:
             self.node.create_subscription(Float64, topic, self._callback(topic),
                                           QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000))
+        self.inputs_received = None       # the node's own count, from its recording status
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics,
+                                      QoSProfile(depth=100))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.running = True
@@ -131,6 +135,13 @@ class Listener:
             with self.lock:
                 self.received[topic].append((time.monotonic(), msg.data))
         return cb
+
+    def _on_diagnostics(self, msg):
+        for status in msg.status:
+            if status.name.endswith(": recording"):
+                values = {kv.key: kv.value for kv in status.values}
+                if "inputs_received" in values:
+                    self.inputs_received = int(values["inputs_received"])
 
     def _spin(self):
         while self.running:
@@ -287,6 +298,7 @@ def _node_verdicts(mcap_dir: Path):
 def test_live_node_fed_by_replay_matches_evaluate_bag(ros_env, tmp_path, name):
     info = rosbag2.open_bag(BAGS / name)
     mcap_dir = tmp_path / "mcap"
+    watcher = Listener([])
     node = subprocess.Popen([*CLI, "node", "--ros-args", "-p", f"stability_map:={MAP}",
                              "-p", f"mcap_dir:={mcap_dir}"], env=ros_env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -296,8 +308,12 @@ def test_live_node_fed_by_replay_matches_evaluate_bag(ros_env, tmp_path, name):
                                 capture_output=True, text=True, timeout=90)
         assert replay.returncode == 0, replay.stderr
         assert "no subscriber" not in replay.stderr
-        time.sleep(0.5)
+        # wait until the node says it has taken every input (its recording status), not a sleep
+        deadline = time.monotonic() + 20
+        while watcher.inputs_received != info.message_count and time.monotonic() < deadline:
+            time.sleep(0.05)
     finally:
+        watcher.close()
         log, _ = stop_and_collect(node, timeout=20)
     assert node.returncode == 0, log
     live, inputs = _node_verdicts(mcap_dir)
