@@ -136,5 +136,5 @@
     vibration_mismatch_time_s: 2.0
     # CSV file the measured chatter onsets (speed, depth, frequency) are
     # appended to; empty: <map name>.observed.csv next to the stability map;
-    # '-': none. Default: "". Start-up only.
+    # none: no file. Default: "". Start-up only.
     observed_points_file: ""

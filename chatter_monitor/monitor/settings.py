@@ -187,7 +187,7 @@ SETTINGS: tuple[Setting, ...] = (
             "chatter with the depth 10 % past the limit.", lo=0.0, hi=3600.0, read_only=True),
     Setting("observed_points_file", "", "string",
             "CSV file the measured chatter onsets (speed, depth, frequency) are appended to; "
-            "empty: <map name>.observed.csv next to the stability map; '-': none.",
+            "empty: <map name>.observed.csv next to the stability map; none: no file.",
             read_only=True),
 )
 

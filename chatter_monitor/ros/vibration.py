@@ -162,7 +162,7 @@ class VibrationInput:
     # ------------------------------------------------------------------ helpers
     def _observed_path(self, s) -> Path | None:
         name = s.get("observed_points_file", "")
-        if name == "-":
+        if name == "none":
             return None
         if name:
             return Path(name)
