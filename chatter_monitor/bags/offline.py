@@ -242,13 +242,12 @@ class Recorders:
         self._roles = {speed_topic: SPEED, depth_topic: DEPTH}
         self.mcap_path = Path(mcap_path) if mcap_path else None
         if self.mcap_path is not None:
-            from chatter_monitor.recording.mcap_log import McapRecorder, qos_profile_yaml
+            from chatter_monitor.recording.mcap_log import McapRecorder
             if self.mcap_path.suffix != ".mcap":
                 raise ChatterMonitorError(f"--mcap {self.mcap_path}: the file name must end in .mcap")
             if self.mcap_path.is_dir():
                 raise ChatterMonitorError(f"--mcap {self.mcap_path}: is a directory")
-            qos = {topic: qos_profile_yaml(**q.as_dict())
-                   for topic, q in self.outputs.qos_profiles().items()}
+            qos = {topic: q.yaml() for topic, q in self.outputs.qos_profiles().items()}
             self._tmpdir = self.mcap_path.parent / f".{self.mcap_path.name}.parts"
             self.mcap = McapRecorder(self._tmpdir, prefix="evaluate_bag",
                                      stability_map=stability_map, qos_profiles=qos,

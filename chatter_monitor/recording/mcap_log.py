@@ -16,11 +16,12 @@ Failure handling: an OSError (unwritable directory, ENOSPC, I/O error) turns
 recording off (``healthy`` False, ``error`` the reason) and is never raised
 from :meth:`McapRecorder.write`; the caller reports it on ``/diagnostics``.
 
-Encoding: ``mcap.writer.Writer`` with ``profile="ros2"`` and the CDR encoder
-behind ``mcap_ros2.writer.Writer`` (that class cannot set channel metadata,
-which rosbag2 needs for QoS).  Dict messages of the three known types take
-hand-written encoders (:data:`.schemas.FAST_ENCODERS`, byte-identical, ~4x
-faster); message objects (e.g. rclpy messages) take mcap_ros2's.
+Encoding: ``mcap.writer.Writer`` with ``profile="ros2"`` and
+:func:`.schemas.generic_encoder` (mcap_ros2's, whose own Writer cannot set the
+channel metadata rosbag2 needs for QoS).  Dict messages of the known types take
+the hand-written encoders (:data:`.schemas.FAST_ENCODERS`, byte-identical,
+1.6x per input update: test/benchmarks/bench_cdr.py); message objects (e.g.
+rclpy messages) take the generic one.
 
 Pure Python: no rclpy.
 """

@@ -67,9 +67,11 @@ TYPE_HASHES: dict[str, str] = _FromTypestore(lambda t: typestore().hash_rihs01(t
 
 # ------------------------------------------------------------------ fast CDR
 # Hand-written little-endian XCDR1 encoders for the three types, for dict
-# messages as built above (what the recorders write at up to 1 kHz).  They are
-# byte-identical to mcap_ros2's generic encoder (checked in the tests) and
-# about 5-10x faster; anything else goes through mcap_ros2.
+# messages as built by monitor/outputs (what the recorders write at up to 1 kHz).
+# Byte-identical to mcap_ros2's generic encoder (test_mcap_log); measured by
+# test/benchmarks/bench_cdr.py: 3x (DiagnosticArray) to 12x (Float64) faster per
+# message than mcap_ros2, 1.6x per input update, 8 % of evaluate-bag's CPU.
+# Anything else goes through generic_encoder.
 _CDR_HEADER = b"\x00\x01\x00\x00"
 _pack_d = struct.Struct("<d").pack
 _pack_I = struct.Struct("<I").pack
