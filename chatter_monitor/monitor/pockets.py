@@ -72,37 +72,47 @@ class PocketFinder:
         self.safe_fraction = float(safe_fraction)
         self._safe = np.where(self.allowed, self.safe_fraction * self.capped, -1.0)
 
-    def pockets(self, depth_m: float) -> list[Pocket]:
-        """Every pocket at ``depth_m`` in speed order (empty if none)."""
+    def _runs(self, depth_m: float):
+        """(starts, ends) of the runs of grid speeds taking ``depth_m`` (inclusive ends)."""
         mask = self._safe >= depth_m
         if not mask.any():
-            return []
+            return None
         edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.view(np.int8), [0]])))
-        starts, ends = edges[0::2], edges[1::2] - 1          # inclusive runs
-        out = []
-        for a, b in zip(starts.tolist(), ends.tolist()):
-            run = self.capped[a:b + 1]
-            sp = self.speeds[a:b + 1]
-            half = 0.5 * (sp[-1] - sp[0])
-            room = np.minimum(sp - sp[0], sp[-1] - sp) / half if half > 0 else np.ones(sp.size)
-            depth_room = 1.0 - depth_m / run if depth_m > 0 else run / run.max()
-            score = np.minimum(room, depth_room)
-            # a pocket of one or two grid speeds has no inside: its largest depth margin
-            k = int(np.argmax(score)) if score.max() > 0 else int(np.argmax(depth_room))
-            peak = int(np.argmax(run))
-            out.append(Pocket(speed_low_rad_s=float(sp[0]), speed_high_rad_s=float(sp[-1]),
-                              centre_speed_rad_s=float(sp[k]), max_stable_depth_m=float(run[k]),
-                              safe_depth_m=self.safe_fraction * float(run[k]),
-                              peak_speed_rad_s=float(sp[peak]), peak_stable_depth_m=float(run[peak])))
-        return out
+        return edges[0::2], edges[1::2] - 1
+
+    def _pocket(self, a: int, b: int, depth_m: float) -> Pocket:
+        run = self.capped[a:b + 1]
+        sp = self.speeds[a:b + 1]
+        half = 0.5 * (sp[-1] - sp[0])
+        room = np.minimum(sp - sp[0], sp[-1] - sp) / half if half > 0 else np.ones(sp.size)
+        depth_room = 1.0 - depth_m / run if depth_m > 0 else run / run.max()
+        score = np.minimum(room, depth_room)
+        # a pocket of one or two grid speeds has no inside: its largest depth margin
+        k = int(np.argmax(score)) if score.max() > 0 else int(np.argmax(depth_room))
+        peak = int(np.argmax(run))
+        return Pocket(speed_low_rad_s=float(sp[0]), speed_high_rad_s=float(sp[-1]),
+                      centre_speed_rad_s=float(sp[k]), max_stable_depth_m=float(run[k]),
+                      safe_depth_m=self.safe_fraction * float(run[k]),
+                      peak_speed_rad_s=float(sp[peak]), peak_stable_depth_m=float(run[peak]))
+
+    def pockets(self, depth_m: float) -> list[Pocket]:
+        """Every pocket at ``depth_m`` in speed order (empty if none)."""
+        runs = self._runs(depth_m)
+        if runs is None:
+            return []
+        return [self._pocket(a, b, depth_m) for a, b in zip(runs[0].tolist(), runs[1].tolist())]
 
     def nearest(self, speed_rad_s: float, depth_m: float) -> Pocket | None:
-        """The pocket at ``depth_m`` nearest to ``speed_rad_s`` (the one it is in, if any)."""
-        found = self.pockets(depth_m)
-        if not found:
+        """The pocket at ``depth_m`` nearest to ``speed_rad_s`` (the one it is in, if any;
+        the lower one of two equally near).  Scores only that pocket: a few microseconds
+        on a 2000-speed map, for the evaluator's every update."""
+        runs = self._runs(depth_m)
+        if runs is None:
             return None
-        return min(found, key=lambda p: (p.distance_rad_s(speed_rad_s),
-                                         abs(p.centre_speed_rad_s - speed_rad_s)))
+        starts, ends = runs
+        dist = np.maximum(0.0, np.maximum(self.speeds[starts] - speed_rad_s, speed_rad_s - self.speeds[ends]))
+        j = int(np.argmin(dist))
+        return self._pocket(int(starts[j]), int(ends[j]), depth_m)
 
     def best(self, depth_m: float, count: int = 3) -> list[Pocket]:
         """The ``count`` pockets at ``depth_m`` with the deepest stable cut at their centre,
