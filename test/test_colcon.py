@@ -153,6 +153,7 @@ ROSDEP_KEYS = {
     "rcl_interfaces": "rcl_interfaces", "builtin_interfaces": "builtin_interfaces",
     "ament_index_python": "ament_index_python",
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
     "mcap": None, "mcap_ros2": None, "rerun": None, "zstandard": None, "lz4": None,
 }
 #: the PyPI distribution of every PyPI-only import (must be pinned in requirements.txt)
@@ -161,7 +162,8 @@ PYPI_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rerun": "rerun-s
 #: rosdep keys looked up in ros/rosdistro rosdep/python.yaml (system Python packages); the
 #: ROS package keys are package names of the Jazzy distribution.  Anything else in
 #: package.xml would make `rosdep install` fail.
-ROSDISTRO_PYTHON_KEYS = {"python3-numpy", "python3-scipy", "python3-yaml", "python3-pytest"}
+ROSDISTRO_PYTHON_KEYS = {"python3-numpy", "python3-scipy", "python3-yaml", "python3-pytest",
+                         "python3-matplotlib"}
 ROS_PACKAGE_KEYS = {"rclpy", "std_msgs", "std_srvs", "sensor_msgs", "geometry_msgs",
                     "diagnostic_msgs", "lifecycle_msgs", "rosgraph_msgs", "rcl_interfaces",
                     "builtin_interfaces", "ament_index_python", "launch", "launch_ros"}
