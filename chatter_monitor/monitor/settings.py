@@ -230,8 +230,9 @@ def validate_value(name: str, value: Any) -> Any:
 
 def evaluator_options(settings: dict[str, Any]) -> dict[str, Any]:
     """The keyword arguments of :class:`~chatter_monitor.monitor.evaluator.Evaluator` from
-    validated settings: the margins, the display units of its messages and the spindle
-    limits (rad/s; None where the setting is -1, so the map's recorded range applies)."""
+    validated settings: the margins, the display units of its messages, the spindle
+    limits (rad/s; None where the setting is -1, so the map's recorded range applies) and
+    the input units (for the messages of the unit plausibility check)."""
     from chatter_monitor.core.units import DisplayUnits, rpm_to_rad_s
     out: dict[str, Any] = {name: settings.get(name, DEFAULTS[name]) for name in EVALUATOR_SETTINGS}
     out["units"] = DisplayUnits(settings.get("display_speed_unit", DEFAULTS["display_speed_unit"]),
@@ -239,6 +240,11 @@ def evaluator_options(settings: dict[str, Any]) -> dict[str, Any]:
     for key, name in (("spindle_min_rad_s", "spindle_min_rpm"), ("spindle_max_rad_s", "spindle_max_rpm")):
         value = settings.get(name, DEFAULTS[name])
         out[key] = None if value < 0 else rpm_to_rad_s(value)
+    # the units the inputs were converted from, named by the plausibility check's messages
+    # (a JointState velocity is rad/s whatever speed_unit says)
+    speed_unit = ("rad_s" if settings.get("speed_message_type") == "joint_state"
+                  else settings.get("speed_unit", DEFAULTS["speed_unit"]))
+    out["input_units"] = (speed_unit, settings.get("depth_unit", DEFAULTS["depth_unit"]))
     return out
 
 
