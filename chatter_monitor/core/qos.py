@@ -65,13 +65,8 @@ class Qos:
             if getattr(self, key) not in _NAMES[key].values():
                 raise ConfigError(f"qos {key}: {getattr(self, key)!r} is not one of "
                                   f"{', '.join(_NAMES[key].values())}")
-        lines = []
-        for key, value in self.to_dict().items():
-            if isinstance(value, dict):
-                lines.append(f"  {key}:\n    sec: {value['sec']}\n    nsec: {value['nsec']}")
-            else:
-                lines.append(f"  {key}: {str(value).lower() if isinstance(value, bool) else value}")
-        return "- " + "\n".join(lines)[2:]
+        import yaml
+        return yaml.safe_dump([self.to_dict()], sort_keys=False, default_flow_style=False).rstrip()
 
     @classmethod
     def from_dict(cls, d: Any, source: str) -> "Qos":
