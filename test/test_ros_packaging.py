@@ -28,8 +28,10 @@ def _tiny_config(path: Path, y_hz: float) -> Path:
 def test_bundled_tool_library_is_valid():
     lib = T.load_library(ROOT / "config" / "tools.yaml")
     assert lib.default_tool == 1 and set(lib.tools) == {1, 2}
-    assert lib.tools[1].stability_map == str((ROOT / "bags" / "stability_map.json.gz").resolve())
-    assert Path(lib.tools[1].cutter_config).is_file() and Path(lib.tools[1].stability_map).is_file()
+    for tool in lib.tools.values():
+        assert Path(tool.cutter_config).is_file()
+        # caches outside the package: computing a map never rewrites the bundled one
+        assert tool.stability_map.startswith(str(Path.home() / ".cache" / "chatter_monitor"))
 
 
 @pytest.mark.parametrize("text, fragment", [
