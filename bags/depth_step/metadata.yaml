@@ -5,10 +5,10 @@ rosbag2_bagfile_information:
     chatter_monitor.description: depth step into chatter at fixed speed
     chatter_monitor.expected_verdicts: stable near_limit chatter stable
     chatter_monitor.map_config_hash: 
-      687f7282c5bd723da6e03d7d4993b2a24d2542778e8a40af9387008a0b3fd054
+      dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
     chatter_monitor.map_name: example2-solid-sigma0.5
-    chatter_monitor.plan: speed 1393 rad/s (chatter limit 0.0475 mm); depth 
-      0.0238 -> 0.0428 -> 0.0618 -> 0.0238 mm
+    chatter_monitor.plan: speed 1423 rad/s (chatter limit 0.0564 mm); depth 
+      0.0282 -> 0.0508 -> 0.0734 -> 0.0282 mm
     chatter_monitor.scenario: depth_step
     chatter_monitor.seed: '20240607'
   duration:

@@ -7,9 +7,9 @@ rosbag2_bagfile_information:
     chatter_monitor.expected_verdicts: stable near_threshold above_threshold 
       near_threshold stable
     chatter_monitor.map_config_hash: 
-      687f7282c5bd723da6e03d7d4993b2a24d2542778e8a40af9387008a0b3fd054
+      dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
     chatter_monitor.map_name: example2-solid-sigma0.5
-    chatter_monitor.plan: depth 0.3594 mm; speed 16509 -> 20911 -> 23113 -> 
+    chatter_monitor.plan: depth 0.2285 mm; speed 16509 -> 20911 -> 23113 -> 
       16509 rad/s (threshold 22012 rad/s)
     chatter_monitor.scenario: high_speed
     chatter_monitor.seed: '20240607'

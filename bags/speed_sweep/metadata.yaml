@@ -7,22 +7,22 @@ rosbag2_bagfile_information:
     chatter_monitor.expected_verdicts: stable near_limit chatter near_limit 
       stable near_limit chatter near_limit stable
     chatter_monitor.map_config_hash: 
-      687f7282c5bd723da6e03d7d4993b2a24d2542778e8a40af9387008a0b3fd054
+      dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
     chatter_monitor.map_name: example2-solid-sigma0.5
-    chatter_monitor.plan: depth 0.0279 mm; speeds visited 1393 -> 2018 -> 3417 
-      -> 2018 -> 1393 rad/s
+    chatter_monitor.plan: depth 0.0356 mm; speeds visited 1423 -> 2018 -> 3566 
+      -> 2018 -> 1423 rad/s
     chatter_monitor.scenario: speed_sweep
     chatter_monitor.seed: '20240607'
   duration:
-    nanoseconds: 18504878217
+    nanoseconds: 18600305920
   files:
   - duration:
-      nanoseconds: 18504878217
-    message_count: 2037
+      nanoseconds: 18600305920
+    message_count: 2047
     path: speed_sweep.mcap
     starting_time:
       nanoseconds_since_epoch: 1736150400000000000
-  message_count: 2037
+  message_count: 2047
   relative_file_paths:
   - speed_sweep.mcap
   ros_distro: rosbags
@@ -30,7 +30,7 @@ rosbag2_bagfile_information:
     nanoseconds_since_epoch: 1736150400000000000
   storage_identifier: mcap
   topics_with_message_count:
-  - message_count: 1851
+  - message_count: 1861
     topic_metadata:
       name: /spindle_speed
       offered_qos_profiles:

@@ -4,14 +4,14 @@ rosbag2_bagfile_information:
   custom_data:
     chatter_monitor.description: 'depth ramped into a lobe at fixed speed: chatter
       starts'
-    chatter_monitor.expected_chatter_frequency_hz: '1413.3669223444233'
-    chatter_monitor.expected_detection_onset_s: '3.62332713'
+    chatter_monitor.expected_chatter_frequency_hz: '1412.4573432258228'
+    chatter_monitor.expected_detection_onset_s: '3.499026083'
     chatter_monitor.expected_verdicts: stable chatter chatter_detected stable
-    chatter_monitor.ground_truth_onset_s: '3.368432436746777'
+    chatter_monitor.ground_truth_onset_s: '3.251089898345267'
     chatter_monitor.map_config_hash: 
-      687f7282c5bd723da6e03d7d4993b2a24d2542778e8a40af9387008a0b3fd054
-    chatter_monitor.plan: speed 2427 rad/s, tooth passing 3090 Hz; depth 0.0148 
-      mm -> 0.0887 mm (3.0-4.0 s) -> 0.0148 mm at 6.6 s; map limit 0.0296 mm; 
+      dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
+    chatter_monitor.plan: speed 2427 rad/s, tooth passing 3090 Hz; depth 0.0188 
+      mm -> 0.1128 mm (3.0-4.0 s) -> 0.0188 mm at 6.6 s; map limit 0.0376 mm; 
       SNR 20 dB
     chatter_monitor.scenario: vibration_chatter
     chatter_monitor.seed: '20240609'

@@ -9,9 +9,9 @@ rosbag2_bagfile_information:
     chatter_monitor.expected_verdicts: stable
     chatter_monitor.ground_truth_onset_s: none
     chatter_monitor.map_config_hash: 
-      687f7282c5bd723da6e03d7d4993b2a24d2542778e8a40af9387008a0b3fd054
+      dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
     chatter_monitor.plan: speed 1116 rad/s (a tooth-passing harmonic on a mode) 
-      -> 2751 rad/s (3.0-4.5 s) -> back at 6.0-7.0 s; depth 0.0109 mm (40 % of 
+      -> 2751 rad/s (3.0-4.5 s) -> back at 6.0-7.0 s; depth 0.0118 mm (40 % of 
       the lowest map limit on the way); runout 10 %, SNR 40 dB
     chatter_monitor.scenario: vibration_forced
     chatter_monitor.seed: '20240609'

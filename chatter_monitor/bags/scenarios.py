@@ -459,6 +459,7 @@ def write_readme(out: Path, results: list[dict], stability_map: StabilityMap, ma
         + (f" (`{map_label}`)" if map_label and name else "")
         + f", config hash `{stability_map.config_hash[:12]}`, seed {seed}"
         + (f", system instability threshold {thr:.0f} rad/s" if thr else "") + ".",
+        _map_method_line(stability_map),
         "The speeds and depths are picked from the map (its pockets, lobes and threshold), so",
         "after a change of the solver or the preset regenerate map and bags:",
         "",
@@ -511,3 +512,15 @@ def run(args: argparse.Namespace) -> int:
         for r in results:
             print(f"{r['name']}: {r['expected']}")
     return 0
+
+
+def _map_method_line(stability_map) -> str:
+    """One README line: how the map's intervals were computed (issue 8)."""
+    cfg = stability_map.config if isinstance(stability_map.config, dict) else {}
+    sense = (cfg.get("cutting") or {}).get("spin_sense", "with_teeth")
+    method = stability_map.method or "zoa"
+    name = {"zoa": "zero-order (averaged A(t))",
+            "sd": "semi-discretisation (Floquet multipliers)"}.get(method, method)
+    return (f"Map method: {name}, chosen by `map.method: {(cfg.get('map') or {}).get('method', 'auto')}`; "
+            f"bar spin sense `{sense}` (the bar spins with its teeth since issue 8: limit depths near "
+            f"the critical speed and the threshold differ from maps made before).")
