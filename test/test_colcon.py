@@ -154,10 +154,12 @@ ROSDEP_KEYS = {
     "ament_index_python": "ament_index_python",
     "numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
-    "mcap": None, "mcap_ros2": None, "rerun": None, "zstandard": None, "lz4": None,
+    "mcap": None, "mcap_ros2": None, "rosbags": None, "rerun": None, "zstandard": None,
+    "lz4": None,
 }
 #: the PyPI distribution of every PyPI-only import (must be pinned in requirements.txt)
-PYPI_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rerun": "rerun-sdk",
+PYPI_ONLY = {"mcap": "mcap", "mcap_ros2": "mcap-ros2-support", "rosbags": "rosbags",
+             "rerun": "rerun-sdk",
              "zstandard": "zstandard", "lz4": "lz4"}
 #: rosdep keys looked up in ros/rosdistro rosdep/python.yaml (system Python packages); the
 #: ROS package keys are package names of the Jazzy distribution.  Anything else in
