@@ -9,37 +9,45 @@ from chatter_monitor.monitor.settings import DEFAULTS
 MS = 1_000_000
 
 
-def test_fresh_inputs_are_all_evaluated():
-    k = KeepLatest(max_lag_s=0.02, min_interval_s=0.05)
-    for i in range(1000):                       # 1 kHz, each handled 0.5 ms after arrival
-        now = i * MS
-        assert k.on_input(now - MS // 2, now)
-        k.evaluated(now)
+def test_inputs_arriving_after_the_last_evaluation_are_all_evaluated():
+    k = KeepLatest(min_interval_s=0.05)
+    for i in range(1000):            # 1 kHz; each handled 0.5 ms after arrival, 0.2 ms of work
+        received = i * MS
+        assert k.on_input(received, received + MS // 2)
+        k.evaluated(received + MS // 2 + MS // 5)
     assert k.skipped == 0 and not k.due()
 
 
+def test_a_late_input_that_is_not_behind_is_still_evaluated():
+    # send, wait for the status, send: even a 30 ms delay in the executor is no backlog
+    k = KeepLatest(min_interval_s=0.05)
+    k.evaluated(100 * MS)
+    assert k.on_input(101 * MS, 131 * MS) and k.skipped == 0
+
+
 def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
-    k = KeepLatest(max_lag_s=0.02, min_interval_s=0.05)
-    k.evaluated(0)
-    # 10 kHz burst arriving in 0.1 s, worked through from t = 0.2 s at 50 us per message
-    evaluated = []
+    k = KeepLatest(min_interval_s=0.05)
+    # a 10 kHz burst (1000 inputs in 0.1 s) worked through at 200 us per callback
+    evaluated, now = [], 0
     for i in range(1000):
-        received, now = i * MS // 10, 200 * MS + i * MS // 20
+        received = i * MS // 10
+        now = max(now, received) + MS // 5
         if k.on_input(received, now):
             evaluated.append(i)
             k.evaluated(now)
-    # the first lagging input is evaluated (0.2 s since the last evaluation), then one per
-    # 50 ms of callback time: the 1000 callbacks take 50 ms, so input 0 and input 1000 * 50/50
-    assert evaluated == [0], evaluated
-    assert k.skipped == 999
+    # while the backlog builds up, each input that arrived after the last evaluation is
+    # evaluated (0, 2, 6, 14, ... as the lag doubles); then one per 50 ms of callback time
+    assert evaluated == [0, 2, 6, 14, 30, 62, 126, 254, 504, 754], evaluated
+    assert k.skipped == 1000 - len(evaluated)
     assert k.due()                               # the newest is evaluated by the timer
-    k.evaluated(300 * MS)
+    k.evaluated(now + 10 * MS)
     assert not k.due()
 
 
 def test_unknown_reception_time_is_evaluated():
     k = KeepLatest()
-    assert k.on_input(None, 10**12) and k.skipped == 0
+    k.evaluated(10**12)
+    assert k.on_input(None, 10**12 + 1) and k.skipped == 0
 
 
 def _settings(tmp_path):
