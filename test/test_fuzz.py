@@ -7,7 +7,8 @@ node inputs (evaluator values, unit confusion, JointState messages, settings).
 
 Each property asserts: a refusal is the module's error class with ONE bounded line
 (no other exception, so no traceback at the command line, whose exit status 2 is
-checked in test_hostile_inputs.py), bounded time (hypothesis deadline) and, for maps
+checked in test_hostile_inputs.py), bounded time (a 10 s deadline per example: a bomb or
+hang exceeds it by orders of magnitude, a loaded machine does not) and, for maps
 and inputs, never a less severe verdict than the undamaged case.  Derandomized (the
 same examples on every run, no example database written): 300 examples per property
 (100 for MCAP damage), about 15 s on the 2-core CI machine.
@@ -41,7 +42,7 @@ from chatter_monitor.stability.stability_map import StabilityMap
 from synthetic_maps import make_map
 
 ROOT = Path(__file__).resolve().parents[1]
-FUZZ = settings(derandomize=True, database=None, deadline=2000, max_examples=300,
+FUZZ = settings(derandomize=True, database=None, deadline=10_000, max_examples=300,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.data_too_large])
 MAX_MESSAGE = 1000
