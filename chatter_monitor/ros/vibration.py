@@ -238,7 +238,11 @@ class VibrationInput:
                     src = ts / 1e9
             before = self.detector.state
             st = self.detector.add_chunk(data, stamp_s=src if src is not None else time.time())
-            changed = (st.chatter != before.chatter or (st.status == WAITING) != (before.status == WAITING))
+            # only a chatter decision changes the fused verdict: the node re-evaluates then
+            # (a re-evaluation per chunk would make inputs queued behind it "late" for the
+            # node's keep-latest rule); the vibration status follows every change itself
+            verdict_changed = st.chatter != before.chatter
+            changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
             new_events = self.detector.events[self._events_seen:]
             self._events_seen = len(self.detector.events)
             gaps = self.detector.clock.gaps
@@ -256,7 +260,7 @@ class VibrationInput:
                 self._last_gap_mono = None
                 changed = True
             self._gaps_seen = gaps
-            if changed or new_events or self.last_fused is None:
+            if verdict_changed or new_events or self.last_fused is None:
                 if node.inputs.complete:
                     node._emit(node._evaluate_now(None, stamp))
             for e in new_events:
