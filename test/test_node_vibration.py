@@ -166,3 +166,35 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         assert st.level >= 1 and "gap" in st.message
     finally:
         h.close()
+
+
+def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
+    """The forced-vibration bag's clean chunks while the depth sent is 3x the map's limit:
+    after vibration_mismatch_time_s the status says model_mismatch and a warning goes out."""
+    meta, items = _bag("vibration_forced")
+    speed = next(rosbag2.decode_float64(d) for _, t, d in items if t == V.SPEED_TOPIC)
+    m = StabilityMap.load(map_file)
+    iv = m.intervals_at(speed)
+    deep = 3.0 * float(iv[:, 0].min())
+    chunks = [decode_multi_array(d) for _, t, d in items if t == V.VIBRATION_TOPIC][:12]
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_mismatch_time_s=0.3,
+                vibration_gap_tolerance_s=10.0)
+    try:
+        f = Feeder(h)
+        f.value(h.pub_speed, speed)               # (no depth yet: the speed steers the comb)
+        for c in chunks:
+            f.chunk(c)
+        assert h.monitor.vibration.detector.state.status == "clean"
+        first = h.send(depth=deep)
+        assert first.verdict == "chatter"                       # the model's: deep in the lobe
+        assert first.values["model_mismatch"] == "false"
+        time.sleep(0.4)                                         # (the mismatch needs 0.3 s)
+        h.send(depth=deep * 1.001)
+        st = wait_for(lambda: next((s for s in reversed(h.stability)
+                                    if s.values.get("model_mismatch") == "true"), None),
+                      what="model_mismatch on ~/status")
+        assert st.values["mismatch"] == "clean_signal_inside_predicted_lobe"
+        assert st.verdict == "chatter" and st.values["model_verdict"] == "chatter"
+        wait_for(lambda: any("model mismatch" in w for w in h.warnings), what="mismatch warning")
+    finally:
+        h.close()

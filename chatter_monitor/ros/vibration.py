@@ -191,18 +191,34 @@ class VibrationInput:
         timeout = self.node.settings["stale_timeout_s"]
         return self.last_chunk_mono is None or now - self.last_chunk_mono > timeout
 
+    def _feed_speed(self, speed: float | None = None) -> None:
+        """The spindle speed (rad/s, override applied) at the signal's end so far; without an
+        evaluated one, the node's latest speed input (no depth yet: it still steers the comb)."""
+        if speed is None:
+            raw = self.node.inputs.values.get("spindle_speed")
+            if raw is None:
+                return
+            speed = raw * getattr(self.node, "_speed_factor", 1.0) * getattr(self.node, "_override", 1.0)
+        if math.isfinite(speed) and speed >= 0 and speed != self.detector.latest_speed():
+            self.detector.set_speed(speed)
+
     # ------------------------------------------------------------------ fusion hook
     def fuse(self, ev: Evaluation) -> Evaluation:
         """The published evaluation for the model's ``ev`` (called by the node for every one)."""
         now = time.monotonic()
-        if ev.spindle_speed_rad_s is not None and ev.verdict not in (STALE_INPUT, INVALID_INPUT) \
-                and math.isfinite(ev.spindle_speed_rad_s):
-            self.detector.set_speed(ev.spindle_speed_rad_s)     # at the signal's end so far
+        speed = ev.spindle_speed_rad_s if ev.verdict not in (STALE_INPUT, INVALID_INPUT) else None
+        self._feed_speed(speed)
         det = None if self._signal_stale(now) else self.detector.state
         if ev.verdict in (STALE_INPUT,):
             det = None          # no operating point: nothing to fuse with
         st = self._fusion().fuse(ev, det, now)
+        previous = self.last_fused
         self.last_fused = st
+        if st.mismatch is not None and (previous is None or previous.mismatch != st.mismatch) \
+                and st.evaluation.verdict == (previous.evaluation.verdict if previous else None):
+            # a mismatch without a change of verdict (a clean signal deep in a predicted lobe):
+            # the node's outputs warn on verdict changes only, so warn here
+            self._warn(st.evaluation)
         node = self.node
         f = None if det is None else det.chatter_frequency_hz
         node._last_extras = list(node._last_extras) + [
@@ -212,6 +228,18 @@ class VibrationInput:
             ("measured_chatter_frequency_hz", O.format_value(f if det is not None and det.chatter else None)),
             ("chatter_indicator_db", O.format_value(None if det is None else det.indicator_db))]
         return st.evaluation
+
+    def _warn(self, ev: Evaluation) -> None:
+        node = self.node
+        try:
+            out = O.Output(node.outputs.names["warning"], O.STRING, O.string(ev.message))
+            node.output_publishers.publish(out)
+            node._record(*out, ev.stamp_ns)
+            node.warning_count += 1
+            node._log.warning(ev.message)
+            node.recorders.log_warning(ev.message, ev.stamp_ns, WARN)
+        except Exception as exc:
+            node._callback_failed("vibration warning", exc)
 
     # ------------------------------------------------------------------ chunks
     def _on_chunk(self, msg, info=None) -> None:
@@ -237,6 +265,7 @@ class VibrationInput:
                 if ts:
                     src = ts / 1e9
             before = self.detector.state
+            self._feed_speed()
             st = self.detector.add_chunk(data, stamp_s=src if src is not None else time.time())
             # only a chatter decision changes the fused verdict: the node re-evaluates then
             # (a re-evaluation per chunk would make inputs queued behind it "late" for the
