@@ -65,7 +65,7 @@ class Feeder:
     def chunk(self, data: np.ndarray):
         target = self.vib.chunks + 1
         self.pub_vib.publish(Float32MultiArray(data=data.astype(np.float32).tolist()))
-        wait_for(lambda: self.vib.chunks >= target, what="chunk received")
+        wait_for(lambda: self.vib.processed >= target, what="chunk received and analysed")
 
     def value(self, pub, v):
         target = self.h.monitor.input_count + 1

@@ -44,7 +44,10 @@ Outputs
 
 from __future__ import annotations
 
+import collections
 import math
+import queue
+import threading
 import time
 from pathlib import Path
 
@@ -132,6 +135,14 @@ class VibrationInput:
         self._status_sig = None
         self._last_status_ns = 0
         self.observed_path = self._observed_path(s)
+        self.processed = 0                      # chunks analysed (by the analysis thread)
+        self._first = True
+        self._last_speed = None
+        self._queue: queue.Queue = queue.Queue()
+        self._notes: collections.deque = collections.deque()
+        self._guard = node.create_guard_condition(self._on_notes)
+        self._worker = threading.Thread(target=self._work, name="vibration-analysis", daemon=True)
+        self._worker.start()
         self.sub = node.create_subscription(self.msg_class, TOPIC, self._on_chunk, VIBRATION_QOS)
         node._subs.append(self.sub)                    # destroyed with the node's inputs
         self.topic = self.sub.topic_name
@@ -199,8 +210,9 @@ class VibrationInput:
             if raw is None:
                 return
             speed = raw * getattr(self.node, "_speed_factor", 1.0) * getattr(self.node, "_override", 1.0)
-        if math.isfinite(speed) and speed >= 0 and speed != self.detector.latest_speed():
-            self.detector.set_speed(speed)
+        if math.isfinite(speed) and speed >= 0 and speed != self._last_speed:
+            self._last_speed = speed
+            self._queue.put(("speed", speed))
 
     # ------------------------------------------------------------------ fusion hook
     def fuse(self, ev: Evaluation) -> Evaluation:
@@ -243,68 +255,117 @@ class VibrationInput:
 
     # ------------------------------------------------------------------ chunks
     def _on_chunk(self, msg, info=None) -> None:
+        """The subscription callback: record the chunk and hand it to the analysis thread."""
         node = self.node
         if not node.active:
             return
         try:
             stamp = node._stamp_ns()
-            now = time.monotonic()
-            data = np.frombuffer(msg.data, dtype=self.dtype) if len(msg.data) else np.zeros(0)
+            data = np.array(msg.data, dtype=float) if len(msg.data) else np.zeros(0)
             self.chunks += 1
             self.samples += data.size
-            self.last_chunk_mono = now
+            self.last_chunk_mono = time.monotonic()
             node._record(self.topic, self.type_name, {
                 "layout": {"dim": [{"label": d.label, "size": d.size, "stride": d.stride}
                                    for d in msg.layout.dim],
                            "data_offset": msg.layout.data_offset},
-                "data": data}, stamp)
+                "data": np.frombuffer(msg.data, dtype=self.dtype) if len(msg.data) else data},
+                stamp)
             src = None
             if info is not None:
                 ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
                     info, "source_timestamp", None)
                 if ts:
                     src = ts / 1e9
-            before = self.detector.state
             self._feed_speed()
-            st = self.detector.add_chunk(data, stamp_s=src if src is not None else time.time())
-            # only a chatter decision changes the fused verdict: the node re-evaluates then
-            # (a re-evaluation per chunk would make inputs queued behind it "late" for the
-            # node's keep-latest rule); the vibration status follows every change itself
-            verdict_changed = st.chatter != before.chatter
-            changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
-            new_events = self.detector.events[self._events_seen:]
-            self._events_seen = len(self.detector.events)
-            gaps = self.detector.clock.gaps
-            if gaps > self._gaps_seen:
-                gap = self.detector.gap_log[-1]
-                self._last_gap_mono = now
-                node._log.warning(f"vibration: a chunk {gap.missing_s * 1e3:.0f} ms late "
-                                  f"(~{gap.missing_samples} samples missing or delayed); the "
-                                  f"analysis restarts (gaps so far: {gaps})",
-                                  throttle_duration_sec=2.0)
-                if self.rerun is not None:
-                    self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
-                changed = True
-            elif gaps < self._gaps_seen:        # it was only late: nothing lost
-                self._last_gap_mono = None
-                changed = True
-            self._gaps_seen = gaps
-            if verdict_changed or new_events or self.last_fused is None:
-                if node.inputs.complete:
-                    node._emit(node._evaluate_now(None, stamp))
-            for e in new_events:
-                if e.kind == "onset":
-                    self._observed_point(stamp, e)
-                if self.rerun is not None:
-                    self.rerun.log_event(
-                        f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
-                        if e.kind == "onset" else "chatter cleared", stamp,
-                        "ERROR" if e.kind == "onset" else "INFO")
-            if self.rerun is not None:
-                self.rerun.log(st, self.detector.spectrum, stamp)
-            self._publish_status(stamp, force=changed or bool(new_events))
+            self._queue.put(("chunk", data, src if src is not None else time.time(), stamp))
         except Exception as exc:
             node._callback_failed("vibration", exc)
+
+    # ------------------------------------------------------------------ analysis thread
+    def _work(self) -> None:
+        """The analysis, off the executor: a chunk's spectra take a few ms, and inputs
+        queued behind a callback that long would be skipped by the node's keep-latest rule."""
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            try:
+                if item[0] == "speed":
+                    self.detector.set_speed(item[1])
+                else:
+                    self._analyse(*item[1:])
+            except Exception as exc:        # reported on the executor
+                self._notes.append(("error", exc))
+                self._trigger()
+
+    def _trigger(self) -> None:
+        try:
+            self._guard.trigger()
+        except Exception:
+            pass
+
+    def _analyse(self, data, stamp_s: float, stamp: int) -> None:
+        before = self.detector.state
+        st = self.detector.add_chunk(data, stamp_s=stamp_s)
+        self.processed += 1
+        verdict_changed = st.chatter != before.chatter
+        changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
+        new_events = self.detector.events[self._events_seen:]
+        self._events_seen = len(self.detector.events)
+        gaps = self.detector.clock.gaps
+        gap = None
+        if gaps > self._gaps_seen:
+            gap = self.detector.gap_log[-1]
+            self._last_gap_mono = time.monotonic()
+            changed = True
+        elif gaps < self._gaps_seen:             # it was only late: nothing lost
+            self._last_gap_mono = None
+            changed = True
+        self._gaps_seen = gaps
+        if self.rerun is not None:
+            self.rerun.log(st, self.detector.spectrum, stamp)
+            if gap is not None:
+                self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
+            for e in new_events:
+                self.rerun.log_event(
+                    f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
+                    if e.kind == "onset" else "chatter cleared", stamp,
+                    "ERROR" if e.kind == "onset" else "INFO")
+        first = self._first
+        self._first = False
+        if changed or new_events or first:
+            self._notes.append(("chunk", stamp, verdict_changed or first or bool(new_events),
+                                new_events, gap, gaps))
+            self._trigger()
+
+    def _on_notes(self) -> None:
+        """On the executor: what the analysis thread found (re-evaluation, observed points,
+        the vibration status, logs)."""
+        node = self.node
+        while self._notes:
+            note = self._notes.popleft()
+            try:
+                if note[0] == "error":
+                    node._callback_failed("vibration analysis", note[1])
+                    continue
+                _, stamp, reevaluate, new_events, gap, gaps = note
+                if not node.active:
+                    continue
+                if gap is not None:
+                    node._log.warning(f"vibration: a chunk {gap.missing_s * 1e3:.0f} ms late "
+                                      f"(~{gap.missing_samples} samples missing or delayed); the "
+                                      f"analysis restarts (gaps so far: {gaps})",
+                                      throttle_duration_sec=2.0)
+                # only a chatter decision changes the fused verdict: re-evaluate then
+                if reevaluate and node.inputs.complete:
+                    node._emit(node._evaluate_now(None, stamp))
+                for e in new_events:
+                    if e.kind == "onset":
+                        self._observed_point(stamp, e)
+                self._publish_status(stamp, force=True)
+            except Exception as exc:
+                node._callback_failed("vibration", exc)
 
     def _observed_point(self, stamp: int, e) -> None:
         node = self.node
@@ -427,8 +488,11 @@ class VibrationInput:
             self.node._callback_failed("vibration status", exc)
 
     def destroy(self) -> None:
+        self._queue.put(None)
+        self._worker.join(2.0)
         for kill, handle in ((self.node.destroy_timer, self.timer),
-                             (self.node.destroy_publisher, self.pub_observed)):
+                             (self.node.destroy_publisher, self.pub_observed),
+                             (self.node.destroy_guard_condition, self._guard)):
             try:
                 kill(handle)
             except Exception:
