@@ -96,9 +96,10 @@ def test_near_threshold(ev):
     assert (e.verdict, e.level) == (NEAR_THRESHOLD, WARN)
     assert e.threshold_margin == pytest.approx(150 / 1800)
     # the recommendation also clears the warning: <= (0.9 - 0.02) x 1800 = 1584; the
-    # pocket at 0.3 mm is 100-1500 rad/s; most room on both axes at 1000 rad/s:
-    # min(depth margin 1 - 0.3/3 = 0.9, speed margin min(900, 500)/700 = 0.71)
-    assert e.recommended_spindle_speed_rad_s == 1000.0
+    # pocket at 0.3 mm is 100-1500 rad/s; the nearest speed with room to spare: 1300
+    # (200 rad/s >= 10 % of 1500 inside the end, margin 1 - 0.3/1 = 0.7 >= 2 x 0.22);
+    # 1400 is only 100 rad/s inside
+    assert e.recommended_spindle_speed_rad_s == 1300.0
     assert "keep below 1584 rad/s" in e.message
 
 
@@ -113,7 +114,7 @@ def test_above_threshold_whatever_the_depth(ev):
         assert e.threshold_margin < 0
     e = ev.evaluate(1800.0, 0.7 * MM)                           # at the threshold exactly
     assert e.verdict == ABOVE_THRESHOLD and e.threshold_margin == 0.0
-    assert e.recommended_spindle_speed_rad_s == 1000.0         # pocket 100-1400 (1500: 0.66 mm)
+    assert e.recommended_spindle_speed_rad_s == 1200.0         # pocket 100-1400 (1500: 0.66 mm)
     assert "reduce speed to" in e.message
 
 
@@ -154,7 +155,7 @@ def test_invalid_input_outranks_threshold_and_not_numbers(ev):
 def test_invalid_speed_with_valid_depth_still_recommends(ev):
     e = ev.evaluate(5000.0, 0.3 * MM)
     assert e.verdict == INVALID_INPUT
-    assert e.recommended_spindle_speed_rad_s == 1000.0              # centre of the nearest pocket
+    assert e.recommended_spindle_speed_rad_s == 1300.0              # inside the nearest pocket
     assert e.threshold_margin == pytest.approx((1800 - 5000) / 1800)
 
 

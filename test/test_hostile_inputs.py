@@ -126,7 +126,8 @@ def test_frf_csv_special_files_and_no_echo(tmp_path):
     (["--speed", "nan"], "--speed"),
 ])
 def test_simulate_limits(args, fragment):
-    assert_refused(["simulate", LUMPED, "--speed", "1000", "--depth", "1e-4", "--quiet", *args],
+    assert_refused(["simulate", LUMPED, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", "1000",
+                    "--depth", "1e-4", "--quiet", *args],
                    fragment, max_seconds=5)
 
 

@@ -119,13 +119,13 @@ def test_check_and_simulate_bad_input(lumped_map):
     assert p.returncode == 2 and "outside the map" in p.stderr and "Traceback" not in p.stderr
     p = cli("check", out, "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", "nan", "--depth", 0.001, check=False)
     assert p.returncode == 2 and "Traceback" not in p.stderr
-    p = cli("simulate", ROOT / "config/example4_lumped.yaml", "--speed", -5, "--depth", 0.001, check=False)
+    p = cli("simulate", ROOT / "config/example4_lumped.yaml", "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", -5, "--depth", 0.001, check=False)
     assert p.returncode == 2 and "--speed" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_simulate_json_and_csv(tmp_path):
     csv_path = tmp_path / "tip.csv"
-    p = cli("simulate", ROOT / "config/example4_lumped.yaml", "--speed", 1000, "--depth", 0.001,
+    p = cli("simulate", ROOT / "config/example4_lumped.yaml", "--speed-unit", "rad_s", "--depth-unit", "m", "--speed", 1000, "--depth", 0.001,
             "--duration", 0.2, "--json", "--csv", csv_path)
     out = json.loads(p.stdout)
     assert out["stable"] is True and out["growth_rate_per_s"] < 0

@@ -49,8 +49,9 @@ def test_evaluate_bag_table(capsys):
     assert status == 0, err
     lines = out.splitlines()
     assert "4 verdict transitions" in lines[0]
-    assert lines[1].split() == ["time_s", "verdict", "speed_rad_s", "depth_mm", "limit_mm",
-                                "recommended_rad_s"]
+    # display units (rpm, mm by default), named in the column heads
+    assert lines[1].split() == ["time_s", "verdict", "speed_rpm", "depth_mm", "limit_mm",
+                                "recommended_rpm"]
     assert [line.split()[1] for line in lines[2:]] == ["stable", "near_limit", "chatter", "stable"]
     assert float(lines[4].split()[0]) == pytest.approx(6.0, abs=0.2)   # the step into chatter
 

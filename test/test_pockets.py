@@ -68,12 +68,17 @@ def test_the_pocket_centre_is_found_independently_by_brute_force():
     for p in ev.best_pockets(depth, 10):
         idx = np.flatnonzero((smap.speeds >= p.speed_low_rad_s) & (smap.speeds <= p.speed_high_rad_s))
         assert ok[idx].all() and not ok[max(idx[0] - 1, 0)] or idx[0] == 0
-        # the score, written out: min(1 - b/limit, distance to the nearer end / half width)
+        # the score, written out: min(speed room, depth room), each capped at 1; speed room:
+        # distance to each end over min(half width, 10 % of that end's speed); depth room:
+        # the margin 1 - b/limit over 2 x (1 - safe fraction); ties: the deepest
         s = smap.speeds[idx]
         half = (s[-1] - s[0]) / 2
-        score = [min(1 - depth / first[i], min(x - s[0], s[-1] - x) / half) for i, x in zip(idx, s)]
-        assert p.centre_speed_rad_s == s[int(np.argmax(score))]
-        assert p.max_stable_depth_m == pytest.approx(first[idx[int(np.argmax(score))]])
+        score = np.array([min(1.0, (x - s[0]) / min(half, 0.1 * s[0]), (s[-1] - x) / min(half, 0.1 * s[-1]),
+                              (1 - depth / first[i]) / (2 * (1 - ev.safe_fraction))) for i, x in zip(idx, s)])
+        best = np.flatnonzero(score >= score.max() - 1e-9)
+        k = best[np.argmax(first[idx][best])]
+        assert p.centre_speed_rad_s == s[k]
+        assert p.max_stable_depth_m == pytest.approx(first[idx[k]])
         assert p.peak_stable_depth_m == pytest.approx(first[idx].max())
         assert p.mrr_gain(3000.0, depth) == pytest.approx(p.safe_depth_m * p.centre_speed_rad_s / (depth * 3000.0))
 

@@ -148,6 +148,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                             metavar="X", help=f"as the node's parameter (default {spec.default:g})")
     parser.add_argument("--hardware-id", default=BY_NAME["hardware_id"].default,
                         help="hardware_id of the recorded diagnostics")
+    parser.add_argument("--display-speed-unit", choices=BY_NAME["display_speed_unit"].choices,
+                        default=BY_NAME["display_speed_unit"].default,
+                        help="unit of the speeds printed, in the messages and the Rerun view, as the "
+                             "node's display_speed_unit (default rpm)")
+    parser.add_argument("--display-depth-unit", choices=BY_NAME["display_depth_unit"].choices,
+                        default=BY_NAME["display_depth_unit"].default,
+                        help="unit of the depths printed (default mm)")
 
 
 def _fmt(value, scale=1.0, spec=".1f") -> str:
@@ -164,10 +171,12 @@ def run(args: argparse.Namespace) -> int:
     info, reader, inputs = bag_inputs(args.bag, speed_topic=args.speed_topic,
                                       depth_topic=args.depth_topic)
     stability_map = StabilityMap.load(args.map)
+    from chatter_monitor.core.units import DisplayUnits
+    units = DisplayUnits(args.display_speed_unit, args.display_depth_unit)
     evaluator = Evaluator(stability_map, warn_margin=args.warn_margin,
                           threshold_warn_fraction=args.threshold_warn_fraction,
                           hysteresis=args.hysteresis,
-                          input_units=(args.speed_unit, args.depth_unit))
+                          input_units=(args.speed_unit, args.depth_unit), units=units)
     bag_hash = info.custom_data.get("chatter_monitor.map_config_hash")
     if bag_hash and stability_map.config_hash and bag_hash != stability_map.config_hash:
         print(f"chatter-monitor: note: {args.bag} was generated from another map "
@@ -176,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
 
     sink = Recorders(stability_map, mcap_path=args.mcap, rrd_path=args.rrd,
                      hardware_id=args.hardware_id, start_ns=info.starting_time_ns,
-                     speed_topic=args.speed_topic, depth_topic=args.depth_topic)
+                     speed_topic=args.speed_topic, depth_topic=args.depth_topic, units=units)
     t0 = time.perf_counter()
     count = 0
     trans: list[Evaluation] = []
@@ -206,13 +215,16 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"{args.bag}: {count} evaluations in {elapsed:.3f} s, "
               f"{len(trans)} verdict transitions")
-        print(f"{'time_s':>8}  {'verdict':<16}{'speed_rad_s':>12}{'depth_mm':>10}"
-              f"{'limit_mm':>10}{'recommended_rad_s':>19}")
+        sk, dk = units.speed_unit, units.depth_unit
+        sv, dv = 1.0 / units.speed_scale, 1.0 / units.depth_scale
+        dspec = ".4f" if dk == "mm" else ".7f"
+        print(f"{'time_s':>8}  {'verdict':<16}{'speed_' + sk:>12}{'depth_' + dk:>12}"
+              f"{'limit_' + dk:>12}{'recommended_' + sk:>19}")
         for e in trans:
             print(f"{(e.stamp_ns - start) / 1e9:8.3f}  {e.verdict:<16}"
-                  f"{_fmt(e.spindle_speed_rad_s):>12}{_fmt(e.depth_of_cut_m, 1e3, '.4f'):>10}"
-                  f"{_fmt(e.limit_depth_m, 1e3, '.4f'):>10}"
-                  f"{_fmt(e.recommended_spindle_speed_rad_s):>19}")
+                  f"{_fmt(e.spindle_speed_rad_s, sv, '.0f'):>12}{_fmt(e.depth_of_cut_m, dv, dspec):>12}"
+                  f"{_fmt(e.limit_depth_m, dv, dspec):>12}"
+                  f"{_fmt(e.recommended_spindle_speed_rad_s, sv, '.0f'):>19}")
     if stopped:
         print(f"chatter-monitor: warning: {stopped}; evaluated what was readable", file=sys.stderr)
     if sink.error:
@@ -233,12 +245,14 @@ class Recorders:
 
     def __init__(self, stability_map, *, mcap_path=None, rrd_path=None,
                  hardware_id: str = "cutter_bar", start_ns: int = 0,
-                 speed_topic: str = SPEED_TOPIC, depth_topic: str = DEPTH_TOPIC):
+                 speed_topic: str = SPEED_TOPIC, depth_topic: str = DEPTH_TOPIC, units=None):
+        from chatter_monitor.core.units import SHOP
         from chatter_monitor.monitor.outputs import Outputs
+        units = units or SHOP
 
         self.mcap = self.rerun = None
         self.error: str | None = None
-        self.outputs = Outputs(hardware_id, names={SPEED: speed_topic, DEPTH: depth_topic})
+        self.outputs = Outputs(hardware_id, names={SPEED: speed_topic, DEPTH: depth_topic}, units=units)
         self._roles = {speed_topic: SPEED, depth_topic: DEPTH}
         self.mcap_path = Path(mcap_path) if mcap_path else None
         if self.mcap_path is not None:
@@ -258,7 +272,7 @@ class Recorders:
             from chatter_monitor.recording.rerun_log import RerunRecorder
             if Path(rrd_path).is_dir():
                 raise ChatterMonitorError(f"--rrd {rrd_path}: is a directory")
-            self.rerun = RerunRecorder("save", path=str(rrd_path), stability_map=stability_map)
+            self.rerun = RerunRecorder("save", path=str(rrd_path), stability_map=stability_map, units=units)
 
     def input(self, msg: ValueMessage) -> None:
         if self.mcap is not None:

@@ -10,12 +10,14 @@ import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.model.rotor import RotorModel
-from chatter_monitor.cli.common import add_config_arguments, fmt_opt, load_config, print_json
+from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments, display_units, fmt_opt,
+                                        load_config, print_json)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
+    add_unit_arguments(parser)
     parser.add_argument("--campbell", metavar="FILE.csv",
                         help="write Campbell / decay-rate data to a CSV file")
 
@@ -61,11 +63,15 @@ def run(args: argparse.Namespace) -> int:
           f"loss factor {100 * summary['loss_factor']:.4f} %")
     print(f"                    zeta_I = {summary['internal_damping_ratio']:.5f}, "
           f"zeta_E = {summary['external_damping_ratio']:.5f}")
-    print(f"critical speed      {fmt_opt(thr.critical_speed)} rad/s")
+    u = display_units(args)
+
+    def speed(v):
+        return f"none below {u.speed_text(thr.search_limit)}" if v is None else u.speed_text(v)
+    print(f"critical speed      {speed(thr.critical_speed)}")
     for j, t in enumerate(thr.mode_thresholds, start=1):
         mark = "  <- system threshold" if thr.governing_mode == j else ""
-        print(f"threshold FW{j}       {fmt_opt(t, none=f'none below {thr.search_limit:.0f}')} rad/s{mark}")
-    print(f"system threshold    {fmt_opt(thr.system_threshold, none=f'none below {thr.search_limit:.0f}')} rad/s")
+        print(f"threshold FW{j}       {speed(t)}{mark}")
+    print(f"system threshold    {speed(thr.system_threshold)}")
     if args.campbell:
         print(f"Campbell data       {args.campbell}")
     return 0

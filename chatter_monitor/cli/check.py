@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     ev = evaluator.evaluate(speed, depth)
     args.speed, args.depth = speed, depth          # SI from here on
     pockets = []
-    for p in evaluator.best_pockets(depth, args.pockets):
+    for p in evaluator.best_pockets(depth, args.pockets, near_rad_s=speed):
         gain = p.mrr_gain(speed, depth)
         pockets.append({
             "centre_speed_rad_s": p.centre_speed_rad_s,
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  best stable pockets at this depth (cut up to {100 * evaluator.safe_fraction:.0f}% of "
               f"the limit there, the warning margin and hysteresis kept):")
         print(f"  {'centre':>12} {'speed range':>23} {'stable to':>11} {'cut up to':>11} {'MRR gain':>9}")
-        for p in evaluator.best_pockets(depth, args.pockets):
+        for p in evaluator.best_pockets(depth, args.pockets, near_rad_s=speed):
             gain = p.mrr_gain(speed, depth)
             print(f"  {units.speed_text(p.centre_speed_rad_s):>12} "
                   f"{units.speed_number(p.speed_low_rad_s) + '-' + units.speed_text(p.speed_high_rad_s):>23} "

@@ -8,7 +8,8 @@ from pathlib import Path
 from chatter_monitor.core.errors import ConfigError, MapFileError
 from chatter_monitor.stability.lobes import compute_map
 from chatter_monitor.core.progress import ProgressPrinter
-from chatter_monitor.cli.common import add_config_arguments, fmt_opt, load_config, print_json
+from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments, display_units, fmt_opt,
+                                        load_config, print_json)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
                         help="with --tools: processes to use (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
+    add_unit_arguments(parser)
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -61,8 +63,10 @@ def run_tools(args: argparse.Namespace) -> int:
     for n in sorted(maps):
         m, tool = maps[n], library.tools[n]
         lo, hi = m.speed_range
+        u = display_units(args)
         print(f"tool {n:<4} {tool.stability_map or '(not cached)'}  ({m.speeds.size} speeds, "
-              f"{lo:.0f}-{hi:.0f} rad/s; threshold {fmt_opt(m.system_threshold)} rad/s)")
+              f"{u.speed_number(lo)}-{u.speed_text(hi)}; threshold "
+              f"{'none' if m.system_threshold is None else u.speed_text(m.system_threshold)})")
     print(f"{len(maps)} map(s) in {time.monotonic() - t0:.1f} s")
     return 0
 
@@ -86,12 +90,15 @@ def run(args: argparse.Namespace) -> int:
         print_json(map_summary(smap))
         return 0
     lo, hi = smap.speed_range
-    print(f"stability map       {out}  ({smap.speeds.size} speeds, {lo:.0f}-{hi:.0f} rad/s, "
-          f"depth up to {smap.depth_max * 1e3:.3g} mm)")
-    print(f"critical depth      {fmt_opt(None if smap.critical_depth is None else smap.critical_depth * 1e3, '.5f')} mm"
+    u = display_units(args)
+    print(f"stability map       {out}  ({smap.speeds.size} speeds, {u.speed_number(lo)}-{u.speed_text(hi)}, "
+          f"depth up to {u.depth_text(smap.depth_max)})")
+    print(f"critical depth      {'none found' if smap.critical_depth is None else u.depth_text(smap.critical_depth)}"
           " (lowest boundary below the system threshold)")
-    print(f"system threshold    {fmt_opt(smap.system_threshold)} rad/s")
-    print(f"high-speed region   onset {fmt_opt(smap.high_speed_region_onset, none='none in range')} rad/s")
+    print(f"system threshold    {'none found' if smap.system_threshold is None else u.speed_text(smap.system_threshold)}")
+    print(f"high-speed region   onset {'none in range' if smap.high_speed_region_onset is None else u.speed_text(smap.high_speed_region_onset)}")
+    if smap.spindle_range is not None:
+        print(f"spindle range       {u.speed_number(smap.spindle_range[0])}-{u.speed_text(smap.spindle_range[1])}")
     print(f"method              {smap.method} {smap.resolution}")
     for note in smap.notes:
         print(f"note                {note}")

@@ -12,13 +12,15 @@ from chatter_monitor.core.errors import ConfigError, SolverError
 from chatter_monitor.core.progress import ProgressPrinter
 from chatter_monitor.stability.receptance import build_structure
 from chatter_monitor.stability.timedomain import simulate
-from chatter_monitor.cli.common import add_config_arguments, load_config, print_json
+from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments, display_units, load_config,
+                                        print_json)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
-    parser.add_argument("--speed", type=float, required=True, help="spindle speed, rad/s")
-    parser.add_argument("--depth", type=float, required=True, help="axial depth of cut, m")
+    parser.add_argument("--speed", type=float, required=True, help="spindle speed, in --speed-unit (default rpm)")
+    parser.add_argument("--depth", type=float, required=True, help="axial depth of cut, in --depth-unit (default mm)")
+    add_unit_arguments(parser)
     parser.add_argument("--duration", type=float, default=0.5, help="simulated time, s (default 0.5)")
     parser.add_argument("--csv", metavar="FILE", help="write the tip response (t, y, z in m)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -37,12 +39,18 @@ MAX_DURATION_S = 10.0
 
 
 def _check_arguments(args: argparse.Namespace) -> None:
-    for flag, value, (lo, hi), unit in (("--speed", args.speed, SPEED_RANGE_RAD_S, "rad/s"),
-                                        ("--depth", args.depth, DEPTH_RANGE_M, "m"),
+    """Range checks in the units the values were given in; then ``args.speed`` / ``args.depth``
+    hold SI (rad/s, m)."""
+    u = display_units(args)
+    speed_range = tuple(u.speed(v) for v in SPEED_RANGE_RAD_S)
+    depth_range = tuple(u.depth(v) for v in DEPTH_RANGE_M)
+    for flag, value, (lo, hi), unit in (("--speed", args.speed, speed_range, u.speed_symbol),
+                                        ("--depth", args.depth, depth_range, u.depth_symbol),
                                         ("--duration", args.duration, (0.0, MAX_DURATION_S), "s")):
         if not (lo <= value <= hi) or (flag == "--duration" and not value > 0):
             raise ConfigError(f"{flag}: must be within {lo:g} to {hi:g} {unit}"
                               f"{' (and > 0)' if flag == '--duration' else ''}, got {value:g}")
+    args.speed, args.depth = float(u.speed_si(args.speed)), float(u.depth_si(args.depth))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"{'stable' if out['stable'] else 'UNSTABLE'}: tip response "
           f"{'decays' if rate < 0 else 'grows'} at {rate:+.3g} 1/s "
-          f"({args.speed:.1f} rad/s, depth {args.depth * 1e3:.4g} mm, {res.times.size - 1} steps of "
+          f"({display_units(args).speed_text(args.speed)}, depth {display_units(args).depth_text(args.depth)}, "
+          f"{res.times.size - 1} steps of "
           f"{res.time_step_s:.3g} s = {res.steps_per_tooth} per tooth period, "
           f"{res.steps_in_cut} in each tooth's cut)")
     return 0

@@ -232,12 +232,12 @@ class Evaluator:
         """Fraction of the limit depth a recommended cut may use: 1 - warn_margin - hysteresis."""
         return self._safe_fraction
 
-    def best_pockets(self, depth_m: float, count: int = 3) -> list[Pocket]:
+    def best_pockets(self, depth_m: float, count: int = 3, near_rad_s: float | None = None) -> list[Pocket]:
         """The ``count`` pockets where ``depth_m`` is stable with the margin, deepest
         stable cut first (within the spindle's limits and below the threshold warning)."""
         if not (0.0 <= depth_m <= self._depth_max):
             return []
-        return self._pockets.best(depth_m, count)
+        return self._pockets.best(depth_m, count, near_rad_s)
 
     def _v(self, speed_rad_s: float) -> str:
         """A speed for a message, in the display unit: '9549 rpm'."""
