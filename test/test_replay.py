@@ -32,6 +32,9 @@ BAGS = ROOT / "bags"
 MAP = BAGS / "stability_map.json.gz"
 NAMES = ("speed_sweep", "depth_step", "high_speed")
 CLI = [sys.executable, "-m", "chatter_monitor.cli"]
+#: replays wait for their subscribers (discovery on a loaded 2-core machine was seen to take
+#: more than the 2 s default) and then let the subscribers' side settle for 1 s
+SETTLE = ["--wait-for-subscribers", "30", "--delay", "1"]
 
 
 # --------------------------------------------------------------------------- bad input (no DDS)
@@ -183,7 +186,7 @@ def test_replay_publishes_every_message_in_time_with_recorded_qos(ros_env):
     qos_seen = []
     try:
         proc = subprocess.Popen([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4",
-                                 "--delay", "1"],
+                                 *SETTLE],
                                 env=ros_env, stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + 30
         while listener.count() == 0 and time.monotonic() < deadline:
@@ -211,7 +214,7 @@ def test_replay_topics_remap_and_start_offset(ros_env):
     listener = Listener(["/cell/depth", "/spindle_speed", "/depth_of_cut"])
     try:
         subprocess.run([*CLI, "replay", str(BAGS / "depth_step"), "--rate", "4", "--quiet",
-                        "--delay", "1", "--topics", "depth_of_cut", "--remap", "depth_of_cut:=/cell/depth",
+                        *SETTLE, "--topics", "depth_of_cut", "--remap", "depth_of_cut:=/cell/depth",
                         "--start-offset", "6"], env=ros_env, check=True, timeout=30)
         start = rosbag2.open_bag(BAGS / "depth_step").starting_time_ns
         expected = [v for t, v in _bag_values(BAGS / "depth_step", "/depth_of_cut")
@@ -233,7 +236,8 @@ def test_truncated_bag_replays_what_is_readable(ros_env, tmp_path):
     mcap.write_bytes(data[: len(data) // 2])
     listener = Listener(["/spindle_speed", "/depth_of_cut"])
     try:
-        proc = subprocess.run([*CLI, "replay", str(bag), "--rate", "8", "--quiet"], env=ros_env,
+        proc = subprocess.run([*CLI, "replay", str(bag), "--rate", "8", "--quiet", *SETTLE],
+                              env=ros_env,
                               capture_output=True, text=True, timeout=30)
         readable = sum(1 for _ in rosbag2.BagReader(bag).messages())
         _wait_for_count(listener, readable)
