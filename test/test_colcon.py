@@ -112,10 +112,10 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
     thread = threading.Thread(target=spin, daemon=True)
     thread.start()
     # ros2 run chatter_monitor monitor --ros-args --params-file <share>/config/monitor.yaml,
-    # from a directory that is not the source tree: the bundled map is found in the share
-    # directory (cutter_config:='' uses it as it is, whatever the current config hash)
+    # from a directory that is not the source tree: the bundled cutter configuration and map
+    # are found in the share directory (and the map is current for the configuration)
     proc = subprocess.Popen([str(monitor), "--ros-args", "--params-file",
-                             str(share / "config" / "monitor.yaml"), "-p", "cutter_config:=''",
+                             str(share / "config" / "monitor.yaml"),
                              "-p", "hardware_id:=colcon_smoke"], cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -137,6 +137,8 @@ def test_installed_monitor_entry_point_runs(workspace, tmp_path):
         rclpy.shutdown(context=context)
     assert alive, log
     assert str(share / "bags" / "stability_map.json.gz") in log, log
+    assert str(share / "config" / "example2_sigma05.yaml") in log, log
+    assert "stability map is current" in log, log     # bundled map belongs to bundled config
     stability = [s for s in statuses if s.name == "chatter_monitor: cutting stability"]
     assert stability, f"no stability status on /diagnostics\n{log}"
     assert {kv.key for kv in stability[0].values} >= {"verdict", "limit_depth_m"}
