@@ -355,6 +355,13 @@ def test_lifecycle_nothing_before_activation_recordings_kept_until_cleanup(conte
         assert len(h.stability) == n                               # nothing while inactive
         assert read_summary(path) is not None                      # finalised
         assert (tmp_path / "metadata.yaml").is_file()
+        # configured again: a new recording; shutdown from active finalises it too
+        assert change(Transition.TRANSITION_CONFIGURE) == "inactive"
+        assert change(Transition.TRANSITION_ACTIVATE) == "active"
+        second = h.monitor.recorders.mcap.current_path
+        assert second != path and read_summary(second) is None
+        assert change(Transition.TRANSITION_ACTIVE_SHUTDOWN) == "finalized"
+        assert read_summary(second) is not None
     finally:
         h.executor.shutdown(timeout_sec=2.0)
         h.thread.join(2.0)

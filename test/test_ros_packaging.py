@@ -4,6 +4,7 @@ path resolution against the share directory, domain ids, the aggregator example.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -61,9 +62,10 @@ def test_lobes_tools_builds_every_map_in_parallel_then_reuses_them(tmp_path, cap
         "default_tool: 0\ntools:\n"
         "  0: {cutter_config: a.yaml, stability_map: maps/a.json.gz}\n"
         "  17: {cutter_config: b.yaml, stability_map: maps/b.json.gz, name: second}\n")
-    assert cli.main(["lobes", "--tools", str(tmp_path / "tools.yaml"), "--jobs", "2"]) == 0
+    assert cli.main(["lobes", "--tools", str(tmp_path / "tools.yaml")]) == 0
     out = capsys.readouterr().out
-    assert "computing 2 stability map(s)" in out and "with 2 process(es)" in out
+    cores = os.cpu_count() or 1                      # default: one process per core
+    assert "computing 2 stability map(s)" in out and f"with {min(cores, 2)} process(es)" in out
     for name, cfg in (("a", a), ("b", b)):
         cached = StabilityMap.load(tmp_path / "maps" / f"{name}.json.gz")
         # the same map the single-config path computes
