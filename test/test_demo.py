@@ -83,7 +83,7 @@ def test_demo_ctrl_c_stops_the_node(seeded_out):
     # used to be only a warning: rclpy's own SIGINT handler shut the context down in the
     # middle of a callback, so the node sometimes never reached its close.  ros/node.py now
     # defers the signal to between two callbacks (test_node_process); and a Ctrl-C while the
-    # sinks were being opened left the new MCAP without a footer (ros/recorders.py,
+    # sinks were being opened left the new MCAP without a footer (recording/sinks.py,
     # test_recorders.py).
     from chatter_monitor.recording.mcap_read import read_messages
     (mcap,) = seeded_out.glob("chatter_monitor_*.mcap")

@@ -1,5 +1,5 @@
 """Issue 13, node side without ROS: keep-latest under overload (monitor/overload.py) and
-the recording status counting what a failed MCAP recorder misses (ros/recorders.py)."""
+the recording status counting what a failed MCAP recorder misses (recording/sinks.py)."""
 
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ def _settings(tmp_path):
 
 
 def test_mcap_dropped_counts_after_recording_fails(tmp_path):
-    from chatter_monitor.ros.recorders import Recorders
+    from chatter_monitor.recording.sinks import Recorders
     from synthetic_maps import make_map
     rec = Recorders(_settings(tmp_path), make_map(), qos_profiles={}, chunk_size=4096,
                     say=lambda text, level: None)

@@ -1,4 +1,4 @@
-"""The node's recording sinks (ros/recorders.py, no rclpy): start-up failures leave no torn file."""
+"""The node's recording sinks (recording/sinks.py): start-up failures leave no torn file."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.monitor.settings import DEFAULTS
 from chatter_monitor.recording.mcap_read import read_messages
-from chatter_monitor.ros.recorders import Recorders
+from chatter_monitor.recording.sinks import Recorders
 from synthetic_maps import make_map
 
 

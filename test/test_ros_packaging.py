@@ -107,7 +107,7 @@ def test_rosbag2_metadata_record_carries_the_ros_distro(tmp_path, monkeypatch):
 def test_recorders_index_on_close_and_after_a_crash(tmp_path):
     from rosbags.rosbag2 import Reader
     from chatter_monitor.recording import bag_index
-    from chatter_monitor.ros.recorders import Recorders
+    from chatter_monitor.recording.sinks import Recorders
     from synthetic_maps import make_map
     said = []
     settings = {"mcap_dir": str(tmp_path), "cutter_config": "", "rerun_mode": "off",

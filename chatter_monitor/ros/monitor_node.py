@@ -107,7 +107,7 @@ from chatter_monitor.ros import params as P
 from chatter_monitor.ros import paths
 from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
-from chatter_monitor.ros.recorders import Recorders
+from chatter_monitor.recording.sinks import Recorders
 
 NODE_NAME = "chatter_monitor"
 STABILITY_STATUS = O.STATUS_NAME                  # name of a node /chatter_monitor
