@@ -304,3 +304,15 @@ def test_settings_errors_name_the_key():
         DetectorSettings(FS, 0)
     with pytest.raises(ConfigError, match="sample_rate_hz"):
         DetectorSettings(float("nan"), 8)
+
+
+def test_wrong_sample_rate_is_reported_and_a_late_start_is_not():
+    n = 1024
+    slow = ChunkClock(FS, tolerance_s=0.02)           # a late start: a burst, then on time
+    for k in range(1, 200):
+        slow.check(n, max(k * n / FS + 0.001, 0.3 + 1e-4 * k))
+    assert slow.rate_warning is None and slow.gaps == 0
+    fast = ChunkClock(FS, tolerance_s=0.02)           # the DAQ really runs at 21 kHz
+    for k in range(1, 200):
+        fast.check(n, k * n / 21000.0)
+    assert fast.rate_warning is not None and "about 21000 Hz" in fast.rate_warning

@@ -16,8 +16,10 @@ last sample should have, counted from the first chunk of the stream.
   chunks after it are on time by the old clock within ``confirm_s``) is then
   counted as ``late`` instead of a gap; the analysis restarted anyway (it
   never waits to find out).
-- a persistent drift of the origin beyond ``rate_tolerance`` of the elapsed
-  time means the declared sample rate is wrong: reported once.
+- chunks that keep coming earlier than the declared rate allows (a drift of
+  the origin beyond ``rate_tolerance`` of the time, after the first 2 s: a
+  late first chunk moves it once) mean the declared sample rate is wrong:
+  reported once (too few samples show as gaps).
 
 Units: s, Hz.
 """
@@ -62,8 +64,10 @@ class ChunkClock:
         """Start a new stream (the next chunk opens it)."""
         self._origin: float | None = None
         self._count = 0
+        self._first_n = 0
         self._first_stamp = 0.0
         self._shift = 0.0
+        self._ref = None
 
     def check(self, n_samples: int, stamp_s: float) -> Gap | None:
         """Account for a chunk of ``n_samples`` whose last sample was stamped ``stamp_s``;
@@ -71,6 +75,7 @@ class ChunkClock:
         if self._origin is None:
             self._origin = stamp_s - n_samples / self.fs
             self._first_stamp = stamp_s
+            self._first_n = n_samples
             self._count = n_samples
             return None
         self._follow_pending(n_samples, stamp_s)
@@ -91,11 +96,19 @@ class ChunkClock:
             self._shift += -lag
         self._count += n_samples
         elapsed = stamp_s - self._first_stamp
-        if (self.rate_warning is None and elapsed > 2.0
-                and self._shift > self.rate_tolerance * elapsed + self.tolerance_s):
-            rate = self._count / max(stamp_s - self._origin, 1e-9)
-            self.rate_warning = (f"samples arrive faster than vibration_sample_rate_hz "
-                                 f"{self.fs:g} Hz (about {rate:.0f} Hz measured): check the rate")
+        if self.rate_warning is None and elapsed > 2.0:
+            # the clock's origin moves back whenever chunks come earlier than the declared
+            # rate allows: once for a late first chunk, steadily for a wrong rate -- so only
+            # the drift after the first 2 s counts
+            if self._ref is None:
+                self._ref = (stamp_s, self._shift, self._count)
+            t_ref, shift_ref, count_ref = self._ref
+            span = stamp_s - t_ref
+            drift = self._shift - shift_ref
+            if span > 3.0 and drift > self.rate_tolerance * span + self.tolerance_s:
+                rate = (self._count - count_ref) / span
+                self.rate_warning = (f"samples arrive faster than vibration_sample_rate_hz "
+                                     f"{self.fs:g} Hz (about {rate:.0f} Hz measured): check the rate")
         return None
 
 
