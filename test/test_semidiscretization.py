@@ -97,6 +97,29 @@ def test_sd_map_low_immersion_example4(tmp_path):
     assert zoa.is_stable(float(smap.speeds[i]), 1.1 * first_sd[i])   # the zero-order map is wrong
 
 
+def test_island_and_flip_lobe_four_teeth():
+    """Example 4 tool with 4 teeth, down-milling 150-180 deg, 1550 rad/s: an unstable
+    island (secondary Hopf, ~2500 rad/s) at 22.9-31.0 mm, a stable pocket above it,
+    then a flip lobe (chatter at w_T / 2) from 36.7 mm.  MF finds the same edges;
+    the zero-order method has neither; the simulation confirms all three bands."""
+    cfg = config.load(EX4, ["cutting.teeth=4", "cutting.entry_angle_deg=150", "cutting.exit_angle_deg=180"])
+    st = build_structure(cfg)
+    r = sd.stability_intervals(st, cfg.cutting, np.array([1550.0]), 0.05, steps_in_cut=16,
+                               depth_points=60, chatter_frequencies=np.ones(1))
+    iv = r.intervals[0]
+    assert iv.shape == (2, 2) and iv[1, 1] == 0.05
+    np.testing.assert_allclose(iv.ravel()[:3], [22.86e-3, 30.96e-3, 36.70e-3], rtol=0.005)
+    edges_mf = mf.boundaries(st, cfg.cutting, 1550.0, 0.05, harmonics=2)
+    for b in iv.ravel()[:3]:
+        assert np.min(np.abs(edges_mf / b - 1)) < 0.015
+    zoa = mf.boundaries(st, cfg.cutting, 1550.0, 0.05, harmonics=0)
+    assert zoa.size and zoa[0] > 1.1 * iv[0, 0]          # the average shows no island
+    flip = r.chatter_frequency[np.argmin(np.abs(r.depth - iv[1, 0]))]
+    assert flip / (4 * 1550.0) == pytest.approx(0.5, abs=1e-6)
+    res = simulate(st, cfg.cutting, 1550.0, [0.020, 0.027, 0.034], duration=0.6)
+    assert res.stable.tolist() == [True, False, True], res.growth_rate_per_s
+
+
 # --------------------------------------------------------------------------- half immersion
 @pytest.mark.parametrize("speed", [640.0, 1000.0, 1300.0, 2000.0])
 def test_half_immersion_lumped_three_methods(speed):
@@ -112,13 +135,14 @@ def test_half_immersion_lumped_three_methods(speed):
 
 def test_sd_converges_with_the_step():
     """Example 4, half immersion, 640 rad/s: the boundary converges at second order
-    in the steps per tooth period, to the multi-frequency value (H = 3)."""
+    in the steps per tooth period, to the multi-frequency value (H = 2; H = 3 moves
+    it by < 1e-4)."""
     cfg = config.load(EX4)
     st = build_structure(cfg)
     b = [sd_first(cfg, 640.0, 0.02, steps_in_cut=m, depth_points=30)[0, 0] for m in (8, 16, 32, 64)]
     d = np.abs(np.diff(b))
     assert d[0] > 2.5 * d[1] and d[1] > 2.5 * d[2]
-    ref = mf.boundaries(st, cfg.cutting, 640.0, 0.02, harmonics=3)[0]
+    ref = mf.boundaries(st, cfg.cutting, 640.0, 0.02, harmonics=2)[0]
     assert b[-1] == pytest.approx(ref, rel=2e-3)
     assert b[0] == pytest.approx(ref, rel=0.015)        # the map's default m = 8
 

@@ -105,7 +105,14 @@ def boundaries(structure, cutting: CuttingConfig, speed: float, depth_max: float
     period = 2 * np.pi / wt
     a_r = fourier_coefficients(cutting, harmonics)
     freq, _ = structure.resonances(np.array([speed]))
-    centres = np.unique(np.round(np.asarray(freq)[0], 6))
+    # one window per group of resonances closer than w_T / 4 (a whirl pair shares one)
+    centres = []
+    for f in np.sort(np.asarray(freq)[0]):
+        if not centres or f - centres[-1][-1] > 0.25 * wt:
+            centres.append([f])
+        else:
+            centres[-1].append(f)
+    centres = [float(np.mean(c)) for c in centres]
     found = []
     for c in centres:
         grid = _window_grid(structure, speed, c, wt, harmonics)
