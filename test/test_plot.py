@@ -60,8 +60,10 @@ def solid(smap, view, unstable: bool, frac=0.012):
     th = smap.system_threshold or math.inf
     for s in np.linspace(view.speed_low_rad_s, view.speed_high_rad_s, 120)[3:-3]:
         for d in np.linspace(view.depth_max_m * 0.1, view.depth_max_m * 0.9, 30):
+            if s > 0.97 * th and (not unstable or s < 1.03 * th or 0.3 < d / view.depth_max_m < 0.7):
+                continue    # the threshold line and its label (middle height) are drawn there
             pts = [(s + a * ds, d + b * dd) for a in (-1, 0, 1) for b in (-1, 0, 1)]
-            if all(x < 0.97 * th and (not smap.is_stable(x, y)) == unstable for x, y in pts):
+            if all((not smap.is_stable(x, y)) == unstable for x, y in pts):
                 return float(s), float(d)
     raise AssertionError("no such area in view")
 

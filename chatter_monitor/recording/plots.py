@@ -170,6 +170,7 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
     # cut (stable there with the warning margin, where a recommendation goes); else the
     # map's deepest pockets within the spindle's range, marked at their peak
     if pockets:
+        placed_x: list[float] = []
         for n, (p, at_depth) in enumerate(_pockets_to_mark(smap, points, pockets, x0, x1, units), start=1):
             xp = units.speed(p.centre_speed_rad_s)
             centre_shown = x0 < xp < x1
@@ -193,7 +194,10 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
                 label = "recommended pockets at the deepest cut"
             ax.plot([xp], [yp], marker="v", ms=9, color=c(palette.POCKET_MARK), zorder=7, ls="none",
                     label=label if n == 1 else None)
-            ax.annotate(text, (xp, yp), xytext=(0, -12), textcoords="offset points", ha="center", va="top",
+            # a label next to another one goes one row lower, so the two do not overlap
+            row = sum(1 for x in placed_x if abs(x - xp) < 0.14 * (x1 - x0))
+            placed_x.append(xp)
+            ax.annotate(text, (xp, yp), xytext=(0, -12 - 30 * row), textcoords="offset points", ha="center", va="top",
                         fontsize=8, color=c(palette.POCKET_MARK), zorder=7,
                         bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.85))
 
@@ -221,7 +225,9 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
     from matplotlib.patches import Patch
     handles.insert(0, Patch(color=c(palette.UNSTABLE_FILL), label="unstable (chatter)"))
     labels.insert(0, "unstable (chatter)")
-    ax.legend(handles, labels, loc="upper left", fontsize=8, framealpha=0.9).set_zorder(9)
+    # lower right: below the critical depth (the bottom quarter by default) the map is stable,
+    # so the legend hides no fill, lobe or pocket label there
+    ax.legend(handles, labels, loc="lower right", fontsize=8, framealpha=0.9).set_zorder(9)
 
 
 def _pockets_to_mark(smap, points, count, x0, x1, units):
@@ -269,9 +275,9 @@ def unstable_raster(smap, view: MapView, columns: int = 1600, rows: int = 1000):
 def draw_campbell(ax, campbell, thresholds, *, units: DisplayUnits, modes: int | None = None) -> None:
     """Whirl frequencies (Hz) over spindle speed (display unit), the f = speed line and
     its first crossing with the backward branch (critical speed), and each forward
-    mode's instability threshold (decay rate 0)."""
+    mode's instability threshold (decay rate 0); the lowest ``modes`` (default 4)."""
     _, _ = _mpl()
-    n = campbell.forward_frequency.shape[1] if modes is None else min(modes, campbell.forward_frequency.shape[1])
+    n = min(4 if modes is None else modes, campbell.forward_frequency.shape[1])   # the lowest modes
     x = units.speed(campbell.speeds)
     colors = ["#1f77b4", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f"]
     for j in range(n):
@@ -285,17 +291,21 @@ def draw_campbell(ax, campbell, thresholds, *, units: DisplayUnits, modes: int |
     if cs is not None:
         ax.plot([units.speed(cs)], [cs / (2 * np.pi)], marker="o", ms=7, color="black", zorder=5)
         ax.annotate(f"critical speed {units.speed_text(cs)}", (units.speed(cs), cs / (2 * np.pi)),
-                    xytext=(8, -4), textcoords="offset points", fontsize=8, va="top")
+                    xytext=(8, 8), textcoords="offset points", fontsize=8, va="bottom",
+                    bbox=dict(boxstyle="round,pad=0.2", fc="white", ec="none", alpha=0.85))
     for j, t in enumerate(thresholds.mode_thresholds[:n]):
         if t is None:
             continue
         col = colors[j % len(colors)]
         mark = "  <- system threshold" if t == thresholds.system_threshold else ""
         ax.axvline(units.speed(t), color=col, lw=0.9, ls="-.", alpha=0.9)
-        ax.text(units.speed(t), 0.97 - 0.06 * j, f" FW{j + 1} threshold {units.speed_text(t)}{mark}",
-                transform=ax.get_xaxis_transform(), fontsize=7.5, color=col, va="top", ha="left")
+        right = units.speed(t) > x[0] + 0.6 * (x[-1] - x[0])
+        ax.text(units.speed(t), 0.97 - 0.06 * j, f" FW{j + 1} threshold {units.speed_text(t)}{mark} ",
+                transform=ax.get_xaxis_transform(), fontsize=7.5, color=col, va="top",
+                ha="right" if right else "left")
     ax.set_xlim(x[0], x[-1])
     ax.set_ylim(0, top * 1.05)
+    ax.ticklabel_format(axis="x", style="plain", useOffset=False)
     ax.set_xlabel(units.speed_label("spindle speed"))
     ax.set_ylabel("whirl frequency (Hz)")
     ax.set_title("Campbell diagram: forward (solid) and backward (dashed) whirl", fontsize=11)
