@@ -1,5 +1,6 @@
 """Stability lobes: the Altintas-Budak zero-order method extended to a
-speed-dependent structure (section 2.4, eqs. 36-50), and the stability map.
+speed-dependent structure (section 2.4, eqs. 36-50), and the stability map
+(by this method or, ``map.method: sd``, by semi-discretisation).
 
 At a fixed spindle speed Omega (tooth period T = 2 pi / (S Omega), model-notes 1)
 the structure is fixed, and eq. (40) with the rank-one tip reduction reads
@@ -269,9 +270,17 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
                 verify_every: int = 50) -> StabilityMap:
     """The stability map of a configuration over its ``map:`` grid.
 
+    ``map.method`` (issue 8, :mod:`~chatter_monitor.stability.method_choice`):
+    ``zoa`` -- the zero-order boundaries of this module; ``sd`` -- the
+    intervals from the Floquet multipliers of
+    :mod:`~chatter_monitor.stability.semidiscretization` (the zero-order pass
+    still runs first: its edge chatter frequencies set the step and its edges
+    seed the depth scan); ``auto`` -- zoa where the harmonic content of A(t)
+    shows it agrees, else sd.  The map records the method and its resolution.
+
     Every ``verify_every``-th speed (0: none) each stable band and unstable
-    interval is re-checked with :func:`count_unstable_roots`; the result is
-    recorded in the map's notes (a disagreement is a warning there).
+    interval of a zoa map is re-checked with :func:`count_unstable_roots`; the
+    result is recorded in the map's notes (a disagreement is a warning there).
     An undamped bar (both damping switches off) is refused up front
     (:func:`~chatter_monitor.model.config.require_damped`).
     """
