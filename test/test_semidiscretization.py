@@ -194,6 +194,28 @@ def test_above_threshold_island_default_bar():
         np.testing.assert_allclose(a[1:, 0], b[1:, 0], rtol=0.01)
 
 
+@pytest.mark.parametrize("cut", [UP_LOW, DOWN])
+def test_above_threshold_low_immersion_bar(cut):
+    """Solid bar above its system threshold (18406 rad/s), 0-20 and 160-180 deg at
+    20000 rad/s: unstable from zero depth (the free bar whirls), stabilised by the
+    cut, then a lobe -- SD and MF give the same edges; at b -> 0 the Floquet rate
+    log|mu|/T is the free bar's whirl eigenvalue (the rotor's eigen-analysis)."""
+    from chatter_monitor.model.rotor import RotorModel
+    cfg = config.load(SOLID, cut)
+    st = build_structure(cfg)
+    iv = sd_first(cfg, 20000.0, 0.01)
+    assert iv[0, 0] == 0.0 and iv.shape[0] == 2
+    edges = mf.boundaries(st, cfg.cutting, 20000.0, 0.01, harmonics=2)
+    for b in (iv[0, 1], iv[1, 0]):
+        assert np.min(np.abs(edges / b - 1)) < 0.005
+    fw, bw = RotorModel(cfg).whirl_eigenvalues([20000.0])
+    rate = max(fw.real.max(), bw.real.max())
+    assert rate > 0
+    period = 2 * np.pi / (8 * 20000.0)
+    mu = abs(sd.floquet_multipliers(st, cfg.cutting, 20000.0, 1e-12, steps=16)[0])
+    assert np.log(mu) / period == pytest.approx(rate, rel=1e-6)
+
+
 # --------------------------------------------------------------------------- the auto rule
 @pytest.mark.parametrize("teeth,entry,exit_,method", [
     (8, 0, 90, "zoa"), (8, 90, 180, "zoa"), (8, 0, 180, "zoa"), (6, 0, 90, "zoa"), (8, 0, 45, "sd"),
