@@ -85,7 +85,6 @@ def main() -> int:
     t0 = time.perf_counter()
     sdm = compute_map(config.load(args.config, ["map.method=sd"]), verify_every=0)
     t_sd = time.perf_counter() - t0
-    t_pre = t0  # noqa: F841
     inner = sum(TIMES.values())
     print()
     print(f"{'method':<26}{'wall s':>9}   target")
