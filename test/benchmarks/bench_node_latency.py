@@ -15,7 +15,7 @@ process on the same topics with the same QoS:
 - ``monitor``       the chatter_monitor node (MCAP off, Rerun off);
 - ``monitor+mcap``  the same with MCAP recording of every input and output;
 - ``relay``         a bare rclpy node that republishes a DiagnosticArray (the
-                    same thirteen key-values, values copied) on every input.
+                    same key-values as the node's status, values copied) on every input.
 
 The driver (this process) publishes the inputs with a unique value each and
 timestamps them; a diagnostic is matched to the input it answers through the
@@ -44,9 +44,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-KEYS = ("verdict", "spindle_speed_rad_s", "depth_of_cut_m", "limit_depth_m", "depth_margin",
-        "instability_threshold_rad_s", "threshold_margin", "recommended_spindle_speed_rad_s",
-        "active_tool", "speed_override", "input", "other_input_age_s", "paired")
+
+
+def status_keys() -> tuple[str, ...]:
+    """The key-values of the node's stability status with its default settings (evaluation
+    keys, display-unit twins, the node's extras): the relay publishes as many."""
+    from chatter_monitor.monitor import outputs, settings
+    from chatter_monitor.ros.monitor_node import EXTRA_KEYS
+    units = settings.evaluator_options(dict(settings.DEFAULTS))["units"]
+    return outputs.DIAGNOSTIC_KEYS + outputs.display_keys(units) + EXTRA_KEYS
+
+
+KEYS = status_keys()
 STATUS_TOPIC = "/chatter_monitor/status"
 
 
