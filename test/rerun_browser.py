@@ -152,8 +152,24 @@ class Chromium:
         self.call("Page.enable", session=self.session)
         self.call("Page.navigate", {"url": url}, session=self.session)
 
+    def _reattach(self) -> None:
+        """Attach to the page again (a renderer swap or crash detaches the session)."""
+        pages = [t for t in self.call("Target.getTargets")["targetInfos"] if t["type"] == "page"]
+        if not pages:
+            raise RuntimeError("Chromium has no page any more")
+        self.session = self.call("Target.attachToTarget",
+                                 {"targetId": pages[-1]["targetId"], "flatten": True})["sessionId"]
+
     def screenshot(self, path: str | Path) -> Path:
-        data = self.call("Page.captureScreenshot", {"format": "png"}, session=self.session, timeout_s=60)["data"]
+        try:
+            data = self.call("Page.captureScreenshot", {"format": "png"}, session=self.session,
+                             timeout_s=60)["data"]
+        except RuntimeError as exc:
+            if "Not attached" not in str(exc) and "No target" not in str(exc):
+                raise
+            self._reattach()
+            data = self.call("Page.captureScreenshot", {"format": "png"}, session=self.session,
+                             timeout_s=60)["data"]
         p = Path(path)
         p.write_bytes(base64.b64decode(data))
         return p

@@ -19,6 +19,7 @@ Chromium is installed (``.ci/run`` installs Debian's ``chromium``).
 
 from __future__ import annotations
 
+import math
 import os
 import time
 from pathlib import Path
@@ -48,22 +49,34 @@ def artefact_dir() -> Path:
     return d
 
 
-def solid_point(smap, frame, view, want_unstable: bool, px_margin: int = 10):
+def solid_point(smap, frame, view, want_unstable: bool, px_margin: int = 6, away=()):
     """(speed, depth) in the view whose whole neighbourhood of +-px_margin plot pixels
-    (in both directions) is unstable (or stable): found on the map, not assumed."""
+    (in both directions) is unstable (or stable): found on the map, not assumed; at least
+    60 plot pixels from the segment between the two points ``away`` (the trajectory)."""
     speeds = smap.speeds[(smap.speeds > view.speed_low_rad_s) & (smap.speeds < view.speed_high_rad_s)]
     dx = (view.speed_high_rad_s - view.speed_low_rad_s) / rerun_map.WIDTH * px_margin
     dy = view.depth_max_m / rerun_map.HEIGHT * px_margin
-    depths = np.linspace(0.1, 0.9, 17) * view.depth_max_m
-    for s in speeds[::7]:
+    # (not too shallow: a cut below 1/1000 of the map's depth range is refused as implausible)
+    depths = np.linspace(0.3, 0.9, 25) * view.depth_max_m
+    for s in speeds[::3]:
         for d in depths:
+            if away and _distance_to_segment(frame.xy(s, d, clamp=False), *(frame.xy(*p) for p in away)) < 60:
+                continue
             stencil = [(s + a * dx, d + b * dy) for a in (-1, 0, 1) for b in (-1, 0, 1)]
+            th = smap.system_threshold or math.inf
             if all(view.speed_low_rad_s < x < view.speed_high_rad_s and
                    smap.speed_range[0] <= x <= smap.speed_range[1] and
                    (not smap.is_stable(x, y)) == want_unstable and
-                   (smap.system_threshold is None or x < smap.system_threshold) for x, y in stencil):
+                   # below the threshold (above it the verdict is above_threshold, not chatter)
+                   x < 0.97 * th for x, y in stencil):
                 return float(s), float(d)
     raise AssertionError(f"no {'unstable' if want_unstable else 'stable'} area of {px_margin} px in the view")
+
+
+def _distance_to_segment(p, a, b) -> float:
+    p, a, b = (np.asarray(v, dtype=float) for v in (p, a, b))
+    t = np.clip(np.dot(p - a, b - a) / max(np.dot(b - a, b - a), 1e-12), 0.0, 1.0)
+    return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
 def make_recording(path: Path):
@@ -74,6 +87,9 @@ def make_recording(path: Path):
     frame = rerun_map.MapFrame(view, SHOP)
     stable = solid_point(smap, frame, view, want_unstable=False)
     chatter = solid_point(smap, frame, view, want_unstable=True)
+    # where the fill and the paper are checked: off the trajectory's marker and trail
+    checks = (solid_point(smap, frame, view, want_unstable=True, away=(stable, chatter)),
+              solid_point(smap, frame, view, want_unstable=False, away=(stable, chatter)))
     evaluator = Evaluator(smap, units=SHOP)
     rec = RerunRecorder("save", path=path, stability_map=smap, units=SHOP, point_period_s=0.0)
     previous, warnings = None, []
@@ -91,7 +107,7 @@ def make_recording(path: Path):
     rec.log_warning("near limit: test row at WARN level", T0 + n * 100_000_000, WARN)
     rec.close()
     assert ev.verdict == CHATTER
-    return smap, view, frame, stable, chatter, ev, warnings
+    return smap, view, frame, checks, ev, warnings
 
 
 def find_frame(img: np.ndarray):
@@ -131,7 +147,7 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
 
     out = artefact_dir()
     rrd = tmp_path / "web_test.rrd"
-    smap, view, frame, stable, chatter, last, warnings = make_recording(rrd)
+    smap, view, frame, (fill_point, paper_point), last, warnings = make_recording(rrd)
     assert warnings, "the trajectory must produce at least one warning"
     server = RerunWebServer(rrd, tmp_path / "rerun_serve.log")
     browser = Chromium(chromium, width=1600, height=1000, log=tmp_path / "chromium.log")
@@ -147,15 +163,14 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
             box = find_frame(img)
             if box is None:
                 continue
-            fill_xy = to_screen(box, *frame.xy(*chatter, clamp=False))
-            paper_xy = to_screen(box, *frame.xy(*stable, clamp=False))
+            fill_xy = to_screen(box, *frame.xy(*fill_point, clamp=False))
+            paper_xy = to_screen(box, *frame.xy(*paper_point, clamp=False))
             point_xy = to_screen(box, *frame.xy(last.spindle_speed_rad_s, last.depth_of_cut_m))
             right = img[:, box[2] + 20:, :]
             checks = {
                 "frame aspect": (box[2] - box[0]) / max(1, box[3] - box[1]),
-                # the fill is checked a few pixels off the point marker's centre (the marker covers it)
-                "unstable fill": colour_share(img, fill_xy[0] + 12, fill_xy[1] - 12, palette.UNSTABLE_FILL, r=2),
-                "stable paper": colour_share(img, paper_xy[0] + 12, paper_xy[1] + 12, (255, 255, 255), r=2),
+                "unstable fill": colour_share(img, *fill_xy, palette.UNSTABLE_FILL, r=2),
+                "stable paper": colour_share(img, *paper_xy, (255, 255, 255), r=2),
                 # (points are shaded like spheres: darker towards the rim)
                 "operating point": colour_share(img, *point_xy, palette.VERDICT_COLORS[CHATTER], r=2, tol=45),
                 "ERROR rows": count_in_range(right, ERROR_TEXT),
