@@ -57,7 +57,9 @@ def bar_map(bar_cfg):
 
 
 def test_example4_equals_classical_two_dof(config_dir):
-    cfg = config.load(config_dir / "example4_lumped.yaml")
+    # the zero-order method itself (auto picks sd for Example 4: a flip-type dip at
+    # 621 rad/s makes the zero-order map 6 % optimistic there, test_semidiscretization)
+    cfg = config.load(config_dir / "example4_lumped.yaml", ["map.method=zoa"])
     smap = compute_map(cfg)
     ref_b, ref_w = classical_zero_order([(389, 5.54e7, 0.04)], [(348, 2.14e7, 0.1)],
                                         8, 1.5e9, 0.3, 0.0, np.pi / 2)
@@ -74,7 +76,7 @@ def test_single_mode_bar_equals_lumped_model(config_dir):
     so its map must equal the lumped model with the same modal parameters."""
     cfg = config.load(config_dir / "example2_sigma05.yaml",
                       ["modes=1", "map.rotating_structure=false", "map.speed_min_rad_s=300",
-                       "map.speed_max_rad_s=3000", "map.speed_points=600"])
+                       "map.speed_max_rad_s=3000", "map.speed_points=600", "map.method=zoa"])
     model = RotorModel(cfg)
     k = model.stiffness[0, 0] / model.tip[0] ** 2
     wn = np.sqrt(model.stiffness[0, 0] / model.mass[0, 0])

@@ -35,7 +35,9 @@ def test_lobes_json_keys_and_progress(lumped_map):
     assert set(summary) == {"critical_depth_m", "instability_threshold_rad_s",
                             "high_speed_region_onset_rad_s", "speed_range_rad_s", "method",
                             "resolution"}
-    assert summary["method"] == "zoa"         # auto: half immersion, 8 teeth
+    # auto: half immersion with 8 teeth, but the zero-order map fails the auto check
+    # (6 % optimistic at 621 rad/s), so the map is by semi-discretisation
+    assert summary["method"] == "sd" and summary["resolution"]["auto_check"]["worst_zoa_over_sd"] > 1.025
     assert summary["speed_range_rad_s"] == [500.0, 6000.0]
     assert summary["instability_threshold_rad_s"] is None
     assert 0.003 < summary["critical_depth_m"] < 0.004

@@ -218,37 +218,41 @@ def test_above_threshold_low_immersion_bar(cut):
 
 # --------------------------------------------------------------------------- the auto rule
 @pytest.mark.parametrize("teeth,entry,exit_,method", [
-    (8, 0, 90, "zoa"), (8, 90, 180, "zoa"), (8, 0, 180, "zoa"), (6, 0, 90, "zoa"), (8, 0, 45, "sd"),
+    (8, 0, 90, "check"), (8, 90, 180, "check"), (8, 0, 180, "zoa"), (6, 0, 90, "check"), (8, 0, 45, "sd"),
     (8, 0, 20, "sd"), (8, 160, 180, "sd"), (4, 0, 90, "sd"), (2, 0, 90, "sd")])
 def test_auto_rule(teeth, entry, exit_, method):
     cfg = config.load(EX4, [f"cutting.teeth={teeth}", f"cutting.entry_angle_deg={entry}",
                             f"cutting.exit_angle_deg={exit_}"])
     assert choose_method(cfg)[0] == method
     h = harmonic_content(cfg.cutting)
-    assert (h <= ZOA_HARMONIC_LIMIT) == (method == "zoa")
+    assert (h <= ZOA_HARMONIC_LIMIT) == (method in ("zoa", "check"))
     if (teeth, entry, exit_) == (8, 0, 180):
         assert h < 1e-12          # full immersion, equal pitch: A(t) is constant
 
 
-def _zoa_over_sd(over):
-    base = ["map.speed_points=60", "map.depth_max_m=0.05"]
-    z = compute_map(config.load(EX4, over + base + ["map.method=zoa"]), verify_every=0)
-    s = compute_map(config.load(EX4, over + base + ["map.method=sd", "map.steps_in_cut=16",
-                                                    "map.depth_points=24"]))
-    fz, fs = z.first_unstable_depth, s.first_unstable_depth
-    assert np.array_equal(np.isfinite(fz), np.isfinite(fs))
-    ok = np.isfinite(fs)
-    return fz[ok] / fs[ok]
-
-
-def test_auto_rule_zoa_agrees_where_chosen_and_not_beyond():
-    """Where auto picks zoa (half immersion, 8 teeth, h = 0.130) the zero-order
-    envelope is within 1.5 % of SD over the whole Example 4 map (500-6000 rad/s);
-    just above the limit (0-45 deg, h = 0.158) it is off by more than 10 %."""
-    r = _zoa_over_sd([])
-    assert np.all(np.abs(r - 1) < 0.015), (r.min(), r.max())
-    r45 = _zoa_over_sd(["cutting.exit_angle_deg=45"])
-    assert np.max(np.abs(r45 - 1)) > 0.10
+def test_auto_check_keeps_zoa_only_where_it_agrees():
+    """auto with a low harmonic content computes the zero-order map and checks it
+    against semi-discretisation at flip/secondary-Hopf candidate speeds: the default
+    bar passes (zoa kept), Example 4 at half immersion fails (a flip-type dip at
+    621 rad/s: SD and MF 3.22 mm, zero-order 3.41 mm), and so does half immersion
+    with 6 teeth -- same harmonic content 0.130, zero-order off by a third."""
+    bar = compute_map(config.load(CONFIG / "example2_sigma05.yaml", ["map.speed_points=300"]),
+                      verify_every=0)
+    assert bar.method == "zoa"
+    chk = bar.resolution["auto_check"]
+    assert abs(chk["worst_zoa_over_sd"] - 1) <= 0.025 and chk["speeds"] >= 6
+    lumped = compute_map(config.load(EX4, ["map.speed_min_rad_s=560", "map.speed_max_rad_s=700",
+                                           "map.speed_points=141"]))
+    assert lumped.method == "sd" and lumped.resolution["auto_check"]["worst_zoa_over_sd"] > 1.04
+    st = build_structure(config.load(EX4))
+    i = int(np.argmin(np.abs(lumped.speeds - 621.0)))
+    b_mf = mf.boundaries(st, config.load(EX4).cutting, float(lumped.speeds[i]), 0.05, harmonics=2)[0]
+    b_zoa = mf.boundaries(st, config.load(EX4).cutting, float(lumped.speeds[i]), 0.05, harmonics=0)[0]
+    assert lumped.first_unstable_depth[i] == pytest.approx(b_mf, rel=0.03)   # SD at m = 8: +2.4 %
+    assert b_zoa > 1.04 * b_mf
+    six = compute_map(config.load(EX4, ["cutting.teeth=6", "map.speed_min_rad_s=650",
+                                        "map.speed_max_rad_s=800", "map.speed_points=76"]))
+    assert six.method == "sd" and abs(six.resolution["auto_check"]["worst_zoa_over_sd"] - 1) > 0.2
 
 
 def test_cell_average_of_A_is_exact():

@@ -289,7 +289,7 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     structure = build_structure(cfg)
     grid = cfg.map
     method, reason = choose_method(cfg)
-    work_budget.check(cfg, method, verify_every)   # refuse up front what would run for hours
+    work_budget.check(cfg, "zoa" if method == "check" else method, verify_every)   # refuse up front what would run for hours
     speeds = np.linspace(grid.speed_min_rad_s, grid.speed_max_rad_s, grid.speed_points)
     zoa_progress = progress if method == "zoa" or progress is None else \
         (lambda f, text: progress(0.15 * f, "zero-order pass (step choice): " + text))
@@ -297,6 +297,20 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
     free = structure.unstable_free_modes(speeds)
     intervals, inconsistent = unstable_intervals(bounds, free, grid.depth_max_m)
     resolution = {"zero_order_frequency_grid": "500 log points + 121 per pole"}
+    if method == "check":      # auto: keep the zero-order map only where it is shown to agree
+        from chatter_monitor.stability.method_choice import CHECK_TOLERANCE, zoa_agrees
+        if progress is not None:
+            progress(0.9, "auto: checking the zero-order map against semi-discretisation")
+        ok, worst, at, n_checked = zoa_agrees(structure, cfg, speeds, bounds, intervals)
+        verdict = "agrees" if ok else "does NOT agree"
+        reason += (f"; zero-order {verdict} with semi-discretisation within "
+                   f"{100 * CHECK_TOLERANCE:g} % at {n_checked} speeds (worst zoa/sd "
+                   f"{worst:.4f} at {at:.1f} rad/s)")
+        method = "zoa" if ok else "sd"
+        resolution["auto_check"] = {"speeds": n_checked, "worst_zoa_over_sd": worst,
+                                    "at_rad_s": at, "tolerance": CHECK_TOLERANCE}
+        if not ok:
+            reason += ": semi-discretisation map"
     if method == "sd":
         from chatter_monitor.stability.semidiscretization import stability_intervals
         sd_progress = None if progress is None else (lambda f, text: progress(0.15 + 0.85 * f, text))
@@ -307,7 +321,8 @@ def compute_map(cfg: ModelConfig, progress: Progress | None = None,
                                   seed_depths=[iv[(iv > 0) & (iv < grid.depth_max_m)] for iv in intervals],
                                   progress=sd_progress)
         intervals, inconsistent = sdb.intervals, 0
-        resolution = {"steps_in_cut": grid.steps_in_cut, "depth_points": grid.depth_points,
+        resolution = {k: v for k, v in resolution.items() if k == "auto_check"} | {
+                      "steps_in_cut": grid.steps_in_cut, "depth_points": grid.depth_points,
                       "depth_grid_min_m": 1e-4 * grid.depth_max_m,
                       "steps_per_tooth_period_min": int(sdb.steps.min()),
                       "steps_per_tooth_period_max": int(sdb.steps.max())}
