@@ -90,10 +90,10 @@ def test_every_verdict_on_diagnostics(harness):
         s = harness.send(depth=depth)
         assert (s.verdict, s.level) == (verdict, level), (speed, depth, s)
         assert s.name == STABILITY and "\n" not in s.message
-        from chatter_monitor.ros.monitor_node import EXTRA_KEYS
+        from chatter_monitor.ros.monitor_node import extra_keys
         from chatter_monitor.core.units import DisplayUnits
         from chatter_monitor.monitor.outputs import display_keys
-        assert tuple(s.values) == DIAGNOSTIC_KEYS + display_keys(DisplayUnits("rad_s", "mm")) + EXTRA_KEYS
+        assert tuple(s.values) == DIAGNOSTIC_KEYS + display_keys(DisplayUnits("rad_s", "mm")) + extra_keys()
         assert s.number("instability_threshold_rad_s") == 1800.0
 
 

@@ -32,8 +32,9 @@ out  ``~/stability_margin``, ``~/recommended_spindle_speed``  std_msgs/Float64 p
 srv  ``~/query_operating_point``, ``~/reload_map``  (:mod:`.services`)
 
 Every stability status carries, after the evaluation's keys: ``active_tool``
-(tool number or ``none``), ``speed_override``, ``input`` (``separate`` or
-``operating_point``), ``other_input_age_s`` -- for the two plain topics, how
+(tool number or ``none``; with ``tools_file``), ``speed_override`` (once one was
+received), ``input`` (``separate`` or ``operating_point``),
+``other_input_age_s`` -- for the two plain topics, how
 long before this evaluation the *other* input was received (0 for the
 combined input) -- and ``paired`` (``true`` when that age is within
 ``pairing_window_s``).  A transition published on the two plain topics is
@@ -116,6 +117,13 @@ HOUSEKEEPING_PERIOD_S = 0.05                      # stale check, diagnostics per
 GRAPH_CHECK_PERIOD_S = 1.0                        # wrong-type publishers on the inputs
 MCAP_CHUNK_BYTES = 64 * 1024                      # see the module docstring
 EXTRA_KEYS = ("active_tool", "speed_override", "input", "other_input_age_s", "paired")
+
+
+def extra_keys(tools: bool = False, override: bool = False) -> tuple[str, ...]:
+    """The node's keys after the evaluation's: ``active_tool`` with a tool library,
+    ``speed_override`` once an override was received, the pairing keys always."""
+    return (("active_tool",) if tools else ()) + (("speed_override",) if override else ()) \
+        + EXTRA_KEYS[2:]
 OPERATING_POINT, TOOL_NUMBER, OVERRIDE = "operating_point", "tool_number", "spindle_speed_override"
 _STEADY = Clock(clock_type=ClockType.STEADY_TIME)
 
@@ -258,6 +266,7 @@ class MonitorCore:
         self._depth_factor = P.DEPTH_UNITS[s["depth_unit"]]
         self.inputs = InputState(s["stale_timeout_s"])
         self._override = 1.0
+        self._override_seen = False                  # speed_override on the status once received
         self._override_error: str | None = None
         self._input_error: str | None = None
         self._source = "separate"
@@ -481,6 +490,7 @@ class MonitorCore:
         try:
             stamp = self._received(OVERRIDE, msg, IT.OVERRIDE_TYPE, {"data": msg.data})
             self._override = float(msg.data)
+            self._override_seen = True
             self._override_error = IT.override_fraction(self._override)
             if self.inputs.complete:
                 self._emit(self._evaluate_now(OVERRIDE, stamp))
@@ -526,15 +536,13 @@ class MonitorCore:
         now = self._age_now_ns()
         self._last_extras = self._extras(trigger, now)
         why = self._stale_reason(now)
-        threshold = self.evaluator.threshold
         if why is not None:
             return self.evaluator.stale(stamp, detail=why)
         if self._tool_error is not None:
             return invalid(self._tool_error, stamp, None)
-        if self._input_error is not None:
-            return invalid(self._input_error, stamp, threshold)
-        if self._override_error is not None:
-            return invalid(self._override_error, stamp, threshold)
+        if self._input_error is not None or self._override_error is not None:
+            return invalid(self._input_error or self._override_error, stamp,
+                           self.evaluator.threshold)
         v = self.inputs.values
         ev = self.evaluator.evaluate(v[SPEED] * self._speed_factor * self._override,
                                      v[DEPTH] * self._depth_factor, stamp)
@@ -553,12 +561,16 @@ class MonitorCore:
         else:
             age = abs(seen[SPEED] - seen[DEPTH]) / 1e9
         paired = "none" if age is None else ("true" if age * 1e9 <= self._pairing_ns else "false")
-        key = (self.active_tool, self._override, self._source)
+        key = (self.active_tool, self._override, self._override_seen, self._source)
         if key != self._extras_key:                        # changes rarely: format once
             self._extras_key = key
-            self._extras_head = [
-                ("active_tool", "none" if self.active_tool is None else str(self.active_tool)),
-                ("speed_override", O.format_value(self._override)), ("input", self._source)]
+            head = []
+            if self._library is not None:
+                head.append(("active_tool", "none" if self.active_tool is None
+                             else str(self.active_tool)))
+            if self._override_seen:
+                head.append(("speed_override", O.format_value(self._override)))
+            self._extras_head = head + [("input", self._source)]
         return [*self._extras_head, ("other_input_age_s", "none" if age is None else repr(age)),
                 ("paired", paired)]
 
@@ -727,5 +739,5 @@ class MonitorNode(MonitorCore, Node):
 
 
 __all__ = ["MonitorCore", "MonitorNode", "NODE_NAME", "STABILITY_STATUS", "RECORDING_STATUS",
-           "INPUT_QOS", "input_qos", "DIAGNOSTICS_QOS", "WARNING_QOS", "VALUE_QOS", "EXTRA_KEYS",
+           "INPUT_QOS", "input_qos", "DIAGNOSTICS_QOS", "WARNING_QOS", "VALUE_QOS", "EXTRA_KEYS", "extra_keys",
            "stability_margin", "invalid", "ChatterMonitorError"]

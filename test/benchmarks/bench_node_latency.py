@@ -50,9 +50,9 @@ def status_keys() -> tuple[str, ...]:
     """The key-values of the node's stability status with its default settings (evaluation
     keys, display-unit twins, the node's extras): the relay publishes as many."""
     from chatter_monitor.monitor import outputs, settings
-    from chatter_monitor.ros.monitor_node import EXTRA_KEYS
+    from chatter_monitor.ros.monitor_node import extra_keys
     units = settings.evaluator_options(dict(settings.DEFAULTS))["units"]
-    return outputs.DIAGNOSTIC_KEYS + outputs.display_keys(units) + EXTRA_KEYS
+    return outputs.DIAGNOSTIC_KEYS + outputs.display_keys(units) + extra_keys()
 
 
 KEYS = status_keys()
