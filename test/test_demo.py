@@ -56,6 +56,10 @@ def test_demo_end_to_end(seeded_out):
     assert (seeded_out / "metadata.yaml").is_file()              # out/ is a rosbag2 bag too
     assert (seeded_out / "chatter_monitor.rrd").stat().st_size > 10_000
     assert "rerun " in summary and "Foxglove" in summary
+    # the lobe diagram with each bag's operating points, named in the summary (issue 10)
+    for bag in ("depth_step", "high_speed"):
+        picture = seeded_out / f"lobes_{bag}.png"
+        assert picture.stat().st_size > 10_000 and f"picture {picture}" in summary
 
 
 @pytest.mark.ros

@@ -215,16 +215,24 @@ class Evaluator:
         return pocket.centre_speed_rad_s
 
     def recommended_pocket(self, speed_rad_s: float, depth_m: float) -> Pocket | None:
-        """The pocket behind :meth:`recommended_speed` (cached per depth and speed)."""
+        """The pocket behind :meth:`recommended_speed`.
+
+        A measured depth is never the same twice, so the search runs for the depth
+        rounded *up* to a step of 0.5 % (a pocket found for it also takes the actual
+        depth, with at most 0.5 % more margin than asked) and is reused while the depth
+        stays in that step and the speed within 0.5 % (or inside the pocket)."""
         if not (0.0 <= depth_m <= self._depth_max) or not math.isfinite(speed_rad_s):
             return None  # (the comparison also rejects a NaN depth)
+        key = 0.0 if depth_m == 0.0 else min(self._depth_max,
+                                             10.0 ** (math.ceil(math.log10(depth_m) * 460.0) / 460.0))
         cache = self._pocket_cache
-        if cache is not None and cache[0] == depth_m:
+        if cache is not None and cache[0] == key:
             pocket = cache[1]
-            if pocket is None or pocket.distance_rad_s(speed_rad_s) == 0.0 or cache[2] == speed_rad_s:
+            if (pocket is None or pocket.distance_rad_s(speed_rad_s) == 0.0
+                    or abs(cache[2] - speed_rad_s) <= 0.005 * abs(cache[2])):
                 return pocket
-        pocket = self._pockets.nearest(speed_rad_s, depth_m)
-        self._pocket_cache = (depth_m, pocket, speed_rad_s)
+        pocket = self._pockets.nearest(speed_rad_s, max(key, depth_m))
+        self._pocket_cache = (key, pocket, speed_rad_s)
         return pocket
 
     @property
