@@ -98,6 +98,7 @@ from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
                                                 stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.monitor.overload import KeepLatest
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 from chatter_monitor.monitor.settings import evaluator_options
 from chatter_monitor.monitor.mapset import MapSet, load as load_mapset
@@ -126,6 +127,12 @@ def extra_keys(tools: bool = False, override: bool = False) -> tuple[str, ...]:
         + EXTRA_KEYS[2:]
 OPERATING_POINT, TOOL_NUMBER, OVERRIDE = "operating_point", "tool_number", "spindle_speed_override"
 _STEADY = Clock(clock_type=ClockType.STEADY_TIME)
+
+
+def _with_info(callback):
+    """A two-argument subscription callback, so that rclpy passes the MessageInfo (the
+    middleware's reception time, which keep-latest under overload needs)."""
+    return lambda msg, info: callback(msg, info)
 
 
 def input_qos(reliability: str = "reliable") -> QoSProfile:
@@ -284,6 +291,8 @@ class MonitorCore:
         # ---- publishers and subscriptions (names, types, QoS: monitor.outputs.TOPICS)
         self.output_publishers = OutputPublishers(self)
         qos_in = input_qos(s["input_reliability"])
+        self.keep_latest = KeepLatest()       # overload: evaluate the newest, count the skipped
+        self.name_conflict: str | None = None  # another node of our name in the graph
         self._subs = []
 
         def sub(msg_class, topic, callback, qos, name):
@@ -291,10 +300,10 @@ class MonitorCore:
                                               event_callbacks=self._input_events(name))
             self._subs.append(handle)
             return handle
-        self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed", self._on_speed,
-                              qos_in, SPEED)
-        self._sub_depth = sub(IT.Float64, "depth_of_cut", self._on_depth, qos_in, DEPTH)
-        self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, self._on_operating_point,
+        self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
+                              _with_info(self._on_speed), qos_in, SPEED)
+        self._sub_depth = sub(IT.Float64, "depth_of_cut", _with_info(self._on_depth), qos_in, DEPTH)
+        self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, _with_info(self._on_operating_point),
                            qos_in, OPERATING_POINT)
         self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
         self._sub_tool = (sub(IT.Int32, TOOL_NUMBER, self._on_tool, STATE_QOS, TOOL_NUMBER)
@@ -439,7 +448,16 @@ class MonitorCore:
         self._record(topic, type_name, msg if record_value is None else record_value, stamp)
         return stamp
 
-    def _on_speed(self, msg) -> None:
+    def _evaluate_latest(self, trigger: str, stamp: int, info) -> None:
+        """Evaluate this input now, or -- when it was queued behind the last evaluation
+        (overload) -- skip it, counted, and leave the newest to the housekeeping timer
+        (monitor/overload.py: never a stale backlog)."""
+        received = info.get("received_timestamp") if isinstance(info, dict) else None
+        if self.keep_latest.on_input(received or None, time.time_ns()):
+            self._emit(self._evaluate_now(trigger, stamp))
+            self.keep_latest.evaluated(time.time_ns())
+
+    def _on_speed(self, msg, info=None) -> None:
         if not self.active:
             return
         try:
@@ -453,22 +471,22 @@ class MonitorCore:
                 value, self._input_error = float("nan"), str(exc)
             self.inputs.update(SPEED, value, self._age_now_ns())
             self._source = "separate"
-            self._emit(self._evaluate_now(SPEED, stamp))
+            self._evaluate_latest(SPEED, stamp, info)
         except Exception as exc:
             self._callback_failed("spindle_speed", exc)
 
-    def _on_depth(self, msg) -> None:
+    def _on_depth(self, msg, info=None) -> None:
         if not self.active:
             return
         try:
             stamp = self._received(DEPTH, msg, O.FLOAT64, {"data": msg.data})
             self.inputs.update(DEPTH, msg.data, self._age_now_ns())
             self._source = "separate"
-            self._emit(self._evaluate_now(DEPTH, stamp))
+            self._evaluate_latest(DEPTH, stamp, info)
         except Exception as exc:
             self._callback_failed("depth_of_cut", exc)
 
-    def _on_operating_point(self, msg) -> None:
+    def _on_operating_point(self, msg, info=None) -> None:
         if not self.active:
             return
         try:
@@ -480,7 +498,7 @@ class MonitorCore:
             self.inputs.update(DEPTH, msg.vector.y, now)
             self._input_error = None
             self._source = "operating_point"
-            self._emit(self._evaluate_now(OPERATING_POINT, stamp))
+            self._evaluate_latest(OPERATING_POINT, stamp, info)
         except Exception as exc:
             self._callback_failed("operating_point", exc)
 
@@ -632,6 +650,9 @@ class MonitorCore:
             return
         try:
             self.time.refresh()                         # use_sim_time may have changed
+            if self.keep_latest.due():                  # the newest input after a skipped backlog
+                self._emit(self._evaluate_now(None))
+                self.keep_latest.evaluated(time.time_ns())
             steady = time.monotonic_ns()
             if steady >= self._next_graph_check_ns:
                 self._next_graph_check_ns = steady + int(GRAPH_CHECK_PERIOD_S * 1e9)
@@ -662,7 +683,18 @@ class MonitorCore:
         self._publish_recording_status()
 
     def _check_graph(self) -> None:
-        """Publishers of another type on an input topic (DDS never matches them)."""
+        """Publishers of another type on an input topic (DDS never matches them), and
+        another node of our name (its diagnostics and topics would mix with ours)."""
+        if self.name_conflict is None:
+            same = sum(1 for name, ns in self.get_node_names_and_namespaces()
+                       if name == self.get_name() and ns == self.get_namespace())
+            if same > 1:
+                self.name_conflict = (
+                    f"{same} nodes named {self._fqn} are in the graph: another monitor is already "
+                    f"running under this name, so their /diagnostics, topics and services mix; "
+                    f"give each its own name or namespace (--ros-args -r __node:=NAME or -r __ns:=/NS)")
+                self._log.warning(self.name_conflict)
+                self._publish_recording_status()
         found = {}
         for name, (topic, type_name) in self._input_topics.items():
             others = IT.foreign_publishers(self, topic, type_name)
@@ -687,7 +719,11 @@ class MonitorCore:
     # ================================================================ recording status
     def recording_status(self) -> dict:
         """The ``<node>: recording`` status as a dict (level, message, values)."""
-        return self.recorders.status({"inputs_received": str(self.input_count),
+        extra = {"inputs_received": str(self.input_count),
+                 "inputs_skipped": str(getattr(getattr(self, "keep_latest", None), "skipped", 0))}
+        if getattr(self, "name_conflict", None):
+            extra["node_name_conflict"] = self.name_conflict
+        return self.recorders.status({**extra,
                                       "warnings_published": str(self.warning_count),
                                       "callback_errors": str(self.callback_errors)})
 

@@ -1,0 +1,61 @@
+"""Issue 13, node side (real rclpy, real Fast DDS, isolated ROS_DOMAIN_ID): keep-latest
+under an input burst with the skipped inputs counted on the status, a unit setting that
+is probably wrong named on the status, a second node of the same name warned about,
+a 1 MB hardware_id refused.  Every wait polls a condition with a timeout."""
+
+from __future__ import annotations
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from std_msgs.msg import Float64  # noqa: E402
+
+from chatter_monitor.core.errors import ConfigError  # noqa: E402
+
+from ros_harness import MM, wait_for  # noqa: E402
+from test_node import context, harness_factory, map_file  # noqa: E402,F401  (the same fixtures)
+
+pytestmark = pytest.mark.ros
+
+
+def test_burst_is_evaluated_keep_latest_and_skipped_inputs_are_counted(harness_factory):
+    h = harness_factory()
+    h.send(speed=500.0, depth=2 * MM)
+    before = len(h.stability)
+    n = 20_000
+    for i in range(n):                            # as fast as Python publishes: far above 1 kHz
+        h.pub_speed.publish(Float64(data=200.0 + (i % 500)))
+    h.pub_speed.publish(Float64(data=1100.0))    # the newest: stable in the pocket
+    # the newest sample is evaluated (by a callback or the 20 Hz timer), whatever was skipped
+    wait_for(lambda: h.monitor.evaluation.spindle_speed_rad_s == 1100.0, timeout=60,
+             what="the newest input evaluated")
+    assert h.monitor.evaluation.verdict == "stable"
+    skipped = h.monitor.keep_latest.skipped
+    received = h.monitor.input_count
+    assert skipped > 0, "the burst produced no backlog"
+    assert len(h.stability) - before < received          # not every input of the backlog evaluated
+    status = wait_for(lambda: next((s for s in reversed(h.recording)
+                                    if int(s.values.get("inputs_skipped", "0")) > 0), None),
+                      timeout=10, what="inputs_skipped on the recording status")
+    assert int(status.values["inputs_skipped"]) <= skipped
+
+
+def test_depth_in_m_to_a_mm_node_names_the_setting(harness_factory):
+    h = harness_factory(depth_unit="mm")
+    s = h.send(speed=1100.0, depth=2 * MM)       # metres sent to a node that expects mm
+    assert s.verdict == "invalid_input" and s.level == 2
+    assert "depth_unit is probably wrong (set to mm; the topic looks like m)" in s.message
+
+
+def test_second_node_with_the_same_name_is_warned_about(context, harness_factory):
+    first = harness_factory()
+    second = harness_factory()        # same node name /chatter_monitor, same graph
+    conflict = wait_for(lambda: first.monitor.name_conflict or second.monitor.name_conflict,
+                        timeout=15, what="duplicate node name noticed")
+    assert "/chatter_monitor" in conflict and "already" in conflict
+
+
+def test_huge_hardware_id_is_refused(harness_factory):
+    with pytest.raises(ConfigError, match="hardware_id: longer than 256 characters"):
+        harness_factory(hardware_id="x" * 1_000_000)
