@@ -88,9 +88,12 @@ def test_diagnostics_at_the_period_and_at_once_on_a_change(make):
                      what="stable on /diagnostics")[0]
     n_status, n_diag = len(h.stability), len(h.diagnostics)
     t0 = time.monotonic()
-    for i in range(200):                           # 200 evaluations, verdict unchanged
+    n_inputs = h.monitor.input_count
+    for i in range(200):                           # 200 inputs, verdict unchanged
         h.pub_depth.publish(Float64(data=(0.3 + 1e-4 * i) * MM))
-    wait_for(lambda: len(h.stability) >= n_status + 200, what="200 statuses on ~/status")
+    # (a burst: evaluated keep-latest, issue 13 -- the newest input is always evaluated)
+    wait_for(lambda: h.monitor.input_count >= n_inputs + 200 and not h.monitor.keep_latest.due()
+             and len(h.stability) > n_status, what="200 inputs taken, the newest evaluated")
     elapsed = time.monotonic() - t0
     periodic = h.diagnostics[n_diag:]
     assert all(d.verdict == "stable" for d in periodic)

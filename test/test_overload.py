@@ -35,13 +35,22 @@ def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
         if k.on_input(received, now):
             evaluated.append(i)
             k.evaluated(now)
-    # while the backlog builds up, each input that arrived after the last evaluation is
-    # evaluated (0, 2, 6, 14, ... as the lag doubles); then one per 50 ms of callback time
-    assert evaluated == [0, 2, 6, 14, 30, 62, 126, 254, 504, 754], evaluated
+    # runs of up to burst + 1 = 5 queued inputs are evaluated one by one, then skipping
+    # starts; 32 of the 1000 evaluated (measured with this model of the executor)
+    assert evaluated[:6] == [0, 1, 2, 3, 4, 10] and len(evaluated) == 32, evaluated
     assert k.skipped == 1000 - len(evaluated)
     assert k.due()                               # the newest is evaluated by the timer
     k.evaluated(now + 10 * MS)
     assert not k.due()
+
+
+def test_a_speed_and_a_depth_published_together_are_both_evaluated():
+    k = KeepLatest()
+    k.evaluated(0)
+    assert k.on_input(10 * MS, 10 * MS + 100)          # speed
+    k.evaluated(10 * MS + 300)
+    assert k.on_input(10 * MS + 50, 10 * MS + 400)     # depth, queued behind the speed
+    assert k.skipped == 0
 
 
 def test_unknown_reception_time_is_evaluated():

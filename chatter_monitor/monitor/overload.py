@@ -8,7 +8,9 @@ and nothing says that inputs were never judged.
 
 :class:`KeepLatest` decides per received input whether to evaluate it now.  An
 input that reached the middleware *before the last evaluation finished* was
-queued behind it: the node is behind.  Its value is still taken (the inputs
+queued behind it: the node is behind.  The first ``burst`` such inputs in a
+row are still evaluated one by one (a speed and a depth published together,
+a short stall), after that an input's value is still taken (the inputs
 always hold the newest value received), but it is evaluated only if
 ``min_interval_s`` has passed since the last evaluation; otherwise it is
 *skipped* (counted in :attr:`skipped`, shown on the recording status as
@@ -26,8 +28,10 @@ from __future__ import annotations
 class KeepLatest:
     """Whether to evaluate an input now, and how many were skipped (see module docstring)."""
 
-    def __init__(self, min_interval_s: float = 0.05):
+    def __init__(self, min_interval_s: float = 0.05, burst: int = 4):
         self.min_interval_ns = int(min_interval_s * 1e9)
+        self.burst = burst          # queued inputs in a row still evaluated one by one
+        self._behind_run = 0
         self.skipped = 0            # inputs taken but never evaluated on their own
         self.pending = False        # the newest input has not been evaluated yet
         self._last_eval_ns: int | None = None
@@ -37,7 +41,8 @@ class KeepLatest:
         evaluation, which is less than ``min_interval_s`` old)."""
         last = self._last_eval_ns
         behind = received_ns is not None and last is not None and received_ns < last
-        if not behind or now_ns - last >= self.min_interval_ns:
+        self._behind_run = self._behind_run + 1 if behind else 0
+        if self._behind_run <= self.burst or now_ns - last >= self.min_interval_ns:
             return True
         self.skipped += 1
         self.pending = True
