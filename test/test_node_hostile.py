@@ -39,6 +39,9 @@ def test_burst_is_evaluated_keep_latest_and_skipped_inputs_are_counted(harness_f
                                     if int(s.values.get("inputs_skipped", "0")) > 0), None),
                       timeout=10, what="inputs_skipped on the recording status")
     assert int(status.values["inputs_skipped"]) <= skipped
+    # what never reached the node is counted from the publication sequence numbers
+    assert int(status.values["inputs_lost"]) <= h.monitor.keep_latest.lost
+    assert received + h.monitor.keep_latest.lost >= n + 1
 
 
 def test_depth_in_m_to_a_mm_node_names_the_setting(harness_factory):

@@ -85,3 +85,19 @@ def test_mcap_dropped_counts_after_recording_fails(tmp_path):
         assert status["values"]["mcap_dropped"] == "5", status        # was 0 before issue 13
     finally:
         rec.close()
+
+
+def test_sequence_gaps_count_lost_inputs_for_one_publisher():
+    k = KeepLatest()
+    for n in (1, 2, 3, 7, 8, 20):
+        k.sequence("/spindle_speed", n)
+    assert k.lost == 3 + 11
+    k.sequence("/spindle_speed", 5)              # a restarted publisher: new baseline, no count
+    k.sequence("/spindle_speed", 6)
+    k.sequence("/depth_of_cut", 1)
+    k.sequence("/depth_of_cut", 4)
+    assert k.lost == 14 + 2
+    k.sequence("/spindle_speed", 100, single_publisher=False)   # several publishers: not counted
+    assert k.lost == 16
+    k.sequence("/spindle_speed", None)           # no sequence number from the middleware
+    assert k.lost == 16

@@ -19,6 +19,9 @@ housekeeping timer (20 Hz) does a pending evaluation (:meth:`due`) once the
 callbacks stop, so the newest sample is always evaluated, nothing older than
 ``min_interval_s`` of backlog is ever worked through, and at ordinary rates
 (an input arriving after the previous evaluation) every input is evaluated.
+Inputs that never reach the node (the KEEP_LAST queue overflowed under the
+burst, or the publisher's own history dropped them) are counted from the gaps
+in the publication sequence numbers (:meth:`sequence`, ``inputs_lost``).
 Times are ns of the system clock (rmw's reception timestamps use it).
 """
 
@@ -32,6 +35,8 @@ class KeepLatest:
         self.min_interval_ns = int(min_interval_s * 1e9)
         self.burst = burst          # queued inputs in a row still evaluated one by one
         self._behind_run = 0
+        self.lost = 0               # inputs the middleware never delivered (sequence gaps)
+        self._sequence: dict[str, int] = {}
         self.skipped = 0            # inputs taken but never evaluated on their own
         self.pending = False        # the newest input has not been evaluated yet
         self._last_eval_ns: int | None = None
@@ -47,6 +52,18 @@ class KeepLatest:
         self.skipped += 1
         self.pending = True
         return False
+
+    def sequence(self, topic: str, number: int | None, single_publisher: bool = True) -> None:
+        """Count inputs lost before they reached the node (the reader queue overflowed, the
+        publisher's history was overwritten) from the gaps in the publication sequence
+        number of ``topic``.  Exact for one publisher per topic; with several publishers
+        (``single_publisher`` False) their numbers interleave and nothing is counted."""
+        if not number or number < 0:
+            return
+        last = self._sequence.get(topic)
+        self._sequence[topic] = number
+        if single_publisher and last is not None and number > last + 1:
+            self.lost += number - last - 1
 
     def evaluated(self, now_ns: int) -> None:
         """Record that the current inputs were just evaluated (call after the outputs)."""

@@ -293,6 +293,7 @@ class MonitorCore:
         qos_in = input_qos(s["input_reliability"])
         self.keep_latest = KeepLatest()       # overload: evaluate the newest, count the skipped
         self.name_conflict: str | None = None  # another node of our name in the graph
+        self._single_publisher: dict[str, bool] = {}   # per input: one publisher (graph check)
         self._subs = []
 
         def sub(msg_class, topic, callback, qos, name):
@@ -453,6 +454,9 @@ class MonitorCore:
         (overload) -- skip it, counted, and leave the newest to the housekeeping timer
         (monitor/overload.py: never a stale backlog)."""
         received = info.get("received_timestamp") if isinstance(info, dict) else None
+        if isinstance(info, dict):       # inputs lost before they reached us (sequence gaps)
+            self.keep_latest.sequence(trigger, info.get("publication_sequence_number"),
+                                      self._single_publisher.get(trigger, True))
         if self.keep_latest.on_input(received or None, time.time_ns()):
             self._emit(self._evaluate_now(trigger, stamp))
             self.keep_latest.evaluated(time.time_ns())
@@ -695,6 +699,8 @@ class MonitorCore:
                     f"give each its own name or namespace (--ros-args -r __node:=NAME or -r __ns:=/NS)")
                 self._log.warning(self.name_conflict)
                 self._publish_recording_status()
+        self._single_publisher = {name: self.count_publishers(topic) <= 1
+                                  for name, (topic, _) in self._input_topics.items()}
         found = {}
         for name, (topic, type_name) in self._input_topics.items():
             others = IT.foreign_publishers(self, topic, type_name)
@@ -720,7 +726,8 @@ class MonitorCore:
     def recording_status(self) -> dict:
         """The ``<node>: recording`` status as a dict (level, message, values)."""
         extra = {"inputs_received": str(self.input_count),
-                 "inputs_skipped": str(getattr(getattr(self, "keep_latest", None), "skipped", 0))}
+                 "inputs_skipped": str(getattr(getattr(self, "keep_latest", None), "skipped", 0)),
+                 "inputs_lost": str(getattr(getattr(self, "keep_latest", None), "lost", 0))}
         if getattr(self, "name_conflict", None):
             extra["node_name_conflict"] = self.name_conflict
         return self.recorders.status({**extra,
