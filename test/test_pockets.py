@@ -129,7 +129,8 @@ def test_maps_start_at_the_spindle_minimum_by_default():
 def test_check_reads_display_units_and_lists_pockets(tmp_path, capsys):
     path = lobe_map(spindle=(800.0, 6500.0)).save(tmp_path / "m.json")
     speed, depth = 2600.0, 1.5 * MM
-    assert main(["check", str(path), "--speed", f"{rad_s_to_rpm(speed)!r}", "--depth", "1.5", "--json"]) == 1
+    assert main(["check", str(path), "--speed", f"{rad_s_to_rpm(speed)!r}", "--depth", "1.5",
+                 "--speed-unit", "rpm", "--depth-unit", "mm", "--json"]) == 1
     in_rpm = json.loads(capsys.readouterr().out)
     assert main(["check", str(path), "--speed", "2600", "--depth", "0.0015", "--speed-unit", "rad_s",
                  "--depth-unit", "m", "--json"]) == 1
@@ -151,10 +152,11 @@ def test_check_reads_display_units_and_lists_pockets(tmp_path, capsys):
         assert p["max_stable_depth_m"] == pytest.approx(min(smap.first_unstable_depth[k], smap.depth_max))
         assert p["mrr_gain"] == pytest.approx(p["safe_depth_m"] * p["centre_speed_rad_s"] / (depth * speed))
         assert p["centre_speed_rpm"] == pytest.approx(rad_s_to_rpm(p["centre_speed_rad_s"]))
-    assert main(["check", str(path), "--speed", "24828", "--depth", "1.5"]) == 1      # rpm, mm
+    rpm_mm = ["--speed-unit", "rpm", "--depth-unit", "mm"]
+    assert main(["check", str(path), "--speed", "24828", "--depth", "1.5", *rpm_mm]) == 1
     table = capsys.readouterr().out
     assert "rpm" in table and "MRR gain" in table and "rad/s" not in table
-    assert main(["check", str(path), "--speed", "100", "--depth", "1.5"]) == 2     # 100 rpm: off the map
+    assert main(["check", str(path), "--speed", "100", "--depth", "1.5", *rpm_mm]) == 2  # off the map
     err = capsys.readouterr().err
     assert "100 rpm is outside the map's range 4775 rpm" in err and err.count("\n") == 1
 
@@ -173,3 +175,18 @@ def test_realistic_preset_is_a_shop_bar_with_pockets_of_a_few_mm():
     deepest = max(p.peak_stable_depth_m for p in Evaluator(smap).best_pockets(smap.critical_depth, 5))
     assert deepest >= 2e-3, deepest               # a few millimetres somewhere in 0-24000 rpm
     assert 0.1e-3 < smap.critical_depth < deepest
+
+
+def test_cli_numbers_are_si_unless_a_unit_flag_says_otherwise(tmp_path, capsys):
+    """A number typed without a unit flag keeps the project's SI meaning (rad/s, m):
+    the same point typed in SI and in rpm/mm gets the same verdict and limit."""
+    path = lobe_map(spindle=(800.0, 6500.0)).save(tmp_path / "m.json")
+    status_si = main(["check", str(path), "--speed", "2600", "--depth", "0.0015", "--json"])
+    si = json.loads(capsys.readouterr().out)
+    status_mm = main(["check", str(path), "--speed", f"{rad_s_to_rpm(2600.0)!r}", "--depth", "1.5",
+                      "--speed-unit", "rpm", "--depth-unit", "mm", "--json"])
+    mm = json.loads(capsys.readouterr().out)
+    assert status_si == status_mm == 1
+    assert si["spindle_speed_rad_s"] == pytest.approx(2600.0)
+    assert si["depth_of_cut_m"] == pytest.approx(0.0015)
+    assert si["limit_depth_m"] == pytest.approx(mm["limit_depth_m"])

@@ -22,9 +22,9 @@ from chatter_monitor.cli.common import add_unit_arguments, display_units, print_
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map", metavar="MAP", help="stability map file (from 'lobes')")
     parser.add_argument("--speed", type=float, required=True,
-                        help="spindle speed, in --speed-unit (default rpm)")
+                        help="spindle speed, in --speed-unit (default rad_s)")
     parser.add_argument("--depth", type=float, required=True,
-                        help="axial depth of cut, in --depth-unit (default mm)")
+                        help="axial depth of cut, in --depth-unit (default m)")
     add_unit_arguments(parser)
     parser.add_argument("--spindle-min-rpm", type=float, metavar="RPM",
                         help="lowest spindle speed a recommendation may use (default: the map's "

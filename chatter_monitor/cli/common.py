@@ -36,15 +36,19 @@ def fmt_opt(value: float | None, spec: str = ".1f", none: str = "none found") ->
 
 def add_unit_arguments(parser: argparse.ArgumentParser) -> None:
     """``--speed-unit rpm|rad_s`` and ``--depth-unit mm|m``: the units of every number this
-    command prints and of every speed/depth value it reads (JSON keeps its SI keys)."""
+    command prints and of every speed/depth value it reads (JSON keeps its SI keys).
+
+    The default is SI (rad/s, m), the project's convention on every command line: a number
+    typed without a unit flag never changes its meaning.  Machinists add
+    ``--speed-unit rpm --depth-unit mm``."""
     from chatter_monitor.core.units import DEPTH_UNITS, SPEED_UNITS
-    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rpm",
-                        help="unit of spindle speeds read and printed; default rpm")
-    parser.add_argument("--depth-unit", choices=tuple(DEPTH_UNITS), default="mm",
-                        help="unit of depths of cut read and printed; default mm")
+    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad_s",
+                        help="unit of spindle speeds read and printed; default rad_s")
+    parser.add_argument("--depth-unit", choices=tuple(DEPTH_UNITS), default="m",
+                        help="unit of depths of cut read and printed; default m")
 
 
 def display_units(args: argparse.Namespace):
     """The :class:`~chatter_monitor.core.units.DisplayUnits` of ``--speed-unit`` / ``--depth-unit``."""
     from chatter_monitor.core.units import DisplayUnits
-    return DisplayUnits(getattr(args, "speed_unit", "rpm"), getattr(args, "depth_unit", "mm"))
+    return DisplayUnits(getattr(args, "speed_unit", "rad_s"), getattr(args, "depth_unit", "m"))
