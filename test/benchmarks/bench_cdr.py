@@ -18,10 +18,10 @@ compared with the fast encoder's first (they must be identical).
 
 End to end, whole process (evaluate-bag with --mcap):
 
-    farm-bench -n 10 -- .venv/bin/python test/benchmarks/bench_cdr.py --evaluate-bag \
-        bags/speed_sweep --encoders fast \
-        --vs '.venv/bin/python test/benchmarks/bench_cdr.py --evaluate-bag bags/speed_sweep \
-        --encoders mcap_ros2 --out /tmp/b.mcap'
+    hyperfine -w 1 -r 10 \
+        '.venv/bin/python test/benchmarks/bench_cdr.py --evaluate-bag bags/speed_sweep --encoders fast' \
+        '.venv/bin/python test/benchmarks/bench_cdr.py --evaluate-bag bags/speed_sweep \
+         --encoders mcap_ros2 --out /tmp/b.mcap'
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ def rclpy_messages():
 
 def evaluate_bag(bag: str, encoders: str, out: str) -> None:
     """``chatter-monitor evaluate-bag BAG --map bags/stability_map.json.gz --mcap OUT`` in
-    this process, with the fast encoders or with mcap_ros2's only (for farm-bench --vs)."""
+    this process, with the fast encoders or with mcap_ros2's only (to time the two side by side as whole processes)."""
     from chatter_monitor.cli.main import main as cli
     if encoders == "mcap_ros2":
         schemas.FAST_ENCODERS.clear()
