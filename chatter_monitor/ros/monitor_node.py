@@ -295,29 +295,19 @@ class MonitorCore:
         self.name_conflict: str | None = None  # another node of our name in the graph
         self._single_publisher: dict[str, bool] = {}   # per input: one publisher (graph check)
         self._subs = []
-
-        def sub(msg_class, topic, callback, qos, name):
-            handle = self.create_subscription(msg_class, topic, callback, qos,
-                                              event_callbacks=self._input_events(name))
-            self._subs.append(handle)
-            return handle
-        self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
-                              _with_info(self._on_speed), qos_in, SPEED)
-        self._sub_depth = sub(IT.Float64, "depth_of_cut", _with_info(self._on_depth), qos_in, DEPTH)
-        self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, _with_info(self._on_operating_point),
-                           qos_in, OPERATING_POINT)
-        self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
-        self._sub_tool = (sub(IT.Int32, TOOL_NUMBER, self._on_tool, STATE_QOS, TOOL_NUMBER)
-                          if library is not None else None)
-        self._input_topics = {SPEED: (self._sub_speed.topic_name, self._speed_type.type_name),
-                              DEPTH: (self._sub_depth.topic_name, O.FLOAT64),
-                              OPERATING_POINT: (self._sub_op.topic_name, IT.OPERATING_POINT_TYPE),
-                              OVERRIDE: (self._sub_override.topic_name, IT.OVERRIDE_TYPE)}
-        if self._sub_tool is not None:
-            self._input_topics[TOOL_NUMBER] = (self._sub_tool.topic_name, IT.TOOL_NUMBER_TYPE)
+        # the inputs' resolved names (remaps applied); their subscriptions are created last,
+        # once everything an input needs exists (recorders, services, timer): a publisher
+        # that sees them matched may publish at once
+        resolve = self.resolve_topic_name
+        self._input_topics = {SPEED: (resolve("spindle_speed"), self._speed_type.type_name),
+                              DEPTH: (resolve("depth_of_cut"), O.FLOAT64),
+                              OPERATING_POINT: (resolve(OPERATING_POINT), IT.OPERATING_POINT_TYPE),
+                              OVERRIDE: (resolve(OVERRIDE), IT.OVERRIDE_TYPE)}
+        if library is not None:
+            self._input_topics[TOOL_NUMBER] = (resolve(TOOL_NUMBER), IT.TOOL_NUMBER_TYPE)
         self.outputs = O.Outputs(
-            "", names={**self.output_publishers.names, SPEED: self._sub_speed.topic_name,
-                       DEPTH: self._sub_depth.topic_name},
+            "", names={**self.output_publishers.names, SPEED: self._input_topics[SPEED][0],
+                       DEPTH: self._input_topics[DEPTH][0]},
             stability_name=naming.status_name(self._fqn, naming.STABILITY_TASK),
             recording_name=naming.status_name(self._fqn, naming.RECORDING_TASK),
             units=evaluator_options(self.settings)["units"])   # unit-named keys: spindle_speed_rpm ...
@@ -340,6 +330,20 @@ class MonitorCore:
         self._housekeeping = self.create_timer(HOUSEKEEPING_PERIOD_S, self._on_housekeeping,
                                                clock=_STEADY)
         self.evaluation = self.evaluator.stale(self._stamp_ns(), detail=self._waiting_text())
+
+        def sub(msg_class, topic, callback, qos, name):
+            handle = self.create_subscription(msg_class, topic, callback, qos,
+                                              event_callbacks=self._input_events(name))
+            self._subs.append(handle)
+            return handle
+        self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
+                              _with_info(self._on_speed), qos_in, SPEED)
+        self._sub_depth = sub(IT.Float64, "depth_of_cut", _with_info(self._on_depth), qos_in, DEPTH)
+        self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, _with_info(self._on_operating_point),
+                           qos_in, OPERATING_POINT)
+        self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
+        self._sub_tool = (sub(IT.Int32, TOOL_NUMBER, self._on_tool, STATE_QOS, TOOL_NUMBER)
+                          if library is not None else None)
         self.configured = True
         self._log.info(
             f"monitoring {self._sub_speed.topic_name} [{self._speed_type.type_name}, "
