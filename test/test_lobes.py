@@ -199,7 +199,7 @@ def test_table16_convergence_in_n(config_dir):
                           [f"modes={n}", "bar.taper_ratio=1", "bar.tip_outer_radius=0.03",
                            "bar.layup=[±45]_8", "map.rotating_structure=false",
                            "map.speed_min_rad_s=20", "map.speed_max_rad_s=400",
-                           "map.speed_points=4000"])
+                           "map.speed_points=4000", "map.method=zoa"])   # the paper's method
         values.append(compute_map(cfg, verify_every=0).critical_depth)
     values = np.array(values)
     assert np.all(np.abs(values / values[-1] - 1) < 1e-3)

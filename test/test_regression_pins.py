@@ -39,5 +39,5 @@ def test_pin_table16_critical_depth():
                       ["modes=4", "bar.taper_ratio=1", "bar.tip_outer_radius=0.03",
                        "bar.layup=[±45]_8", "map.rotating_structure=false",
                        "map.speed_min_rad_s=20", "map.speed_max_rad_s=400",
-                       "map.speed_points=4000"])
+                       "map.speed_points=4000", "map.method=zoa"])   # the paper's zero-order method
     assert compute_map(cfg, verify_every=0).critical_depth * 1e3 == pytest.approx(0.003916, rel=0.005)

@@ -11,9 +11,12 @@ down-milling 160-180 deg, true critical depth 8.4 mm (a flip lobe at 600 rad/s)
 where the zero-order map says 14.9 mm; from 640 to 920 rad/s chatter from
 about 12 mm where the zero-order map is stable to 50 mm.
 
-Worst disagreement measured in this module (SD vs MF): 0.8 % (solid bar, half
-immersion, 1500 rad/s); SD vs the converged semi-discretisation 1.1 %
-(Example 4, half immersion, m = 8).
+Worst disagreement measured in this module between the two independent periodic
+methods (SD vs MF): 0.8 % (solid bar, half immersion, 1500 rad/s); SD at the
+map's resolution (m = 8) vs MF: 2.4 % (Example 4, half immersion, 621 rad/s).
+The zero-order method at half immersion with 8 teeth is within 1.5 % at most
+speeds but 5.9 % optimistic at Example 4's flip-type dip near 621 rad/s -- which
+is why ``auto`` checks it against SD before keeping it.
 """
 
 from pathlib import Path
