@@ -214,3 +214,26 @@ def test_demo_pictures_one_per_bag_with_its_points(bundled, tmp_path):
     for verdict in (STABLE, CHATTER):     # the bag steps from stable into chatter
         color = np.asarray(palette.VERDICT_COLORS[verdict][:3])
         assert np.count_nonzero(np.all(np.abs(img - color) <= 3, axis=2)) > 20, verdict
+
+
+def test_a_curve_stored_as_branches_draws_no_chord_across_stable_ground(tmp_path):
+    """The solver stores one lobe index as several branches in a row (speeds jump back from
+    the top of the range to its bottom); the lines must break there, not join the two ends
+    with a straight line through the stable pocket between them."""
+    speeds = np.linspace(1000.0, 2000.0, 101)
+    lo, hi = speeds[:10], speeds[-10:]
+    curve = LobeCurve(kind="lobe", index=1, speeds_rad_s=np.concatenate([hi, lo]),
+                      depths_m=np.concatenate([np.full(10, 0.9e-3), np.full(10, 0.1e-3)]),
+                      chatter_frequencies_rad_s=np.full(20, 3000.0))
+    first = np.full(speeds.size, np.inf)
+    first[:10], first[-10:] = 0.1e-3, 0.9e-3
+    smap = StabilityMap(speeds=speeds, depth_max=1e-3, intervals=[
+        np.array([[f, 1e-3]]) if math.isfinite(f) else np.zeros((0, 2)) for f in first], lobes=[curve])
+    from chatter_monitor.recording.map_view import curve_pieces
+    s, d = curve_pieces(curve.speeds_rad_s, curve.depths_m, speeds)
+    assert np.count_nonzero(np.isnan(s)) == 1 and np.isnan(d[10])
+    view = MapView(speed_low_rad_s=1000.0, speed_high_rad_s=2000.0, depth_max_m=1e-3)
+    fig, ax, _ = lobe_figure(smap, units=SI, view=view, pockets=0)
+    img, to_px = render(fig, ax, tmp_path / "chord.png")
+    # the chord would pass through the middle of the map at half the depth
+    assert share(img, to_px(1500.0, 0.5e-3), palette.LOBE_LINE, r=3, tol=40) == 0.0

@@ -136,4 +136,16 @@ def _finite(values) -> np.ndarray:
     return arr[np.isfinite(arr)]
 
 
-__all__ = ["MapView", "default_view", "map_pockets", "nice_ceiling", "CRITICAL_DEPTHS_SHOWN"]
+__all__ = ["MapView", "curve_pieces", "default_view", "map_pockets", "nice_ceiling", "CRITICAL_DEPTHS_SHOWN"]
+
+
+def curve_pieces(s: np.ndarray, d: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A lobe curve as line pieces: NaN inserted wherever two consecutive points are not
+    neighbours on the map's speed grid (a curve stored as several branches in a row, or a
+    root lost between them), so no straight chord is drawn across stable ground."""
+    if s.size < 2 or grid.size < 2:
+        return s, d
+    idx = np.searchsorted(grid, s).clip(1, grid.size - 1)
+    idx = np.where(np.abs(grid[idx - 1] - s) < np.abs(grid[idx] - s), idx - 1, idx)
+    breaks = np.flatnonzero(np.abs(np.diff(idx)) > 2) + 1
+    return np.insert(s, breaks, np.nan), np.insert(d, breaks, np.nan)

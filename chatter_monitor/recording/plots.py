@@ -33,7 +33,7 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.core.units import DisplayUnits
 from chatter_monitor.recording import palette
-from chatter_monitor.recording.map_view import MapView, default_view, map_pockets
+from chatter_monitor.recording.map_view import MapView, curve_pieces, default_view, map_pockets
 
 FORMATS = (".png", ".svg", ".html")
 DPI = 120
@@ -122,11 +122,15 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
         s = np.asarray(curve.speeds_rad_s, dtype=float)
         d = np.asarray(curve.depths_m, dtype=float)
         ok = np.isfinite(s) & np.isfinite(d)
-        s, d = s[ok], d[ok]
-        if s.size < 2:
+        if np.count_nonzero(ok) < 2:
             continue
         color = palette.LOBE_LINE if curve.kind == "lobe" else palette.HIGH_SPEED_LINE
-        ax.plot(units.speed(s), units.depth(d), color=c(color), lw=1.0, zorder=3)
+        # a gap (NaN) in a curve is where its root was not found: the line breaks there
+        # (matplotlib breaks at NaN); joining across it would draw a straight chord through
+        # stable ground
+        s_line, d_line = curve_pieces(s, np.where(ok, d, np.nan), speeds)
+        ax.plot(units.speed(s_line), units.depth(d_line), color=c(color), lw=1.0, zorder=3)
+        s, d = s[ok], d[ok]
         if curve.kind != "lobe" or s.size < 5:
             continue
         k = int(np.argmin(d))

@@ -34,7 +34,7 @@ import numpy as np
 
 from chatter_monitor.core.units import DisplayUnits
 from chatter_monitor.recording import palette
-from chatter_monitor.recording.map_view import MapView
+from chatter_monitor.recording.map_view import MapView, curve_pieces
 
 #: plot frame in Rerun units (one image pixel each)
 WIDTH, HEIGHT = 1000, 760
@@ -127,7 +127,9 @@ def log_static_map(rec, rr, smap, frame: MapFrame) -> None:
     u, v = frame.units, frame.view
     rec.log("map/unstable", rr.Image(map_image(smap, frame), draw_order=-5.0), static=True)
     for n, c in enumerate(smap.lobes):
-        pieces = _clip_runs(frame.x(c.speeds_rad_s), frame.y(c.depths_m))
+        s, d = curve_pieces(np.asarray(c.speeds_rad_s, float), np.asarray(c.depths_m, float),
+                            np.asarray(smap.speeds, float))
+        pieces = _clip_runs(frame.x(s), frame.y(d))
         if not pieces:
             continue
         color = palette.LOBE_LINE if c.kind == "lobe" else palette.HIGH_SPEED_LINE
