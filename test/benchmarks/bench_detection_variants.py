@@ -1,0 +1,214 @@
+"""Faster chatter decisions, measured: detector variants beside the default detector.
+
+    python test/benchmarks/bench_detection_variants.py [--map bags/stability_map.json.gz]
+        [--false-alarm-minutes 10]
+
+The same cases as ``bench_detection.py`` (45 depth steps into 2x / 3x the map's limit at
+8 speeds and SNR 10/20/30 dB; stable cuts with 10 % runout at 40 dB SNR, 30 s pieces),
+synthesised once, then run through each variant:
+
+* ``default``   -- the node's detector (``DetectorSettings`` defaults);
+* ``hop/8``     -- analyses every 1/8 segment instead of 1/4;
+* ``1 segment`` -- the newest segment alone (no Welch averaging: +3 dB on a growing line);
+* ``growth``    -- a second, early decision: indicator >= ``warn`` dB and rising at every
+  analysis over the minimum duration by >= ``rise`` dB at a steady frequency (+-2 bins),
+  on top of the level rule -- regenerative chatter grows exponentially, forced vibration
+  does not;
+* ``growth strict`` -- the same with 12 dB / 10 dB rise over max(8 revolutions, 50 ms).
+
+Also printed for the default detector: how close the stable cuts come to its threshold
+(maximum indicator, analyses at or above the threshold, longest such run), i.e. the
+margin its zero false alarms rest on.  These variants are measurements of designs, not
+the node's detector (they subclass its analysis loop, so they follow it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_detection import CHUNK, FS, limit  # noqa: E402
+from chatter_monitor.detection.detector import ChatterDetector, DetectorSettings, Event  # noqa: E402
+from chatter_monitor.detection.listening import ChatterFrequencies  # noqa: E402
+from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
+from chatter_monitor.model.config import reconstruct  # noqa: E402
+from chatter_monitor.stability.receptance import build_structure  # noqa: E402
+from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
+
+
+class Variant(ChatterDetector):
+    """The default detector with a different hop and an optional growth decision."""
+
+    hop_div = 4              # analyses per segment
+    warn_db = None           # growth decision off
+    rise_db = 6.0
+    span_revolutions = 3.0
+    span_s = 0.02
+    dip_db = 0.0             # allowed dip between consecutive analyses
+
+    def __init__(self, *a, **k):
+        super().__init__(*a, **k)
+        self.history: list[tuple[float, float, float]] = []
+
+    def _hop(self, speed):
+        if speed is None or speed <= 0:
+            return 1024
+        return max(64, self.settings.segment(speed) // self.hop_div)
+
+    def _decide(self, t, indicator, peak, speed):
+        h = self.history
+        h.append((t, indicator, peak))
+        was = self.chatter
+        super()._decide(t, indicator, peak, speed)
+        if self.warn_db is None or was or self.chatter or indicator < self.warn_db:
+            return
+        span = max(self.span_s, self.span_revolutions * 2 * math.pi / speed)
+        df = self.settings.sample_rate_hz / self.settings.segment(speed)
+        older = [r for r in h if r[0] < t - span - 1e-9]
+        if not older:
+            return
+        win = [older[-1]] + [r for r in h if r[0] >= t - span - 1e-9]
+        vals = [r[1] for r in win]
+        if len(vals) < 3 or vals[-1] - vals[0] < self.rise_db:
+            return
+        if any(b < a - self.dip_db for a, b in zip(vals, vals[1:])):
+            return
+        if any(abs(r[2] - peak) > 2 * df for r in win[1:]):
+            return
+        self.chatter = True
+        self.onset_s = t
+        self.events.append(Event("onset", t, peak, indicator, speed))
+
+
+VARIANTS = {
+    "default": {},
+    "hop/8": {"hop_div": 8},
+    "1 segment": {"segments": 1},
+    "growth 10/6 dB": {"hop_div": 8, "warn_db": 10.0, "rise_db": 6.0},
+    "growth strict": {"hop_div": 8, "warn_db": 12.0, "rise_db": 10.0, "span_revolutions": 8.0,
+                      "span_s": 0.05, "dip_db": 1.0},
+}
+CLASS_KEYS = ("hop_div", "warn_db", "rise_db", "span_revolutions", "span_s", "dip_db")
+
+
+def run(name, teeth, freqs, sig):
+    spec = VARIANTS[name]
+    cls = type("V", (Variant,), {k: v for k, v in spec.items() if k in CLASS_KEYS})
+    settings = DetectorSettings(FS, teeth, **{k: v for k, v in spec.items() if k not in CLASS_KEYS})
+    det = cls(settings, freqs, keep_spectrum=False)
+    x, st, sr = sig.x, sig.speed_times_s, sig.speed_readings
+    k = 0
+    t0 = time.perf_counter()
+    for i in range(0, x.size, CHUNK):
+        t_end = min(i + CHUNK, x.size) / FS
+        while k < st.size and st[k] <= t_end:
+            det.set_speed(float(sr[k]), float(st[k]))
+            k += 1
+        det.add_chunk(x[i:i + CHUNK], t_end_s=t_end)
+    return det, (time.perf_counter() - t0) / math.ceil(x.size / CHUNK)
+
+
+def longest_run(flags: np.ndarray) -> int:
+    """Length of the longest run of True in ``flags``."""
+    edges = np.flatnonzero(np.diff(np.r_[0, flags.astype(int), 0]))
+    return int((edges[1::2] - edges[::2]).max()) if edges.size else 0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
+    ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
+    args = ap.parse_args()
+    m = StabilityMap.load(args.map)
+    cfg = reconstruct(m.config)
+    st = build_structure(cfg)
+    teeth = cfg.cutting.teeth
+    freqs = ChatterFrequencies(m)
+    cache: dict = {}
+    lo = max(m.speed_range[0] * 1.5, 800.0)
+    hi = min(0.4 * FS * 2 * math.pi / teeth, 0.6 * (m.system_threshold or m.speed_range[1]))
+    speeds = np.geomspace(lo, hi, 8)
+
+    print("synthesising the latency cases ...", flush=True)
+    cases = []
+    for speed in speeds:
+        lim = limit(m, float(speed))
+        for factor in (2.0, 3.0):
+            for snr in (10.0, 20.0, 30.0):
+                cut = SyntheticCut(FS, 1.5, [(0.0, float(speed))],
+                                   [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
+                                   snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor))
+                sig = synthesise(cut, st, cfg.cutting, cache)
+                if sig.chatters:
+                    cases.append((float(speed), sig))
+    print(f"synthesising {args.false_alarm_minutes:g} min of stable cuts ...", flush=True)
+    cand = np.linspace(speeds[0], speeds[-1], 300)
+    rec = st.receptance(np.outer(cand, teeth * np.arange(1, 3)), cand)
+    picks: list[float] = []
+    for s in cand[np.argsort(np.abs(rec.yy).max(axis=1))[::-1]]:
+        if all(abs(s - q) > 0.05 * q for q in picks):
+            picks.append(float(s))
+        if len(picks) >= 3:
+            break
+    fa_speeds = picks + [float(s) for s in speeds]
+    stable = []
+    for k in range(int(math.ceil(args.false_alarm_minutes * 2))):
+        speed = fa_speeds[k % len(fa_speeds)]
+        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * limit(m, speed))], snr_db=40.0,
+                           runout=0.1, seed=1000 + k)
+        sig = synthesise(cut, st, cfg.cutting, cache)
+        if not sig.chatters:
+            stable.append((speed, sig))
+    minutes = sum(s.x.size for _, s in stable) / FS / 60
+
+    print()
+    print(f"{len(cases)} chatter cases, {minutes:.1f} min of stable signal; target: decision within "
+          f"max(10 rev, 100 ms) of the generator's onset, 0 false alarms, >= 95 % detected")
+    print(f"{'variant':>16} {'detected':>9} {'in target':>10} {'median':>7} {'p90':>6} {'max':>6} "
+          f"{'false alarms':>13} {'ms/chunk':>9}")
+    margin = None
+    for name in VARIANTS:
+        lats, met, early = [], 0, 0
+        for speed, sig in cases:
+            det, _ = run(name, teeth, freqs, sig)
+            on = next((e for e in det.events if e.kind == "onset" and e.t_s > sig.onset_s), None)
+            early += any(e.kind == "onset" and e.t_s <= sig.onset_s for e in det.events)
+            if on is not None and on.t_s - sig.onset_s <= 1.0:
+                lat = on.t_s - sig.onset_s
+                lats.append(lat)
+                met += lat <= max(10.0 * 2 * math.pi / speed, 0.1)
+        alarms, cost, values = 0, [], []
+        for speed, sig in stable:
+            det, c = run(name, teeth, freqs, sig)
+            cost.append(c)
+            alarms += sum(e.kind == "onset" for e in det.events)
+            if name == "default":
+                values.append(np.array([r[1] for r in det.history]))
+        if values:
+            v = np.concatenate(values)
+            margin = (v.max(), int((v >= 15.0).sum()), v.size, max(longest_run(a >= 15.0) for a in values))
+        L = np.array(lats) * 1e3
+        print(f"{name:>16} {len(lats):>4}/{len(cases):<4} {met:>4} ({100 * met / len(cases):3.0f} %) "
+              f"{np.median(L):5.0f} ms {np.percentile(L, 90):4.0f} {L.max():6.0f} "
+              f"{alarms:>6}{' (+%d early)' % early if early else '':>7} {np.median(cost) * 1e3:8.2f}",
+              flush=True)
+    if margin is not None:
+        print()
+        print(f"default detector on the stable cuts: indicator max {margin[0]:.1f} dB (threshold 15 dB), "
+              f"{margin[1]} of {margin[2]} analyses at or above it, longest run "
+              f"{margin[3]} consecutive analyses -- held off only by the "
+              f"minimum duration")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
