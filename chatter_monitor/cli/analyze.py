@@ -17,7 +17,7 @@ from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    add_unit_arguments(parser)
+    add_unit_arguments(parser, reads_values=False)
     parser.add_argument("--campbell", metavar="FILE.csv",
                         help="write Campbell / decay-rate data to a CSV file")
 

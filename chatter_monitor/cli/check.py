@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="spindle speed, in --speed-unit (default rad_s)")
     parser.add_argument("--depth", type=float, required=True,
                         help="axial depth of cut, in --depth-unit (default m)")
-    add_unit_arguments(parser)
+    add_unit_arguments(parser, reads_values=True)
     parser.add_argument("--spindle-min-rpm", type=float, metavar="RPM",
                         help="lowest spindle speed a recommendation may use (default: the map's "
                              "spindle range, from its configuration)")

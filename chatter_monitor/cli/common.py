@@ -34,21 +34,27 @@ def fmt_opt(value: float | None, spec: str = ".1f", none: str = "none found") ->
     return none if value is None else format(value, spec)
 
 
-def add_unit_arguments(parser: argparse.ArgumentParser) -> None:
+def add_unit_arguments(parser: argparse.ArgumentParser, *, reads_values: bool) -> None:
     """``--speed-unit rpm|rad_s`` and ``--depth-unit mm|m``: the units of every number this
     command prints and of every speed/depth value it reads (JSON keeps its SI keys).
 
-    The default is SI (rad/s, m), the project's convention on every command line: a number
-    typed without a unit flag never changes its meaning.  Machinists add
-    ``--speed-unit rpm --depth-unit mm``."""
+    A command that reads speeds or depths typed on its command line (``check``,
+    ``simulate``) defaults to SI (rad/s, m), the project's convention: a number typed
+    without a unit flag never changes its meaning; machinists add
+    ``--speed-unit rpm --depth-unit mm``.  A command that only prints (``analyze``,
+    ``lobes``, ``plot``: its optional axis ranges are read in the same unit) defaults to
+    rpm and mm, what the shop reads."""
     from chatter_monitor.core.units import DEPTH_UNITS, SPEED_UNITS
-    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad_s",
-                        help="unit of spindle speeds read and printed; default rad_s")
-    parser.add_argument("--depth-unit", choices=tuple(DEPTH_UNITS), default="m",
-                        help="unit of depths of cut read and printed; default m")
+    speed, depth = ("rad_s", "m") if reads_values else ("rpm", "mm")
+    parser.set_defaults(_unit_defaults=(speed, depth))
+    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default=speed,
+                        help=f"unit of spindle speeds read and printed; default {speed}")
+    parser.add_argument("--depth-unit", choices=tuple(DEPTH_UNITS), default=depth,
+                        help=f"unit of depths of cut read and printed; default {depth}")
 
 
 def display_units(args: argparse.Namespace):
     """The :class:`~chatter_monitor.core.units.DisplayUnits` of ``--speed-unit`` / ``--depth-unit``."""
     from chatter_monitor.core.units import DisplayUnits
-    return DisplayUnits(getattr(args, "speed_unit", "rad_s"), getattr(args, "depth_unit", "m"))
+    speed, depth = getattr(args, "_unit_defaults", ("rad_s", "m"))
+    return DisplayUnits(getattr(args, "speed_unit", speed), getattr(args, "depth_unit", depth))

@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
                         help="with --tools: processes to use (default: one per core)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary")
-    add_unit_arguments(parser)
+    add_unit_arguments(parser, reads_values=False)
     parser.add_argument("--quiet", action="store_true", help="no progress display")
 
 

@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("map", metavar="MAP", help="stability map file (from 'lobes')")
     parser.add_argument("-o", "--output", required=True, metavar="FILE",
                         help="picture to write: .png, .svg or .html (self-contained page)")
-    add_unit_arguments(parser)
+    add_unit_arguments(parser, reads_values=False)
     parser.add_argument("--bag", metavar="BAG",
                         help="overlay the operating points of a bag, coloured by the monitor's verdict")
     parser.add_argument("--bag-speed-unit", choices=("rad_s", "rpm"), default="rad_s",

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_config_arguments(parser)
     parser.add_argument("--speed", type=float, required=True, help="spindle speed, in --speed-unit (default rad_s)")
     parser.add_argument("--depth", type=float, required=True, help="axial depth of cut, in --depth-unit (default m)")
-    add_unit_arguments(parser)
+    add_unit_arguments(parser, reads_values=True)
     parser.add_argument("--duration", type=float, default=0.5, help="simulated time, s (default 0.5)")
     parser.add_argument("--csv", metavar="FILE", help="write the tip response (t, y, z in m)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")

@@ -365,7 +365,8 @@ _fmt = short
 
 
 def _join(path: str, name: Any) -> str:
-    name = name if isinstance(name, str) and len(name) <= 60 else short(name)
+    plain = isinstance(name, str) and len(name) <= 60 and name.isprintable() and name.strip() == name
+    name = name if plain else short(name)    # a key with a newline or control character is quoted
     return f"{path}.{name}" if path else str(name)
 
 
