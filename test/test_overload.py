@@ -26,22 +26,40 @@ def test_a_late_input_that_is_not_behind_is_still_evaluated():
 
 
 def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
-    k = KeepLatest(min_interval_s=0.05)
+    k = KeepLatest(min_interval_s=0.05, max_queue_wait_s=0.02)
     # a 10 kHz burst (1000 inputs in 0.1 s) worked through at 200 us per callback
-    evaluated, now = [], 0
+    evaluated, waits, now = [], [], 0
     for i in range(1000):
         received = i * MS // 10
         now = max(now, received) + MS // 5
         if k.on_input(received, now):
             evaluated.append(i)
+            waits.append(now - received)
             k.evaluated(now)
-    # runs of up to burst + 1 = 5 queued inputs are evaluated one by one, then skipping
-    # starts; 32 of the 1000 evaluated (measured with this model of the executor)
-    assert evaluated[:6] == [0, 1, 2, 3, 4, 10] and len(evaluated) == 32, evaluated
-    assert k.skipped == 1000 - len(evaluated)
+    # the queue wait grows by 0.1 ms per input: inputs are evaluated one by one until
+    # they have waited 20 ms (the first ~200), after that a run of at most burst + 1
+    # every 50 ms
+    first_skipped = next(i for i in range(1000) if i not in evaluated)
+    assert 195 <= first_skipped <= 206, first_skipped
+    late = [w for i, w in zip(evaluated, waits) if i > first_skipped]
+    assert len(late) <= (now / (50 * MS) + 1) * (k.burst + 1), late
+    assert k.skipped == 1000 - len(evaluated) > 700
     assert k.due()                               # the newest is evaluated by the timer
     k.evaluated(now + 10 * MS)
     assert not k.due()
+
+
+def test_jitter_at_1_khz_is_no_backlog():
+    """A steady 1 kHz stream whose callbacks are held up now and then (a 5 ms stall every
+    100 inputs: garbage collection, an MCAP chunk) is evaluated input by input."""
+    k = KeepLatest()
+    now = 0
+    for i in range(2000):
+        received = i * MS
+        now = max(now, received) + (5 * MS if i % 100 == 0 else 0) + MS // 5
+        assert k.on_input(received, now), i
+        k.evaluated(now)
+    assert k.skipped == 0
 
 
 def test_a_speed_and_a_depth_published_together_are_both_evaluated():

@@ -7,7 +7,10 @@ verdict on /diagnostics then describes where the spindle WAS, seconds ago,
 and nothing says that inputs were never judged.
 
 :class:`KeepLatest` decides per received input whether to evaluate it now.  An
-input that reached the middleware *before the last evaluation finished* was
+input that reached the middleware *before the last evaluation finished* and
+has waited in the queue longer than ``max_queue_wait_s`` (20 ms: executor
+jitter at 1 kHz stays below it, measured: with a burst of 4 alone the node
+skipped 12-17 % of a steady 1 kHz stream on a quiet 2-core machine) was
 queued behind it: the node is behind.  The first ``burst`` such inputs in a
 row are still evaluated one by one (a speed and a depth published together,
 a short stall), after that an input's value is still taken (the inputs
@@ -31,8 +34,9 @@ from __future__ import annotations
 class KeepLatest:
     """Whether to evaluate an input now, and how many were skipped (see module docstring)."""
 
-    def __init__(self, min_interval_s: float = 0.05, burst: int = 4):
+    def __init__(self, min_interval_s: float = 0.05, burst: int = 4, max_queue_wait_s: float = 0.02):
         self.min_interval_ns = int(min_interval_s * 1e9)
+        self.max_queue_wait_ns = int(max_queue_wait_s * 1e9)   # jitter, not a backlog
         self.burst = burst          # queued inputs in a row still evaluated one by one
         self._behind_run = 0
         self.lost = 0               # inputs the middleware never delivered (sequence gaps)
@@ -45,7 +49,11 @@ class KeepLatest:
         """True: evaluate this input now; False: skipped (it was queued behind the last
         evaluation, which is less than ``min_interval_s`` old)."""
         last = self._last_eval_ns
-        behind = received_ns is not None and last is not None and received_ns < last
+        # queued behind the last evaluation AND waiting longer than ordinary executor jitter
+        # (a GC pause, an MCAP chunk being compressed): at 1 kHz a few inputs queue for a
+        # few ms without the node being behind; a 3-10 kHz burst builds a wait of tens of ms
+        behind = (received_ns is not None and last is not None and received_ns < last
+                  and now_ns - received_ns > self.max_queue_wait_ns)
         self._behind_run = self._behind_run + 1 if behind else 0
         if self._behind_run <= self.burst or now_ns - last >= self.min_interval_ns:
             return True
