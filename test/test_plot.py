@@ -217,9 +217,10 @@ def test_demo_pictures_one_per_bag_with_its_points(bundled, tmp_path):
 
 
 def test_a_curve_stored_as_branches_draws_no_chord_across_stable_ground(tmp_path):
-    """The solver stores one lobe index as several branches in a row (speeds jump back from
-    the top of the range to its bottom); the lines must break there, not join the two ends
-    with a straight line through the stable pocket between them."""
+    """The solver stores a lobe index as a point set (branches interleaved: speeds jump back
+    from the top of the range to its bottom); drawn in storage order it crossed the stable
+    band of the bundled map at 0.03 mm.  The lines drawn are the edges of the unstable
+    intervals, so nothing joins the two stretches across the stable pocket between them."""
     speeds = np.linspace(1000.0, 2000.0, 101)
     lo, hi = speeds[:10], speeds[-10:]
     curve = LobeCurve(kind="lobe", index=1, speeds_rad_s=np.concatenate([hi, lo]),
@@ -229,9 +230,12 @@ def test_a_curve_stored_as_branches_draws_no_chord_across_stable_ground(tmp_path
     first[:10], first[-10:] = 0.1e-3, 0.9e-3
     smap = StabilityMap(speeds=speeds, depth_max=1e-3, intervals=[
         np.array([[f, 1e-3]]) if math.isfinite(f) else np.zeros((0, 2)) for f in first], lobes=[curve])
-    from chatter_monitor.recording.map_view import curve_pieces
-    s, d = curve_pieces(curve.speeds_rad_s, curve.depths_m, speeds)
-    assert np.count_nonzero(np.isnan(s)) == 1 and np.isnan(d[10])
+    from chatter_monitor.recording.map_view import boundary_segments
+    seg = boundary_segments(smap)
+    # the edges of the two unstable stretches (9 segments each), nothing across the pocket
+    assert seg.shape == (18, 2, 2)
+    assert np.all(np.abs(seg[:, 1, 0] - seg[:, 0, 0]) < 11.0)
+    assert set(np.round(seg[:, :, 1].ravel(), 9)) == {0.1e-3, 0.9e-3}
     view = MapView(speed_low_rad_s=1000.0, speed_high_rad_s=2000.0, depth_max_m=1e-3)
     fig, ax, _ = lobe_figure(smap, units=SI, view=view, pockets=0)
     img, to_px = render(fig, ax, tmp_path / "chord.png")

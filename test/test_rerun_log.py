@@ -90,7 +90,7 @@ def test_save_writes_map_series_points_and_warnings(tmp_path):
     # the two warnings and the timed start row; nothing static on the warnings entity
     assert rows[("/cell/warnings", False)] == 3
     assert ("/cell/warnings", True) not in rows
-    for static in ("/map/unstable", "/map/lobes/lobe_0_0", "/map/lobes/high_speed_1_1", "/map/threshold",
+    for static in ("/map/unstable", "/map/lobes", "/map/threshold",
                    "/map/frame", "/map/ticks", "/map/tick_labels", "/map/axis_titles"):
         assert rows[(static, True)] == 1, static
     assert RrdReader(path).blueprints(), "blueprint sent"

@@ -136,16 +136,40 @@ def _finite(values) -> np.ndarray:
     return arr[np.isfinite(arr)]
 
 
-__all__ = ["MapView", "curve_pieces", "default_view", "map_pockets", "nice_ceiling", "CRITICAL_DEPTHS_SHOWN"]
+__all__ = ["MapView", "boundary_segments", "default_view", "map_pockets", "nice_ceiling", "CRITICAL_DEPTHS_SHOWN"]
 
 
-def curve_pieces(s: np.ndarray, d: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """A lobe curve as line pieces: NaN inserted wherever two consecutive points are not
-    neighbours on the map's speed grid (a curve stored as several branches in a row, or a
-    root lost between them), so no straight chord is drawn across stable ground."""
-    if s.size < 2 or grid.size < 2:
-        return s, d
-    idx = np.searchsorted(grid, s).clip(1, grid.size - 1)
-    idx = np.where(np.abs(grid[idx - 1] - s) < np.abs(grid[idx] - s), idx - 1, idx)
-    breaks = np.flatnonzero(np.abs(np.diff(idx)) > 2) + 1
-    return np.insert(s, breaks, np.nan), np.insert(d, breaks, np.nan)
+def boundary_segments(smap, view: MapView | None = None, jump: float = 0.15) -> np.ndarray:
+    """The boundaries of the map's unstable intervals as line segments between neighbouring
+    grid speeds, shape (n, 2, 2) of (speed rad/s, depth m) -- what the picture and the Rerun
+    view draw as lobe lines, so a line is always the edge of the fill beside it.
+
+    The solver's stored lobe curves are point sets (several branches interleaved, some
+    bounding no unstable region), not polylines; drawn in storage order they cross the
+    stable band.  Here each interval edge at speed k is joined to the nearest edge at
+    speed k + 1 when the two differ by less than ``jump`` of the shown depth range
+    (``view``; else of the map's depth_max); an edge at depth_max (the map's top) is no
+    boundary.  Only speeds inside the view (plus one each side) are used."""
+    speeds = np.asarray(smap.speeds, dtype=float)
+    top = float(smap.depth_max)
+    span = (view.depth_max_m if view is not None else top)
+    lo_k, hi_k = 0, speeds.size - 1
+    if view is not None:
+        lo_k = max(int(np.searchsorted(speeds, view.speed_low_rad_s)) - 1, 0)
+        hi_k = min(int(np.searchsorted(speeds, view.speed_high_rad_s)) + 1, speeds.size - 1)
+
+    def edges(k: int) -> np.ndarray:
+        iv = np.asarray(smap.intervals[k], dtype=float).reshape(-1)
+        return iv[iv < top * (1 - 1e-9)]
+
+    segments = []
+    prev = edges(lo_k)
+    for k in range(lo_k, hi_k):
+        nxt = edges(k + 1)
+        if prev.size and nxt.size:
+            j = np.abs(prev[:, None] - nxt[None, :]).argmin(axis=1)
+            close = np.abs(prev - nxt[j]) < jump * span
+            for e0, e1 in zip(prev[close], nxt[j][close]):
+                segments.append(((speeds[k], e0), (speeds[k + 1], e1)))
+        prev = nxt
+    return np.asarray(segments, dtype=float).reshape(-1, 2, 2)

@@ -33,7 +33,7 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.core.units import DisplayUnits
 from chatter_monitor.recording import palette
-from chatter_monitor.recording.map_view import MapView, curve_pieces, default_view, map_pockets
+from chatter_monitor.recording.map_view import MapView, boundary_segments, default_view, map_pockets
 
 FORMATS = (".png", ".svg", ".html")
 DPI = 120
@@ -115,8 +115,14 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
         ax.imshow(rgba, origin="lower", aspect="auto", interpolation="nearest",
                   extent=(x0, x1, y0, y1), zorder=1, resample=False)
 
-    # --- boundaries and lobe numbers (j of eq. 49, at the lowest point of each lobe piece
-    # that lies inside the view; a number that would sit on another is left out)
+    # --- boundaries: the edges of the unstable intervals (so every line is the edge of
+    # the fill beside it); lobe numbers (j of eq. 49) at the lowest point of each stored
+    # lobe curve that lies inside the view (a number that would sit on another is left out)
+    from matplotlib.collections import LineCollection
+    seg = boundary_segments(smap, view)
+    if seg.size:
+        seg = np.stack([units.speed(seg[..., 0]), units.depth(seg[..., 1])], axis=-1)
+        ax.add_collection(LineCollection(seg, colors=[c(palette.LOBE_LINE)], linewidths=1.0, zorder=3))
     placed: list[tuple[float, float]] = []
     for curve in smap.lobes:
         s = np.asarray(curve.speeds_rad_s, dtype=float)
@@ -124,12 +130,6 @@ def draw_lobes(ax, smap, *, units: DisplayUnits, view: MapView, points: Operatin
         ok = np.isfinite(s) & np.isfinite(d)
         if np.count_nonzero(ok) < 2:
             continue
-        color = palette.LOBE_LINE if curve.kind == "lobe" else palette.HIGH_SPEED_LINE
-        # a gap (NaN) in a curve is where its root was not found: the line breaks there
-        # (matplotlib breaks at NaN); joining across it would draw a straight chord through
-        # stable ground
-        s_line, d_line = curve_pieces(s, np.where(ok, d, np.nan), speeds)
-        ax.plot(units.speed(s_line), units.depth(d_line), color=c(color), lw=1.0, zorder=3)
         s, d = s[ok], d[ok]
         if curve.kind != "lobe" or s.size < 5:
             continue

@@ -15,7 +15,7 @@ Static entities under ``map/``:
   stable at that depth (violet: unstable without cutting) and speeds the spindle
   cannot run (grey); white elsewhere.  An image, not thick lines: a fill that
   ends on its boundary (round line caps bled past it);
-- ``map/lobes/<kind>_<j>_<k>``: boundary curves, clipped to the frame;
+- ``map/lobes``: the edges of the unstable intervals (map_view.boundary_segments), inside the frame;
 - ``map/threshold``, ``map/spindle``: vertical lines;
 - ``map/frame`` (blue rectangle), ``map/ticks`` (tick marks), ``map/tick_labels``
   and ``map/axis_titles``: all *outside* the frame, so no label sits on a line.
@@ -34,7 +34,7 @@ import numpy as np
 
 from chatter_monitor.core.units import DisplayUnits
 from chatter_monitor.recording import palette
-from chatter_monitor.recording.map_view import MapView, curve_pieces
+from chatter_monitor.recording.map_view import MapView, boundary_segments
 
 #: plot frame in Rerun units (one image pixel each)
 WIDTH, HEIGHT = 1000, 760
@@ -96,20 +96,6 @@ def map_image(smap, frame: MapFrame) -> np.ndarray:
     return img
 
 
-def _clip_runs(px: np.ndarray, py: np.ndarray) -> list[np.ndarray]:
-    """Pieces of a polyline that lie inside the frame (points outside dropped)."""
-    inside = (px >= 0) & (px <= WIDTH) & (py >= 0) & (py <= HEIGHT) & np.isfinite(px) & np.isfinite(py)
-    pieces, start = [], None
-    for k, ok in enumerate(np.append(inside, False)):
-        if ok and start is None:
-            start = k
-        elif not ok and start is not None:
-            if k - start >= 2:
-                pieces.append(np.column_stack([px[start:k], py[start:k]]))
-            start = None
-    return pieces
-
-
 def nice_ticks(lo: float, hi: float, count: int = 6) -> list[float]:
     """About ``count`` round tick values covering [lo, hi]."""
     span = hi - lo
@@ -126,15 +112,13 @@ def log_static_map(rec, rr, smap, frame: MapFrame) -> None:
     """Log the static map entities (see the module docstring) to the stream ``rec``."""
     u, v = frame.units, frame.view
     rec.log("map/unstable", rr.Image(map_image(smap, frame), draw_order=-5.0), static=True)
-    for n, c in enumerate(smap.lobes):
-        s, d = curve_pieces(np.asarray(c.speeds_rad_s, float), np.asarray(c.depths_m, float),
-                            np.asarray(smap.speeds, float))
-        pieces = _clip_runs(frame.x(s), frame.y(d))
-        if not pieces:
-            continue
-        color = palette.LOBE_LINE if c.kind == "lobe" else palette.HIGH_SPEED_LINE
-        rec.log(f"map/lobes/{c.kind}_{c.index}_{n}",
-                rr.LineStrips2D(pieces, colors=[color], radii=[-1.2], draw_order=2.0), static=True)
+    seg = boundary_segments(smap, v)
+    if seg.size:
+        px, py = frame.x(seg[..., 0]), frame.y(seg[..., 1])
+        inside = np.all((px >= 0) & (px <= WIDTH) & (py >= 0) & (py <= HEIGHT), axis=1)
+        strips = np.stack([px, py], axis=-1)[inside]
+        rec.log("map/lobes", rr.LineStrips2D(strips, colors=[palette.LOBE_LINE], radii=[-1.2], draw_order=2.0),
+                static=True)
     th = smap.system_threshold
     if th is not None and math.isfinite(th) and v.speed_low_rad_s < th < v.speed_high_rad_s:
         x = float(frame.x(th))
