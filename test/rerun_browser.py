@@ -14,6 +14,7 @@ import json
 import os
 import shutil
 import socket
+import signal
 import subprocess
 import sys
 import time
@@ -58,7 +59,11 @@ class RerunWebServer:
         self.proc = subprocess.Popen(
             [str(rerun), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(self.web_port),
              "--port", str(self.grpc_port), str(rrd)],
-            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            # the venv's ``rerun`` is a Python wrapper that starts the viewer binary as its
+            # child: terminating the wrapper alone left the binary serving (and spinning at
+            # 40-70 % of a core) after every test run, so the whole group is signalled
+            start_new_session=True)
         try:
             _wait_port(self.web_port, 30)
             _wait_port(self.grpc_port, 30)
@@ -69,13 +74,20 @@ class RerunWebServer:
         self.url = f"http://127.0.0.1:{self.web_port}?url={proxy}"
 
     def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
+        """Stop the wrapper and the viewer binary it started (one process group)."""
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                break                       # the whole group is gone
             try:
                 self.proc.wait(5)
+                os.killpg(self.proc.pid, 0)  # wrapper gone; is the binary still there?
             except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
+                continue
+            except ProcessLookupError:
+                break
+            time.sleep(0.5)
         self._log.close()
 
 

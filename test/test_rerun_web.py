@@ -190,3 +190,21 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
     assert checks["stable paper"] > 0.9, (checks, shot)
     assert checks["operating point"] > 0.5, (checks, shot)
     assert checks["ERROR rows"] > 15 and checks["WARN rows"] > 15, (checks, shot)
+
+
+def test_the_web_server_leaves_no_process_behind(tmp_path):
+    """``rerun --serve-web`` runs the viewer binary as a child of a Python wrapper: closing
+    the server must end both (a leaked binary kept serving at 40-70 % of a core)."""
+    import subprocess
+    from rerun_browser import RerunWebServer
+    import rerun as rr
+    rrd = tmp_path / "empty.rrd"
+    rec = rr.RecordingStream("chatter_monitor_leak_test")
+    rec.save(str(rrd))
+    rec.log("x", rr.TextLog("hello"))
+    rec.flush()
+    server = RerunWebServer(rrd, tmp_path / "serve.log")
+    port = str(server.web_port)
+    server.close()
+    left = subprocess.run(["pgrep", "-f", f"--web-viewer-port {port}"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", f"left running: {left.stdout}"
