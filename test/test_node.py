@@ -248,8 +248,11 @@ def test_mcap_recording_in_process(harness_factory, tmp_path):
     verdicts = [dict((kv.key, kv.value) for kv in st.values)["verdict"] for st in stab]
     assert verdicts[-3:] == ["stable", "chatter", "invalid_input"]
     assert all(st.hardware_id == "bar7" for st in stab)
-    assert len(by_topic["/chatter_monitor/stability_margin"]) == \
-        len(by_topic["/chatter_monitor/recommended_spindle_speed"]) >= 4
+    # the margin on every evaluation, the recommended speed on its changes only
+    assert len(by_topic["/chatter_monitor/stability_margin"]) >= 4
+    recs = [m.data for _, m in by_topic["/chatter_monitor/recommended_spindle_speed"]]
+    assert recs and all(repr(a) != repr(b) for a, b in zip(recs, recs[1:])), recs
+    assert len(recs) < len(by_topic["/chatter_monitor/stability_margin"])
     assert any(m.status[0].name == RECORDING for _, m in by_topic["/diagnostics"])
 
 

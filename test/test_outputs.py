@@ -38,7 +38,15 @@ def test_one_evaluation_fans_out_to_status_margin_recommendation_and_warning_on_
     stale = out.evaluation(ev.stale(8, detail="x"))
     assert stale.changed and stale.warning is None                        # STALE is no warning
     assert math.isnan(stale.messages[1].message["data"])
-    assert math.isnan(stale.messages[2].message["data"])
+    # the recommended speed goes out when it changes (NaN = none, once), the margin always
+    rec_chatter = chatter.recommended_spindle_speed_rad_s
+    assert len(stale.messages) == (2 if rec_chatter is None else 3)
+    again = out.evaluation(ev.stale(9, detail="x"))
+    assert [m.topic for m in again.messages] == ["/diagnostics", "/chatter_monitor/stability_margin"]
+    first = out.evaluation(stable)
+    assert first.messages[2].topic == "/chatter_monitor/recommended_spindle_speed"
+    assert first.messages[2].message["data"] == stable.recommended_spindle_speed_rad_s
+    assert len(out.evaluation(ev.evaluate(1000.0, 0.1e-3, 10)).messages) == 2
 
 
 def test_the_offline_recorder_records_the_node_qos(tmp_path):

@@ -49,6 +49,23 @@ def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
     assert not k.due()
 
 
+def test_a_queue_wait_wandering_near_saturation_is_no_backlog():
+    """The latency benchmark's 1 kHz stream on two shared cores: now and then the node is
+    slowed for a while (here 25 inputs at 1.9 ms each, every 700), the queue wait climbs
+    (measured there: up to 26 ms) and recovers; nothing is skipped."""
+    k = KeepLatest()
+    now, worst = 0, 0
+    for i in range(5000):
+        received = i * MS
+        start = max(now, received)
+        worst = max(worst, start - received)
+        assert k.on_input(received, start), (i, (start - received) / MS)
+        now = start + (19 * MS // 10 if i % 700 < 25 else 4 * MS // 10)
+        k.evaluated(now)
+    assert 20 * MS < worst < 50 * MS, worst / MS       # the case the 50 ms tolerance is for
+    assert k.skipped == 0
+
+
 def test_jitter_at_1_khz_is_no_backlog():
     """A steady 1 kHz stream whose callbacks are held up now and then (a 5 ms stall every
     100 inputs: garbage collection, an MCAP chunk) is evaluated input by input."""

@@ -68,7 +68,10 @@ TOPICS: tuple[Topic, ...] = (
     Topic("diagnostics", "/diagnostics", DIAGNOSTIC_ARRAY, Qos(depth=100)),
     Topic("warning", "~/warning", STRING, Qos(durability="transient_local")),
     Topic("stability_margin", "~/stability_margin", FLOAT64, Qos()),
-    Topic("recommended_spindle_speed", "~/recommended_spindle_speed", FLOAT64, Qos()),
+    # on change only (a speed a machine interface reads as state): the newest kept for a
+    # late subscriber; the status carries it on every evaluation
+    Topic("recommended_spindle_speed", "~/recommended_spindle_speed", FLOAT64,
+          Qos(depth=1, durability="transient_local")),
     # the live node's stability status of EVERY evaluation (/diagnostics carries it at
     # diagnostics_period_s and on every change of level or verdict)
     Topic("status", "~/status", DIAGNOSTIC_ARRAY, Qos(depth=100)),
@@ -226,6 +229,7 @@ class Outputs:
         self.stability_name = stability_name      # status names (the node: <fqn>: <task>)
         self.recording_name = recording_name
         self.last_verdict = STALE_INPUT
+        self._last_recommended: str | None = None    # repr: NaN equals NaN
 
     def qos_profiles(self) -> dict[str, Qos]:
         """Topic -> QoS to store as ``offered_qos_profiles`` (what a replay offers)."""
@@ -244,15 +248,19 @@ class Outputs:
     def evaluation(self, ev: Evaluation,
                    extra_values: list[tuple[str, str]] | None = None) -> Step:
         """The stability status, ``~/stability_margin``, ``~/recommended_spindle_speed``
-        and, on a change of verdict into WARN or ERROR, ``~/warning``."""
+        when it changed (NaN: none) and, on a change of verdict into WARN or ERROR,
+        ``~/warning``."""
         changed = ev.verdict != self.last_verdict
         self.last_verdict = ev.verdict
         rec = ev.recommended_spindle_speed_rad_s
+        rec = math.nan if rec is None else float(rec)
         n = self.names
         out = [self.stability_status(ev, extra_values=extra_values),
-               Output(n["stability_margin"], FLOAT64, float64(stability_margin(ev))),
-               Output(n["recommended_spindle_speed"], FLOAT64,
-                      float64(math.nan if rec is None else rec))]
+               Output(n["stability_margin"], FLOAT64, float64(stability_margin(ev)))]
+        key = repr(rec)
+        if key != self._last_recommended:
+            self._last_recommended = key
+            out.append(Output(n["recommended_spindle_speed"], FLOAT64, float64(rec)))
         warning = ev.message if changed and ev.level in (WARN, ERROR) else None
         if warning is not None:
             out.append(Output(n["warning"], STRING, string(warning)))

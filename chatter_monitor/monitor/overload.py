@@ -8,10 +8,15 @@ and nothing says that inputs were never judged.
 
 :class:`KeepLatest` decides per received input whether to evaluate it now.  An
 input that reached the middleware *before the last evaluation finished* and
-has waited in the queue longer than ``max_queue_wait_s`` (20 ms: executor
-jitter at 1 kHz stays below it, measured: with a burst of 4 alone the node
-skipped 12-17 % of a steady 1 kHz stream on a quiet 2-core machine) was
-queued behind it: the node is behind.  The first ``burst`` such inputs in a
+has waited in the queue longer than ``max_queue_wait_s`` was queued behind
+it: the node is behind.  50 ms, measured: with no tolerance (a burst of 4
+alone) the node skipped 12-17 % of a steady 1 kHz stream on a quiet 2-core
+machine; with 20 ms it still skipped 0.1-2 % in the latency benchmark, whose
+driver shares the two cores: there the queue wait of a steady 1 kHz stream
+wandered up to 26 ms while no callback took over 6 ms (a random walk near
+saturation, not a backlog; test/benchmarks/bench_node_latency.py).  A real
+overload (a 3-10 kHz burst) builds a wait of hundreds of ms within a second
+and is still caught.  The first ``burst`` such inputs in a
 row are still evaluated one by one (a speed and a depth published together,
 a short stall), after that an input's value is still taken (the inputs
 always hold the newest value received), but it is evaluated only if
@@ -34,7 +39,7 @@ from __future__ import annotations
 class KeepLatest:
     """Whether to evaluate an input now, and how many were skipped (see module docstring)."""
 
-    def __init__(self, min_interval_s: float = 0.05, burst: int = 4, max_queue_wait_s: float = 0.02):
+    def __init__(self, min_interval_s: float = 0.05, burst: int = 4, max_queue_wait_s: float = 0.05):
         self.min_interval_ns = int(min_interval_s * 1e9)
         self.max_queue_wait_ns = int(max_queue_wait_s * 1e9)   # jitter, not a backlog
         self.burst = burst          # queued inputs in a row still evaluated one by one

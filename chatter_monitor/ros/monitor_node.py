@@ -28,7 +28,8 @@ out  ``/diagnostics``     diagnostic_msgs/DiagnosticArray, as diagnostic_updater
                           '/' (:mod:`.naming`); ``hardware_id`` default: the same name.
 out  ``~/status``         the stability status of EVERY evaluation (per-input data)
 out  ``~/warning``        std_msgs/String on every change of verdict into WARN or ERROR
-out  ``~/stability_margin``, ``~/recommended_spindle_speed``  std_msgs/Float64 per evaluation
+out  ``~/stability_margin``  std_msgs/Float64 per evaluation
+out  ``~/recommended_spindle_speed``  std_msgs/Float64 (rad/s) on change, transient-local
 srv  ``~/query_operating_point``, ``~/reload_map``  (:mod:`.services`)
 
 Every stability status carries, after the evaluation's keys: ``active_tool``
@@ -438,7 +439,8 @@ class MonitorCore:
                     self._log.warning(text)
             except Exception as exc:
                 self._callback_failed(f"{name} QoS event", exc)
-        return SubscriptionEventCallbacks(incompatible_qos=incompatible)
+        # only this handler: wrong types are the graph check's (ros/publish.py docstring)
+        return SubscriptionEventCallbacks(incompatible_qos=incompatible, use_default_callbacks=False)
 
     def _received(self, name: str, msg, type_name: str, record_value: dict | None = None) -> int:
         """Book-keeping of one input message: count, offered QoS, recording. Its stamp."""

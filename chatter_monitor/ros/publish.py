@@ -6,11 +6,24 @@ table) and publishes :class:`~chatter_monitor.monitor.outputs.Output` dicts,
 copying them into message objects it reuses (one per topic and status layout)
 so that a 1 kHz input stream does not build eight ``KeyValue`` objects per
 status.
+
+Event handlers: rclpy gives every publisher and subscription two default QoS
+event handlers (incompatible QoS, incompatible type), each a waitable that
+the executor polls on every wake-up.  With the node's eight publishers and
+five inputs that was 24 waitables, and the executor's wait-set rebuild cost
+about 75 us per input at 1 kHz (test/benchmarks/bench_node_latency.py,
+``--wait-cost``).  The output publishers therefore carry none
+(:func:`quiet_publisher_events`: a subscriber that asks for incompatible QoS
+is told on its own side, by its own default handler); the input
+subscriptions keep the incompatible-QoS handler that the node reports on its
+STALE status, while wrong-type publishers are found by the node's once-a-
+second graph check.
 """
 
 from __future__ import annotations
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64, String
 
@@ -18,6 +31,11 @@ from chatter_monitor.monitor import outputs as O
 
 MESSAGE_TYPES = {O.FLOAT64: Float64, O.STRING: String, O.DIAGNOSTIC_ARRAY: DiagnosticArray}
 _LEVEL_BYTES = [bytes([level]) for level in range(4)]
+
+
+def quiet_publisher_events() -> PublisherEventCallbacks:
+    """No QoS event handler on an output publisher (see the module docstring)."""
+    return PublisherEventCallbacks(use_default_callbacks=False)
 
 
 def qos_profile(qos: O.Qos, reliability: str | None = None) -> QoSProfile:
@@ -41,7 +59,8 @@ class OutputPublishers:
         self.by_role = {}                 # role -> rclpy Publisher
         for role in O.OUTPUT_ROLES:
             t = O.BY_ROLE[role]
-            pub = node.create_publisher(MESSAGE_TYPES[t.type_name], t.name, qos_profile(t.qos))
+            pub = node.create_publisher(MESSAGE_TYPES[t.type_name], t.name, qos_profile(t.qos),
+                                        event_callbacks=quiet_publisher_events())
             self.names[role] = pub.topic_name
             self.by_role[role] = pub
             self._pubs[pub.topic_name] = pub

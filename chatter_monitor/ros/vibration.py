@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimension
+from chatter_monitor.ros.publish import quiet_publisher_events
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.detector import CHATTER, WAITING, ChatterDetector, DetectorSettings
@@ -146,7 +147,8 @@ class VibrationInput:
         self.sub = node.create_subscription(self.msg_class, TOPIC, self._on_chunk, VIBRATION_QOS)
         node._subs.append(self.sub)                    # destroyed with the node's inputs
         self.topic = self.sub.topic_name
-        self.pub_observed = node.create_publisher(Float64MultiArray, OBSERVED_TOPIC, OBSERVED_QOS)
+        self.pub_observed = node.create_publisher(Float64MultiArray, OBSERVED_TOPIC, OBSERVED_QOS,
+                                                 event_callbacks=quiet_publisher_events())
         self.observed_topic = self.pub_observed.topic_name
         from chatter_monitor.ros import naming
         self.status_name = naming.status_name(node._fqn, STATUS_TASK)
