@@ -271,7 +271,8 @@ class McapRecorder:
             self.dropped_count += 1
             return False
         try:
-            data = self._encoder(type_name)(message)
+            # bytes: already serialized (CDR with its encapsulation header, as published)
+            data = message if type(message) is bytes else self._encoder(type_name)(message)
         except Exception as exc:  # a field of the wrong type or range: the message is dropped
             self.dropped_count += 1
             self.last_warning = f"mcap: {topic}: cannot encode {type_name}: {type(exc).__name__}: {exc}"

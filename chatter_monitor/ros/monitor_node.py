@@ -609,30 +609,29 @@ class MonitorCore:
             return
         self.evaluation = ev
         step = self.outputs.evaluation(ev, self._last_extras)
-        publish = self.output_publishers.publish
+        pubs = self.output_publishers
+        wire = []                          # (output, the bytes published)
         diag = None
         for out in step.messages:
-            if out.topic == self._diag_topic:
-                diag = out
+            if out.topic == self._diag_topic:       # ~/status always, /diagnostics when due
                 out = O.Output(self._status_topic, out.type_name, out.message)
-                publish(out)
+                data = pubs.publish(out)
                 if force_diagnostics or self._diagnostics_due(ev):
-                    publish(diag)
+                    pubs.publish_bytes(self._diag_topic, data)
                     self._diagnostics_published(ev)
-                else:
-                    diag = None
-                step_status = out
+                    diag = data
             else:
-                publish(out)
+                data = pubs.publish(out)
+            wire.append((out, data))
         if step.changed:
             self._log_verdict(ev)
         if step.warning is not None:
             self.warning_count += 1
         record = self._record
-        for out in step.messages:      # recordings, after everything is on the wire
-            record(*(step_status if out.topic == self._diag_topic else out), ev.stamp_ns)
+        for out, data in wire:             # recordings, after everything is on the wire
+            record(out.topic, out.type_name, data, ev.stamp_ns)
         if diag is not None:
-            record(*diag, ev.stamp_ns)
+            record(self._diag_topic, O.DIAGNOSTIC_ARRAY, diag, ev.stamp_ns)
         self.recorders.log_evaluation(ev, ev.stamp_ns)
         if step.warning is not None:
             self.recorders.log_warning(step.warning, ev.stamp_ns, ev.level)

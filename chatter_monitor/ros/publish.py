@@ -2,10 +2,9 @@
 
 :class:`OutputPublishers` creates one publisher per output role of
 :data:`~chatter_monitor.monitor.outputs.TOPICS` (name, type and QoS from that
-table) and publishes :class:`~chatter_monitor.monitor.outputs.Output` dicts,
-copying them into message objects it reuses (one per topic and status layout)
-so that a 1 kHz input stream does not build eight ``KeyValue`` objects per
-status.
+table) and publishes :class:`~chatter_monitor.monitor.outputs.Output` dicts
+serialized by the recorder's CDR encoders (:meth:`OutputPublishers.publish`):
+rclpy publishes bytes as they are, and the recording stores the same bytes.
 
 Event handlers: rclpy gives every publisher and subscription two default QoS
 event handlers (incompatible QoS, incompatible type), each a waitable that
@@ -22,12 +21,14 @@ second graph check.
 
 from __future__ import annotations
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64, Header, String
 
 from chatter_monitor.monitor import outputs as O
+from chatter_monitor.recording.schemas import FAST_ENCODERS
 
 MESSAGE_TYPES = {O.FLOAT64: Float64, O.STRING: String, O.DIAGNOSTIC_ARRAY: DiagnosticArray}
 _LEVEL_BYTES = [bytes([level]) for level in range(4)]
@@ -64,39 +65,33 @@ class OutputPublishers:
             self.names[role] = pub.topic_name
             self.by_role[role] = pub
             self._pubs[pub.topic_name] = pub
-        self._cache: dict[tuple, object] = {}
 
-    def publish(self, out: O.Output) -> None:
-        self._pubs[out.topic].publish(self._message(out))
+    def publish(self, out: O.Output) -> bytes:
+        """Publish ``out`` serialized by the recorder's own CDR encoder (rclpy decodes it to
+        the same message: test_publish_raw.py) and return those bytes, so that the recording does not
+        encode it again.  Publishing bytes skips rclpy's conversion of a Python message into
+        its C struct: a 16-key status 34 -> 20 us, encoding included (a Float64 8 -> 3 us)."""
+        data = FAST_ENCODERS[out.type_name](out.message)
+        self._pubs[out.topic].publish(data)
+        return data
 
-    def _message(self, out: O.Output):
+    def publish_bytes(self, topic: str, data: bytes) -> None:
+        """Publish an already serialized message (e.g. the status on /diagnostics too)."""
+        self._pubs[topic].publish(data)
+
+    def message(self, out: O.Output):
+        """``out`` as an rclpy message object (what a subscriber receives)."""
         m = out.message
         if out.type_name == O.FLOAT64:
-            msg = self._cache.get(out.topic) or self._cache.setdefault(out.topic, Float64())
-            msg.data = m["data"]
-            return msg
+            return Float64(data=m["data"])
         if out.type_name == O.STRING:
             return String(data=m["data"])
-        statuses = m["status"]
-        layout = (out.topic, tuple((s["name"], tuple(kv["key"] for kv in s["values"]))
-                                   for s in statuses))
-        msg = self._cache.get(layout)
-        if msg is None:
-            msg = DiagnosticArray(status=[
-                DiagnosticStatus(name=s["name"], values=[KeyValue(key=kv["key"])
-                                                         for kv in s["values"]])
-                for s in statuses])
-            self._cache[layout] = msg
-        stamp = m["header"]["stamp"]
-        msg.header.stamp.sec, msg.header.stamp.nanosec = stamp["sec"], stamp["nanosec"]
-        msg.header.frame_id = m["header"]["frame_id"]
-        for status, s in zip(msg.status, statuses):
-            status.level = _LEVEL_BYTES[s["level"]]
-            status.message = s["message"]
-            status.hardware_id = s["hardware_id"]
-            for kv, item in zip(status.values, s["values"]):
-                kv.value = item["value"]
-        return msg
-
-
-__all__ = ["MESSAGE_TYPES", "qos_profile", "OutputPublishers"]
+        return DiagnosticArray(
+            header=Header(stamp=Time(sec=m["header"]["stamp"]["sec"],
+                                     nanosec=m["header"]["stamp"]["nanosec"]),
+                          frame_id=m["header"]["frame_id"]),
+            status=[DiagnosticStatus(level=_LEVEL_BYTES[s["level"]], name=s["name"],
+                                     message=s["message"], hardware_id=s["hardware_id"],
+                                     values=[KeyValue(key=kv["key"], value=kv["value"])
+                                             for kv in s["values"]])
+                    for s in m["status"]])
