@@ -113,6 +113,23 @@ def test_fast_encoders_are_byte_identical_to_mcap_ros2():
                 assert schemas.FAST_ENCODERS[schemas.DIAGNOSTIC_ARRAY](msg) == generic[schemas.DIAGNOSTIC_ARRAY](msg)
     empty = {"header": {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": ""}, "status": []}
     assert schemas.FAST_ENCODERS[schemas.DIAGNOSTIC_ARRAY](empty) == generic[schemas.DIAGNOSTIC_ARRAY](empty)
+    # several statuses, keys and values of every length modulo 4 (a level byte follows a
+    # string that ends anywhere), keys repeated so the encoder's constant-string cache is hit
+    import random
+    rnd = random.Random(7)
+
+    def text():
+        return "".join(rnd.choice("ab é€") for _ in range(rnd.randint(0, 9)))
+    for _ in range(300):
+        msg = {"header": {"stamp": {"sec": rnd.randint(-5, 2**31 - 1),
+                                    "nanosec": rnd.randint(0, 999_999_999)}, "frame_id": text()},
+               "status": [{"level": rnd.randint(0, 3), "name": text(), "message": text(),
+                           "hardware_id": text(),
+                           "values": [{"key": text(), "value": text()}
+                                      for _ in range(rnd.randint(0, 5))]}
+                          for _ in range(rnd.randint(0, 3))]}
+        assert schemas.FAST_ENCODERS[schemas.DIAGNOSTIC_ARRAY](msg) == \
+            generic[schemas.DIAGNOSTIC_ARRAY](msg), msg
     for text in ("", "a", "hello", "ü" * 3):
         msg = schemas.string(text)
         assert schemas.FAST_ENCODERS[schemas.STRING](msg) == generic[schemas.STRING](msg)

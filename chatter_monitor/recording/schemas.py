@@ -98,30 +98,70 @@ def _encode_string(msg: dict) -> bytes:
     return bytes(buf)
 
 
+_ZEROS = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+_LEVELS = [bytes([level]) for level in range(256)]
+_CONSTANT_STRINGS: dict[str, bytes] = {}       # keys, names, hardware ids: encoded once
+
+
+def _cdr_string(text: str) -> bytes:
+    """uint32 length (with the NUL) + UTF-8 + NUL, unaligned."""
+    data = text.encode()
+    return _pack_I(len(data) + 1) + data + b"\x00"
+
+
+def _constant_string(text: str) -> bytes:
+    data = _CONSTANT_STRINGS.get(text)
+    if data is None:
+        if len(_CONSTANT_STRINGS) > 4096:       # bounded: only a handful ever repeat
+            _CONSTANT_STRINGS.clear()
+        data = _CONSTANT_STRINGS[text] = _cdr_string(text)
+    return data
+
+
 def _encode_diagnostic_array(msg: dict) -> bytes:
+    # parts joined once; ``pos`` is the offset after the encapsulation header, which
+    # CDR aligns to (every string starts at a multiple of 4, a level byte anywhere)
     header = msg["header"]
     stamp = header["stamp"]
-    buf = bytearray(_CDR_HEADER)
-    buf += _pack_iI(stamp["sec"], stamp["nanosec"])
-    _put_string(buf, header["frame_id"])
+    frame = _cdr_string(header["frame_id"])
     statuses = msg["status"]
-    buf += b"\x00" * (-(len(buf) - 4) % 4)
-    buf += _pack_I(len(statuses))
+    pos = 8 + len(frame)
+    pad = -pos % 4
+    out = [_CDR_HEADER, _pack_iI(stamp["sec"], stamp["nanosec"]), frame, _ZEROS[pad],
+           _pack_I(len(statuses))]
+    pos += pad + 4
+    append = out.append
     for status in statuses:
         level = status["level"]
         if not 0 <= level <= 255:
             raise ValueError(f"level {level} does not fit a byte")
-        buf.append(level)
-        _put_string(buf, status["name"])
-        _put_string(buf, status["message"])
-        _put_string(buf, status["hardware_id"])
+        append(_LEVELS[level])
+        pos += 1
+        for text in (_constant_string(status["name"]), _cdr_string(status["message"]),
+                     _constant_string(status["hardware_id"])):
+            pad = -pos % 4
+            append(_ZEROS[pad])
+            append(text)
+            pos += pad + len(text)
         values = status["values"]
-        buf += b"\x00" * (-(len(buf) - 4) % 4)
-        buf += _pack_I(len(values))
+        pad = -pos % 4
+        append(_ZEROS[pad])
+        append(_pack_I(len(values)))
+        pos += pad + 4
         for kv in values:
-            _put_string(buf, kv["key"])
-            _put_string(buf, kv["value"])
-    return bytes(buf)
+            key = _constant_string(kv["key"])
+            pad = -pos % 4
+            append(_ZEROS[pad])
+            append(key)
+            pos += pad + len(key)          # a key ends anywhere: its value aligns again
+            value = kv["value"].encode()
+            pad = -pos % 4
+            append(_ZEROS[pad])
+            append(_pack_I(len(value) + 1))
+            append(value)
+            append(b"\x00")
+            pos += pad + 5 + len(value)
+    return b"".join(out)
 
 
 def generic_encoder(type_name: str, definition: str) -> Callable[[Any], bytes]:
