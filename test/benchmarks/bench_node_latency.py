@@ -22,8 +22,11 @@ timestamps them; a diagnostic is matched to the input it answers through the
 (speed, depth) values it reports.  Each (target, rate) runs in a fresh target
 process.  Printed: median and p99 latency, inputs sent, received by the
 target (its own count, printed at exit), answered, dropped (no diagnostic
-came back for the input: lost on the way in or on the way out) and the
-target's CPU use.
+came back for the input: lost on the way in or on the way out), the
+target's CPU use and the driver's (all its threads).  The driver shares the
+machine's cores with the target, so it sleeps between inputs (no busy wait)
+and only timestamps the statuses it receives (raw), decoding them after the
+run.
 Goal (issue 4): no drops at 1 kHz, latency within 1.5x the bare relay's.
 """
 
@@ -140,7 +143,7 @@ class Driver:
         self.pub_speed = self.node.create_publisher(Float64, "spindle_speed", qos)
         self.pub_depth = self.node.create_publisher(Float64, "depth_of_cut", qos)
         self.received: list[tuple[int, str, str]] = []
-        self.node.create_subscription(DiagnosticArray, STATUS_TOPIC, self._on_diag, qos)
+        self.node.create_subscription(DiagnosticArray, STATUS_TOPIC, self._on_diag, qos, raw=True)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -152,18 +155,23 @@ class Driver:
         except Exception:
             pass
 
-    def _on_diag(self, msg):
-        t = time.perf_counter_ns()
-        for st in msg.status:
-            if st.name != "chatter_monitor: cutting stability":
-                continue
-            speed = depth = None
-            for kv in st.values:
-                if kv.key == "spindle_speed_rad_s":
-                    speed = kv.value
-                elif kv.key == "depth_of_cut_m":
-                    depth = kv.value
-            self.received.append((t, speed, depth))
+    def _on_diag(self, data: bytes):
+        # raw: only the arrival time and the bytes here; decoded after the run, so that
+        # the driver's own CPU (it shares the two cores with the target) stays small
+        self.received.append((time.perf_counter_ns(), data))
+
+    def decoded(self) -> list[tuple[int, str | None, str | None]]:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+        out = []
+        for t, data in list(self.received):
+            msg = deserialize_message(data, DiagnosticArray)
+            for st in msg.status:
+                if st.name != "chatter_monitor: cutting stability":
+                    continue
+                values = {kv.key: kv.value for kv in st.values}
+                out.append((t, values.get("spindle_speed_rad_s"), values.get("depth_of_cut_m")))
+        return out
 
     def wait_matched(self, timeout=20.0) -> bool:
         deadline = time.monotonic() + timeout
@@ -188,15 +196,13 @@ class Driver:
         self.pub_depth.publish(self.Float64(data=d0))
         time.sleep(0.2)
         self.received.clear()
+        cpu0 = time.process_time()
         start = time.perf_counter()
         for k in range(n):
             target = start + k * period
-            while True:
-                now = time.perf_counter()
-                if now >= target:
-                    break
-                if target - now > 0.0002:
-                    time.sleep(target - now - 0.0001)
+            now = time.perf_counter()
+            if target > now:         # sleep only (no busy wait: the driver shares the cores)
+                time.sleep(target - now)
             if k % 10 == 9:
                 value = depth_base + (k + 1) * 1e-12
                 key = ("depth", repr(float(value)))
@@ -209,6 +215,7 @@ class Driver:
             pub.publish(msg)
             order.append(key)
         achieved = n / (time.perf_counter() - start)
+        driver_cpu = (time.process_time() - cpu0) / (time.perf_counter() - start)
         # let the tail arrive
         deadline = time.monotonic() + 3.0
         last = -1
@@ -223,7 +230,7 @@ class Driver:
         latencies = []
         answered = set()
         prev = (None, None)
-        for t, speed, depth in list(self.received):
+        for t, speed, depth in self.decoded():
             if speed != prev[0]:
                 trigger = ("speed", speed)
             elif depth != prev[1]:
@@ -236,7 +243,8 @@ class Driver:
             answered.add(trigger)
             latencies.append((t - sent[trigger]) / 1e3)
         return {"sent": n, "answered": len(answered), "dropped": n - len(answered),
-                "lat_us": np.array(latencies), "achieved_hz": achieved}
+                "lat_us": np.array(latencies), "achieved_hz": achieved,
+                "driver_cpu": driver_cpu}
 
     def close(self):
         import rclpy
@@ -379,7 +387,8 @@ def main(argv=None) -> int:
         driver.close()
 
     print(f"\n{'target':14s} {'rate Hz':>8s} {'runs':>4s} {'sent':>6s} {'received':>8s} "
-          f"{'answered':>8s} {'dropped':>7s} {'median us':>9s} {'p99 us':>8s} {'ratio':>6s} {'CPU':>5s}")
+          f"{'answered':>8s} {'dropped':>7s} {'median us':>9s} {'p99 us':>8s} {'ratio':>6s} {'CPU':>5s} "
+          f"{'driver':>6s}")
     groups: dict = {}
     for r in results:
         groups.setdefault((r["kind"], r["rate"]), []).append(r)
@@ -400,7 +409,8 @@ def main(argv=None) -> int:
             print(f"{kind:14s} {rate:8.0f} {len(runs):4d} {sum(r['sent'] for r in runs):6d} "
                   f"{recv:8d} {sum(r['answered'] for r in runs):8d} "
                   f"{sum(r['dropped'] for r in runs):7d} {med:9.0f} {p99:8.0f} {ratio:6.2f} "
-                  f"{100 * float(np.median([r['cpu'] for r in runs])):4.0f}%")
+                  f"{100 * float(np.median([r['cpu'] for r in runs])):4.0f}% "
+                  f"{100 * float(np.median([r['driver_cpu'] for r in runs])):5.0f}%")
     low = min((r["achieved_hz"] / r["rate"] for r in results), default=1.0)
     print(f"(driver kept at least {100 * low:.0f}% of the nominal publish rate; median and p99 are "
           f"medians over the runs)")

@@ -21,6 +21,7 @@ Goal (issue 9): latency within 1.5x of the bare relay, no dropped chunks.
 from __future__ import annotations
 
 import argparse
+import array
 import os
 import signal
 import subprocess
@@ -89,7 +90,9 @@ class VibrationPublisher:
                 time.sleep(target - now)
             i = (k % n) * CHUNK
             msg = self.Msg()
-            msg.data = self.signal[i:i + CHUNK].tolist()
+            samples = array.array("f")                  # rclpy's fast path for float32[]
+            samples.frombytes(self.signal[i:i + CHUNK].tobytes())
+            msg.data = samples
             self.pub.publish(msg)
             self.sent += 1
             k += 1
