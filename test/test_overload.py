@@ -26,7 +26,7 @@ def test_a_late_input_that_is_not_behind_is_still_evaluated():
 
 
 def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
-    k = KeepLatest(min_interval_s=0.05, max_queue_wait_s=0.02)
+    k = KeepLatest(min_interval_s=0.05, max_queue_wait_s=0.02, sustain_s=0.0)
     # a 10 kHz burst (1000 inputs in 0.1 s) worked through at 200 us per callback
     evaluated, waits, now = [], [], 0
     for i in range(1000):
@@ -64,6 +64,45 @@ def test_a_queue_wait_wandering_near_saturation_is_no_backlog():
         k.evaluated(now)
     assert 20 * MS < worst < 50 * MS, worst / MS       # the case the 50 ms tolerance is for
     assert k.skipped == 0
+
+
+def test_a_transient_stall_is_worked_off_input_by_input():
+    """The benchmark's 2-core VM: the node gets no CPU for 70 ms now and then (inputs pile
+    up, waiting up to 70 ms), then works through them at 0.3 ms each: nothing skipped."""
+    k = KeepLatest()
+    now, worst = 0, 0
+    for i in range(5000):
+        received = i * MS
+        start = max(now, received)
+        if i % 1000 == 500:
+            start += 70 * MS
+        worst = max(worst, start - received)
+        assert k.on_input(received, start), (i, (start - received) / MS)
+        now = start + 3 * MS // 10
+        k.evaluated(now)
+    assert worst >= 70 * MS and k.skipped == 0
+
+
+def test_an_input_rate_above_the_evaluation_rate_is_shed_after_100_ms():
+    """A 5 kHz burst at 0.4 ms per evaluation (defaults): one by one until the node has been
+    behind (wait > 50 ms) for 100 ms, then skipped; the queue wait stays bounded."""
+    k = KeepLatest()
+    now, first_skip, waits = 0, None, []
+    for i in range(10000):                       # 2 s at 5 kHz
+        received = i * MS // 5
+        start = max(now, received)
+        if k.on_input(received, start):
+            waits.append(start - received)
+            now = start + 4 * MS // 10
+            k.evaluated(now)
+        else:
+            now = start + MS // 100              # taking the value only
+            first_skip = i if first_skip is None else first_skip
+    # the backlog grows 0.2 ms per input: a 50 ms wait after ~250 inputs, then 100 ms of
+    # evaluations (~250 more) before the first skip
+    assert first_skip is not None and 300 < first_skip < 800, first_skip
+    # it cycles: shed until the wait is under 50 ms, one by one again; never a stale backlog
+    assert k.skipped > 3000 and max(waits) <= 150 * MS, (k.skipped, max(waits) / MS)
 
 
 def test_jitter_at_1_khz_is_no_backlog():

@@ -16,9 +16,14 @@ driver shares the two cores: there the queue wait of a steady 1 kHz stream
 wandered up to 26 ms while no callback took over 6 ms (a random walk near
 saturation, not a backlog; test/benchmarks/bench_node_latency.py).  A real
 overload (a 3-10 kHz burst) builds a wait of hundreds of ms within a second
-and is still caught.  The first ``burst`` such inputs in a
-row are still evaluated one by one (a speed and a depth published together,
-a short stall), after that an input's value is still taken (the inputs
+and is still caught.  Inputs behind are still evaluated one by one until
+the node has been behind for ``sustain_s`` (100 ms) and for more than
+``burst`` inputs in a row: a transient stall is worked off (measured in the
+benchmark: the main thread idle 24 ms with inputs pending and nothing in a
+callback or the garbage collector -- the 2-core virtual machine took the CPU
+away -- and queue waits of 60-70 ms that drain within ~30 ms at 1 kHz), an
+arrival rate above what the node can evaluate is not.  After that an
+input's value is still taken (the inputs
 always hold the newest value received), but it is evaluated only if
 ``min_interval_s`` has passed since the last evaluation; otherwise it is
 *skipped* (counted in :attr:`skipped`, shown on the recording status as
@@ -39,11 +44,14 @@ from __future__ import annotations
 class KeepLatest:
     """Whether to evaluate an input now, and how many were skipped (see module docstring)."""
 
-    def __init__(self, min_interval_s: float = 0.05, burst: int = 4, max_queue_wait_s: float = 0.05):
+    def __init__(self, min_interval_s: float = 0.05, burst: int = 4, max_queue_wait_s: float = 0.05,
+                 sustain_s: float = 0.1):
         self.min_interval_ns = int(min_interval_s * 1e9)
         self.max_queue_wait_ns = int(max_queue_wait_s * 1e9)   # jitter, not a backlog
         self.burst = burst          # queued inputs in a row still evaluated one by one
+        self.sustain_ns = int(sustain_s * 1e9)                # ... and for this long
         self._behind_run = 0
+        self._behind_since: int | None = None
         self.lost = 0               # inputs the middleware never delivered (sequence gaps)
         self._sequence: dict[str, int] = {}
         self.skipped = 0            # inputs taken but never evaluated on their own
@@ -59,8 +67,14 @@ class KeepLatest:
         # few ms without the node being behind; a 3-10 kHz burst builds a wait of tens of ms
         behind = (received_ns is not None and last is not None and received_ns < last
                   and now_ns - received_ns > self.max_queue_wait_ns)
-        self._behind_run = self._behind_run + 1 if behind else 0
-        if self._behind_run <= self.burst or now_ns - last >= self.min_interval_ns:
+        if behind:
+            self._behind_run += 1
+            if self._behind_since is None:
+                self._behind_since = now_ns
+        else:
+            self._behind_run, self._behind_since = 0, None
+        if self._behind_run <= self.burst or now_ns - self._behind_since < self.sustain_ns \
+                or now_ns - last >= self.min_interval_ns:
             return True
         self.skipped += 1
         self.pending = True

@@ -16,6 +16,7 @@ the physics subcommands work without ROS installed.  The node itself is
 
 from __future__ import annotations
 
+import gc
 import sys
 from pathlib import Path
 
@@ -105,6 +106,12 @@ def run_node(ros_argv: list[str], managed: bool = False) -> int:
             node = ManagedMonitorNode()
         else:
             node = MonitorNode()
+        # Everything built so far (rclpy, numpy, the map, the recorders) lives as long as
+        # the process: out of the collector's way, so that a full collection in the
+        # running node looks at new objects only (measured: 20-48 ms before, a 1 kHz
+        # input stream then waits that long in the queue)
+        gc.collect()
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         stopper.graceful()
