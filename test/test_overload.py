@@ -26,6 +26,8 @@ def test_a_late_input_that_is_not_behind_is_still_evaluated():
 
 
 def test_a_backlog_is_skipped_but_counted_and_the_newest_is_left_pending():
+    # the shedding mechanics with the tolerances at (nearly) zero; the shipped defaults
+    # are test_an_input_rate_above_the_evaluation_rate_is_shed_after_100_ms
     k = KeepLatest(min_interval_s=0.05, max_queue_wait_s=0.02, sustain_s=0.0)
     # a 10 kHz burst (1000 inputs in 0.1 s) worked through at 200 us per callback
     evaluated, waits, now = [], [], 0
@@ -101,7 +103,8 @@ def test_an_input_rate_above_the_evaluation_rate_is_shed_after_100_ms():
     # the backlog grows 0.2 ms per input: a 50 ms wait after ~250 inputs, then 100 ms of
     # evaluations (~250 more) before the first skip
     assert first_skip is not None and 300 < first_skip < 800, first_skip
-    # it cycles: shed until the wait is under 50 ms, one by one again; never a stale backlog
+    # it cycles: shed until the wait is under 50 ms, one by one again; the verdict is never
+    # more than ~150 ms (50 ms tolerated + 100 ms sustained) behind the newest input
     assert k.skipped > 3000 and max(waits) <= 150 * MS, (k.skipped, max(waits) / MS)
 
 

@@ -87,3 +87,13 @@ def test_a_dds_subscriber_receives_the_published_bytes(publishers):
     assert got[0] == pubs.message(status)
     assert deserialize_message(data, DiagnosticArray) == got[0]
     ex.remove_node(node)
+
+
+def test_an_output_of_another_type_is_refused_not_sent_as_bytes(publishers):
+    """Bytes carry no type: the publisher checks the Output's type against its own."""
+    _, pubs = publishers
+    with pytest.raises(TypeError, match="DiagnosticArray, not std_msgs/msg/String"):
+        pubs.publish(O.Output(pubs.names["status"], O.STRING, O.string("x")))
+    with pytest.raises(TypeError, match="String, not"):
+        pubs.publish(O.Output(pubs.names["warning"], O.DIAGNOSTIC_ARRAY,
+                              _outputs()[0].message))

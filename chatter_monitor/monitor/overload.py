@@ -22,7 +22,12 @@ the node has been behind for ``sustain_s`` (100 ms) and for more than
 benchmark: the main thread idle 24 ms with inputs pending and nothing in a
 callback or the garbage collector -- the 2-core virtual machine took the CPU
 away -- and queue waits of 60-70 ms that drain within ~30 ms at 1 kHz), an
-arrival rate above what the node can evaluate is not.  After that an
+arrival rate above what the node can evaluate is not.  The price: under
+such an overload the verdict runs up to ~150 ms behind the newest sample
+(50 ms of tolerated wait + 100 ms; simulated at 5-10 kHz against 0.4 ms per
+evaluation: 72-85 ms on average, at most 100-125 ms), against ~20 ms with
+the old rule -- nothing a spindle does in 150 ms changes a stability
+verdict, and a steady 1 kHz stream is no longer thinned.  After that an
 input's value is still taken (the inputs
 always hold the newest value received), but it is evaluated only if
 ``min_interval_s`` has passed since the last evaluation; otherwise it is

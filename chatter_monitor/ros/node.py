@@ -106,10 +106,12 @@ def run_node(ros_argv: list[str], managed: bool = False) -> int:
             node = ManagedMonitorNode()
         else:
             node = MonitorNode()
-        # Everything built so far (rclpy, numpy, the map, the recorders) lives as long as
-        # the process: out of the collector's way, so that a full collection in the
-        # running node looks at new objects only (measured: 20-48 ms before, a 1 kHz
-        # input stream then waits that long in the queue)
+        # Everything built so far (rclpy, numpy; the map and the recorders unless managed:
+        # that node builds them at configure, after this) lives as long as the process:
+        # out of the cyclic collector's way, so that a full collection in the running
+        # node looks at new objects only (measured: 20-48 ms before, and a 1 kHz input
+        # stream waited that long in the queue).  Frozen objects are still freed by
+        # reference counting (a map replaced by ~/reload_map holds no cycles).
         gc.collect()
         gc.freeze()
         executor = SingleThreadedExecutor()

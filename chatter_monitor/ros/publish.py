@@ -8,10 +8,9 @@ rclpy publishes bytes as they are, and the recording stores the same bytes.
 
 Event handlers: rclpy gives every publisher and subscription two default QoS
 event handlers (incompatible QoS, incompatible type), each a waitable that
-the executor polls on every wake-up.  With the node's eight publishers and
-five inputs that was 24 waitables, and the executor's wait-set rebuild cost
-about 75 us per input at 1 kHz (test/benchmarks/bench_node_latency.py,
-``--wait-cost``).  The output publishers therefore carry none
+the executor polls on every wake-up: 20 on the node, now 6 (the inputs' own
+handler and rclpy's /parameter_events publisher); a self-publish round trip
+through the executor went 168 -> 125 us (a bare node: 95 us).  The output publishers therefore carry none
 (:func:`quiet_publisher_events`: a subscriber that asks for incompatible QoS
 is told on its own side, by its own default handler); the input
 subscriptions keep the incompatible-QoS handler that the node reports on its
@@ -31,7 +30,6 @@ from chatter_monitor.monitor import outputs as O
 from chatter_monitor.recording.schemas import FAST_ENCODERS
 
 MESSAGE_TYPES = {O.FLOAT64: Float64, O.STRING: String, O.DIAGNOSTIC_ARRAY: DiagnosticArray}
-_LEVEL_BYTES = [bytes([level]) for level in range(4)]
 
 
 def quiet_publisher_events() -> PublisherEventCallbacks:
@@ -71,8 +69,11 @@ class OutputPublishers:
         the same message: test_publish_raw.py) and return those bytes, so that the recording does not
         encode it again.  Publishing bytes skips rclpy's conversion of a Python message into
         its C struct: a 16-key status 34 -> 20 us, encoding included (a Float64 8 -> 3 us)."""
+        pub = self._pubs[out.topic]
+        if MESSAGE_TYPES[out.type_name] is not pub.msg_type:   # bytes carry no type
+            raise TypeError(f"{out.topic}: publishes {pub.msg_type.__name__}, not {out.type_name}")
         data = FAST_ENCODERS[out.type_name](out.message)
-        self._pubs[out.topic].publish(data)
+        pub.publish(data)
         return data
 
     def publish_bytes(self, topic: str, data: bytes) -> None:
@@ -90,7 +91,7 @@ class OutputPublishers:
             header=Header(stamp=Time(sec=m["header"]["stamp"]["sec"],
                                      nanosec=m["header"]["stamp"]["nanosec"]),
                           frame_id=m["header"]["frame_id"]),
-            status=[DiagnosticStatus(level=_LEVEL_BYTES[s["level"]], name=s["name"],
+            status=[DiagnosticStatus(level=bytes([s["level"]]), name=s["name"],
                                      message=s["message"], hardware_id=s["hardware_id"],
                                      values=[KeyValue(key=kv["key"], value=kv["value"])
                                              for kv in s["values"]])
