@@ -9,6 +9,7 @@ map for tool changes is the same grid with the lobe from 2 mm.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import threading
@@ -235,35 +236,43 @@ def test_reload_map_validates_before_dropping_the_old(make, tmp_path):
 
 
 # --------------------------------------------------------------------------- time
+@contextlib.contextmanager
+def sim_clock(h, start_ns: int, step_ns: int, period_s: float):
+    """Publish /clock from ``start_ns``, ``step_ns`` every ``period_s`` of wall time, until
+    the block ends (then the clock stops)."""
+    clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    ticking = threading.Event()
+    ticking.set()
+
+    def tick():
+        k = 0
+        while ticking.is_set():
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(start_ns + k * step_ns, 1_000_000_000)
+            clock.publish(msg)
+            k += 1
+            time.sleep(period_s)
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        ticking.clear()
+        thread.join(2)
+
+
 def test_sim_time_without_clock_is_stale_and_stamps_follow_clock(make):
     h = make(use_sim_time=True, stale_timeout_s=0.5)
     st = wait_for(lambda: [d for d in h.diagnostics if "no /clock" in d.message], timeout=4,
                   what="no /clock on /diagnostics")[-1]
     assert st.verdict == "stale" and st.stamp_ns == 0
-    clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     t_sim = 1_000_000_000_000                               # sim time starts at 1000 s
-    ticking = threading.Event()
-    ticking.set()
-
-    def tick():                                             # a clock at 100 Hz, 10 ms a tick
-        k = 0
-        while ticking.is_set():
-            msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = divmod(t_sim + k * 10_000_000, 1_000_000_000)
-            clock.publish(msg)
-            k += 1
-            time.sleep(0.01)
-    thread = threading.Thread(target=tick, daemon=True)
-    thread.start()
-    try:
+    with sim_clock(h, t_sim, 10_000_000, 0.01):             # a clock at 100 Hz, 10 ms a tick
         wait_for(lambda: h.monitor._stamp_ns() >= t_sim, what="sim clock")
         s = h.send(speed=500.0, depth=0.3 * MM)
         assert s.verdict == "stable", s.message
         assert t_sim <= s.stamp_ns < t_sim + 60 * 10**9      # stamps are the ROS (sim) clock
-    finally:
-        ticking.clear()
-        thread.join(2)
     # the clock stops: STALE after stale_timeout_s of steady time
     st = wait_for(lambda: [d for d in h.diagnostics if "/clock has not advanced" in d.message],
                   timeout=4, what="stopped clock")[-1]
@@ -275,30 +284,12 @@ def test_sim_time_input_staleness_follows_the_ros_clock(make):
     SIM time (0.5 s sim = 0.05 s wall); ages measured on the steady clock would make it
     0.5 s of wall time = 5 s of sim time."""
     h = make(use_sim_time=True, stale_timeout_s=0.5)
-    clock = h.tester.create_publisher(Clock, "/clock", QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-    ticking = threading.Event()
-    ticking.set()
-
-    def tick():                                  # 5 ms of wall time = 50 ms of sim time
-        k = 0
-        while ticking.is_set():
-            msg = Clock()
-            msg.clock.sec, msg.clock.nanosec = divmod(2_000_000_000_000 + k * 50_000_000,
-                                                      1_000_000_000)
-            clock.publish(msg)
-            k += 1
-            time.sleep(0.005)
-    thread = threading.Thread(target=tick, daemon=True)
-    thread.start()
-    try:
+    # 5 ms of wall time = 50 ms of sim time
+    with sim_clock(h, 2_000_000_000_000, 50_000_000, 0.005):
         wait_for(lambda: h.monitor._stamp_ns() >= 2_000_000_000_000, what="sim clock")
         s = h.send(speed=500.0, depth=0.3 * MM)
         stale = wait_for(lambda: [x for x in h.stability if x.verdict == "stale"
                                   and x.stamp_ns > s.stamp_ns], timeout=4, what="stale")[0]
-    finally:
-        ticking.clear()
-        thread.join(2)
     assert "no spindle_speed for" in stale.message and "/clock" not in stale.message
     assert 0.5e9 <= stale.stamp_ns - s.stamp_ns < 4.5e9        # sim-time ages, not steady
 

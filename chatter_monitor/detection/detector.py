@@ -51,7 +51,7 @@ Units: s, Hz, rad/s; the signal in any unit (only ratios are used).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -129,7 +129,6 @@ class DetectorSettings:
 
     def needed_samples(self, speed_rad_s: float) -> int:
         """Samples of contiguous signal needed for a decision at ``speed_rad_s``."""
-        f = speed_rad_s / (2 * math.pi)
         return window_samples(self.segment(speed_rad_s), self.segments)
 
     def needed_s(self, speed_rad_s: float) -> float:
@@ -453,7 +452,14 @@ def detect_signal(x: np.ndarray, settings: DetectorSettings, speed_rad_s,
     """Run a detector over a whole signal (offline).  ``speed_rad_s`` is a constant
     or an array of readings at ``speed_times_s`` (s from the first sample)."""
     det = ChatterDetector(settings, frequencies, keep_spectrum=False)
-    fs = settings.sample_rate_hz
+    return feed_signal(det, x, speed_rad_s, chunk, speed_times_s)
+
+
+def feed_signal(det: ChatterDetector, x: np.ndarray, speed_rad_s, chunk: int = 1024,
+                speed_times_s: np.ndarray | None = None) -> ChatterDetector:
+    """Feed a whole signal to ``det`` in ``chunk``-sample chunks, each speed reading
+    before the chunk that ends at or after its time (see :func:`detect_signal`)."""
+    fs = det.settings.sample_rate_hz
     x = np.asarray(x, dtype=float).ravel()
     if speed_times_s is None:
         det.set_speed(float(speed_rad_s), 0.0)
@@ -473,4 +479,4 @@ def detect_signal(x: np.ndarray, settings: DetectorSettings, speed_rad_s,
 
 
 __all__ = ["DetectorSettings", "Detection", "Spectrum", "Event", "ChatterDetector",
-           "detect_signal", "WAITING", "CLEAN", "CHATTER"]
+           "detect_signal", "feed_signal", "WAITING", "CLEAN", "CHATTER"]

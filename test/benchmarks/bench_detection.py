@@ -52,6 +52,20 @@ def limit(m, speed):
     return float(iv[:, 0].min()) if iv.size else float(m.depth_max)
 
 
+def bench_setup(map_path: str, n_speeds: int):
+    """The map, its cutter configuration and structure, the number of teeth, the map's
+    chatter frequencies and ``n_speeds`` benchmark speeds (rad/s, geometric, from 1.5x the
+    map's lowest speed or 800 rad/s up to where tooth passing stays below 0.4 fs and 60 %
+    of the instability threshold)."""
+    m = StabilityMap.load(map_path)
+    cfg = reconstruct(m.config)
+    st = build_structure(cfg)
+    teeth = cfg.cutting.teeth
+    lo = max(m.speed_range[0] * 1.5, 800.0)
+    hi = min(0.4 * FS * 2 * math.pi / teeth, 0.6 * (m.system_threshold or m.speed_range[1]))
+    return m, cfg, st, teeth, ChatterFrequencies(m), np.geomspace(lo, hi, n_speeds)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
@@ -61,16 +75,9 @@ def main() -> int:
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
     args = ap.parse_args()
 
-    m = StabilityMap.load(args.map)
-    cfg = reconstruct(m.config)
-    st = build_structure(cfg)
-    teeth = cfg.cutting.teeth
-    freqs = ChatterFrequencies(m)
+    m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
     settings = DetectorSettings(FS, teeth)
     cache: dict = {}
-    lo = max(m.speed_range[0] * 1.5, 800.0)
-    hi = min(0.4 * FS * 2 * math.pi / teeth, 0.6 * (m.system_threshold or m.speed_range[1]))
-    speeds = np.geomspace(lo, hi, args.speeds)
 
     print(f"map {args.map}: {teeth} teeth; {FS:g} Hz, {CHUNK}-sample chunks; detector "
           f"threshold {settings.threshold_db:g} dB, release {settings.release_db:g} dB, "

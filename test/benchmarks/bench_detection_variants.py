@@ -36,13 +36,10 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_detection import CHUNK, FS, limit  # noqa: E402
-from chatter_monitor.detection.detector import ChatterDetector, DetectorSettings, Event  # noqa: E402
-from chatter_monitor.detection.listening import ChatterFrequencies  # noqa: E402
+from bench_detection import CHUNK, FS, bench_setup, limit  # noqa: E402
+from chatter_monitor.detection.detector import (ChatterDetector, DetectorSettings, Event,  # noqa: E402
+                                                feed_signal)
 from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
-from chatter_monitor.model.config import reconstruct  # noqa: E402
-from chatter_monitor.stability.receptance import build_structure  # noqa: E402
-from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
 
 
 class Variant(ChatterDetector):
@@ -105,16 +102,9 @@ def run(name, teeth, freqs, sig):
     cls = type("V", (Variant,), {k: v for k, v in spec.items() if k in CLASS_KEYS})
     settings = DetectorSettings(FS, teeth, **{k: v for k, v in spec.items() if k not in CLASS_KEYS})
     det = cls(settings, freqs, keep_spectrum=False)
-    x, st, sr = sig.x, sig.speed_times_s, sig.speed_readings
-    k = 0
     t0 = time.perf_counter()
-    for i in range(0, x.size, CHUNK):
-        t_end = min(i + CHUNK, x.size) / FS
-        while k < st.size and st[k] <= t_end:
-            det.set_speed(float(sr[k]), float(st[k]))
-            k += 1
-        det.add_chunk(x[i:i + CHUNK], t_end_s=t_end)
-    return det, (time.perf_counter() - t0) / math.ceil(x.size / CHUNK)
+    feed_signal(det, sig.x, sig.speed_readings, CHUNK, sig.speed_times_s)
+    return det, (time.perf_counter() - t0) / math.ceil(sig.x.size / CHUNK)
 
 
 def longest_run(flags: np.ndarray) -> int:
@@ -128,15 +118,8 @@ def main() -> int:
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
     args = ap.parse_args()
-    m = StabilityMap.load(args.map)
-    cfg = reconstruct(m.config)
-    st = build_structure(cfg)
-    teeth = cfg.cutting.teeth
-    freqs = ChatterFrequencies(m)
+    m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, 8)
     cache: dict = {}
-    lo = max(m.speed_range[0] * 1.5, 800.0)
-    hi = min(0.4 * FS * 2 * math.pi / teeth, 0.6 * (m.system_threshold or m.speed_range[1]))
-    speeds = np.geomspace(lo, hi, 8)
 
     print("synthesising the latency cases ...", flush=True)
     cases = []
