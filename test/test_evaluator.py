@@ -47,6 +47,11 @@ def test_stable_values(ev):
     assert e.message == "stable: depth 0.300 mm at 500 rad/s, 70% below the limit 1.00 mm"
 
 
+def test_a_margin_that_rounds_to_zero_reads_under_one_percent():
+    from chatter_monitor.monitor.evaluator import percent
+    assert [percent(x) for x in (0.7, 0.17, 0.005, 0.003, 0.0)] == ["70%", "17%", "<1%", "<1%", "0%"]
+
+
 def test_near_limit(ev):
     e = ev.evaluate(500.0, 0.9 * MM)
     assert (e.verdict, e.level) == (NEAR_LIMIT, WARN)

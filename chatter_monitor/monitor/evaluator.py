@@ -108,6 +108,12 @@ def _rad_s(speed: float) -> str:
     return f"{speed:.0f}"
 
 
+def percent(fraction: float) -> str:
+    """A margin for a person: whole percent, but "<1%" for a positive margin that rounds
+    to 0 (a depth 0.3 % under the limit is not "0% below" it)."""
+    text = f"{100.0 * fraction:.0f}"
+    return "<1%" if fraction > 0.0 and text == "0" else f"{text}%"
+
 class Evaluator:
     """Evaluate operating points against one :class:`StabilityMap` (SI units).
 
@@ -413,12 +419,12 @@ class Evaluator:
                 msg += f", e.g. {self._v(rec)}"
         elif self._depth_latch:
             verdict, level = NEAR_LIMIT, WARN
-            msg = (f"near limit: depth {dmm} is {100.0 * margin:.0f}% below the chatter "
+            msg = (f"near limit: depth {dmm} is {percent(margin)} below the chatter "
                    f"limit {self._d(limit)} {at} (warning under {100.0 * wm:.0f}%); "
                    f"reduce depth below {self._d(safe_depth)}{move}")
         else:
             verdict, level = STABLE, OK
-            msg = f"stable: depth {dmm} {at}, {100.0 * margin:.0f}% below the limit {self._d(limit)}"
+            msg = f"stable: depth {dmm} {at}, {percent(margin)} below the limit {self._d(limit)}"
         return Evaluation(verdict=verdict, level=level, message=msg,
                           spindle_speed_rad_s=speed, depth_of_cut_m=depth,
                           limit_depth_m=limit, depth_margin=margin,
