@@ -329,11 +329,20 @@ def test_live_node_fed_by_replay_matches_evaluate_bag(ros_env, tmp_path, name):
     # every input reached the node (else the comparison would not be of the same stream)
     assert inputs == {t: info.topics[t].message_count for t in inputs}, log
     assert [t["verdict"] for t in live] == [e.verdict for e in offline_trans], log
-    # the same operating points at each transition (a cross-topic reordering by DDS could
-    # shift a transition by one sample; the verdict sequence must not change)
+    # The same operating points at each transition, up to the interleaving of the two
+    # unstamped topics: DDS and the executor may deliver the depth a few speed samples later
+    # than the bag's order (a CI run moved one by three samples, 15 ms).  Each live transition
+    # must be made of a speed and a depth the bag sent within the node's pairing window
+    # (50 ms of wall time = 100 ms of bag time at --rate 2) of the offline transition.
+    window_ns = int(2 * 0.05 * 1e9)
+    sent = list(offline.bag_inputs(BAGS / name)[2])
     for lv, ev in zip(live, offline_trans):
-        assert float(lv["spindle_speed_rad_s"]) == pytest.approx(ev.spindle_speed_rad_s, rel=5e-3)
-        assert float(lv["depth_of_cut_m"]) == pytest.approx(ev.depth_of_cut_m, rel=5e-2)
+        near = [m for m in sent if abs(m.stamp_ns - ev.stamp_ns) <= window_ns]
+        speeds = [m.value for m in near if m.topic == "/spindle_speed"]
+        depths = [m.value for m in near if m.topic == "/depth_of_cut"] or [ev.depth_of_cut_m]
+        speed, depth = float(lv["spindle_speed_rad_s"]), float(lv["depth_of_cut_m"])
+        assert any(speed == pytest.approx(v, rel=1e-9) for v in speeds), (lv, ev)
+        assert any(depth == pytest.approx(v, rel=1e-9) for v in depths), (lv, ev)
 
 
 @pytest.mark.ros
