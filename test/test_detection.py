@@ -316,3 +316,33 @@ def test_wrong_sample_rate_is_reported_and_a_late_start_is_not():
     for k in range(1, 200):
         fast.check(n, k * n / 21000.0)
     assert fast.rate_warning is not None and "about 21000 Hz" in fast.rate_warning
+
+
+@pytest.mark.parametrize("fs", [2000.0, 5000.0, 10000.0, 50000.0])
+def test_every_sample_rate_and_speed_analyses_without_error(fs):
+    """Short segments (256 samples at 5 kHz) once made the comb index past the spectrum's
+    end for harmonics just above the analysed band (an IndexError at 1000 rad/s, 5 kHz).
+    White noise at every speed: analyses run, nothing is called chatter; a non-synchronous
+    tone 0.37 of the way between two spindle harmonics is found at its frequency (where
+    the band below 0.4 fs has room for one)."""
+    checked = 0
+    rng = np.random.default_rng(7)
+    n = int(1.0 * fs)
+    t = np.arange(n) / fs
+    for speed in np.geomspace(300.0, 9000.0, 23):
+        noise = rng.standard_normal(n)
+        det = detect_signal(noise, DetectorSettings(fs, 4), float(speed))
+        assert det.analyses > 0 and not det.events, (fs, speed)
+        f_spin = speed / (2 * math.pi)
+        # (below harmonic 40: above it the speed reading's 0.2 % tolerance widens the comb
+        # over everything at low speed; above the listening floor 0.5 f_spin)
+        f_tone = (min(math.floor(0.2 * fs / f_spin), 40) + 1.37) * f_spin
+        if f_tone > 0.4 * fs:
+            continue
+        det = detect_signal(noise + 2.0 * np.sin(2 * np.pi * f_tone * t), DetectorSettings(fs, 4),
+                            float(speed))
+        on = det.first_onset()
+        assert on is not None and on.chatter_frequency_hz == pytest.approx(f_tone, rel=0.01), \
+            (fs, speed, f_tone, on)
+        checked += 1
+    assert checked >= 10

@@ -149,6 +149,10 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
         extra = np.maximum(1.5, last + 1.0)
         j0 = np.maximum(0, np.floor(lo_c / df - extra)).astype(int)
         j1 = np.minimum(n - 1, np.ceil(hi_c / df + extra)).astype(int)
+        # a harmonic whose widened main lobe reaches the band only from above Nyquist may
+        # claim nothing here (j0 > j1, e.g. short segments at 5 kHz): drop it
+        inside = j0 <= j1
+        j0, j1 = j0[inside], j1[inside]
         diff = np.zeros(n + 1, dtype=int)
         np.add.at(diff, j0, 1)
         np.add.at(diff, j1 + 1, -1)
