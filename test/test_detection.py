@@ -121,6 +121,31 @@ def test_generator_noise_at_stated_snr(model):
     assert np.array_equal(sig.x, again.x)                    # deterministic
 
 
+def test_amplitude_bound_is_log_growth_over_sigma(model):
+    """The benchmark's amplitude bound: growth at constant sigma from the seed a0 reaches
+    a0 (1 + k) after ln(1 + k) / sigma; k is the Gumbel estimate of the seed's largest
+    envelope, checked here against a Monte Carlo of exponential envelope^2 draws."""
+    m, cfg, st, freqs, cache = model
+    speed = 2600.0
+    lim = _limit(m, speed)
+    sig = synthesise(SyntheticCut(FS, 1.0, [(0.0, speed)],
+                                  [(0.0, 0.5 * lim), (0.3, 0.5 * lim), (0.3005, 2.0 * lim)],
+                                  snr_db=20.0, seed=11), st, cfg.cutting, cache)
+    assert sig.chatters and sig.onset_s == pytest.approx(0.3, abs=1e-3)
+    sigma = float(sig.growth_rate[-1])
+    assert sigma > 5.0
+    k = sig.seed_peak_factor(600.0)
+    bound = sig.amplitude_bound_s(600.0)
+    assert bound == pytest.approx(math.log(1 + k) / sigma, abs=2e-3)
+    # the factor: sqrt(expected max of N exponential(1) draws), N = 600 s x decay
+    n = int(600.0 * sig.seed_decay_per_s())
+    draws = np.random.default_rng(3).exponential(size=(200, n)).max(axis=1)
+    assert k == pytest.approx(float(np.sqrt(draws).mean()), rel=0.03)
+    stable = synthesise(SyntheticCut(FS, 0.3, [(0.0, speed)], [(0.0, 0.5 * lim)], seed=2),
+                        st, cfg.cutting, cache)
+    assert stable.amplitude_bound_s() is None
+
+
 # ----------------------------------------------------------------- decisions vs ground truth
 def test_detects_chatter_after_ground_truth_onset(model):
     speed, sig = _chatter_cut(model)
@@ -233,6 +258,10 @@ def test_minimum_data_rule():
     revs = need / FS * speed / (2 * math.pi)
     assert revs == pytest.approx(settings.window_revolutions(), rel=0.02) or \
         need / FS == pytest.approx(1.5 * settings.min_segment_s, rel=0.02)
+    # the figures the detector's docstring and the README state: 24 revolutions, >= 60 ms
+    assert settings.needed_s(500.0) == pytest.approx(24 / (500.0 / (2 * math.pi)), abs=2 / FS)
+    assert settings.needed_s(1393.0) == pytest.approx(0.108, abs=5e-4)
+    assert settings.needed_s(8000.0) == pytest.approx(0.060, abs=2 / FS)
     x = _line_signal([(0.0, 5.0)], amp=0.5)
     det = ChatterDetector(settings)
     det.set_speed(speed, 0.0)

@@ -40,9 +40,11 @@ Minimum data
 ------------
 No decision before the detector holds one full window of contiguous
 samples at a known spindle speed: ``segment_revolutions x (segments + 1) / 2``
-revolutions (16 with the defaults: 8-revolution segments, 3 of them), at least
-``(segments + 1) / 2 x 256`` samples -- e.g. 1393 rad/s (221.7 Hz): 72 ms;
-500 rad/s: 200 ms.  After a gap the window fills again before the next
+revolutions (24 with the defaults: 16-revolution segments, 2 of them, 50 %
+overlap), at least ``(segments + 1) / 2`` x the longer of ``min_segment_s``
+and 256 samples (60 ms at 20 kHz) -- e.g. 1393 rad/s (221.7 Hz): 108 ms;
+500 rad/s: 302 ms; above 4000 rad/s: 60 ms (``DetectorSettings.needed_s``).
+After a gap the window fills again before the next
 decision; the last decision is held meanwhile.
 
 Units: s, Hz, rad/s; the signal in any unit (only ratios are used).

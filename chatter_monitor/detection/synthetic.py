@@ -18,8 +18,9 @@ sensor adds:
    least-damped mode that process noise keeps alive in a stable cut,
    ``seed_db`` relative to the sensor-noise RMS (default -20 dB), and it is
    narrow-band noise (a Lorentzian of half-width |sigma|/2 pi around f_c, the
-   mode's own damping), not a line; the coherent chatter line (A - a0) grows
-   out of it.  **Onset** (ground truth): the first time sigma(t) > 0,
+   mode's own damping) with the stable knot's tooth-passing sidebands (a stable
+   Floquet mode of the periodic cut rings with them as a growing one does), not
+   a line; the coherent chatter line (A - a0) grows out of it.  **Onset** (ground truth): the first time sigma(t) > 0,
    i.e. when the time-domain model starts to grow -- not the map's boundary.
 2. **Forced response** -- the static cutting force of eq. (16) with chip
    thickness c_j sin(phi_j) over one revolution, tooth j's feed per tooth
@@ -215,6 +216,46 @@ class SyntheticSignal:
     def chatters(self) -> bool:
         return self.onset_s is not None
 
+    def seed_decay_per_s(self) -> float:
+        """Decay rate of the seed (1/s): its Lorentzian half-width x 2 pi, as generated."""
+        neg = self.growth_rate[self.growth_rate < 0]
+        return max(float(np.median(np.abs(neg))) if neg.size else 10.0, 1.0)
+
+    def seed_peak_factor(self, watch_s: float) -> float:
+        """Expected largest envelope of the stable seed over ``watch_s`` seconds, in units
+        of ``seed_amplitude``: the envelope^2 is exponential with mean 1 and correlation
+        time 1/decay, so over N = watch_s x decay independent looks its maximum is about
+        sqrt(ln N + 0.577) (Gumbel)."""
+        n = max(watch_s * self.seed_decay_per_s(), 1.0)
+        return math.sqrt(math.log(n) + 0.5772)
+
+    def amplitude_bound_s(self, watch_s: float = 600.0) -> float | None:
+        """Earliest time after the onset (s) at which the coherent chatter line
+        (``chatter_amplitude`` - ``seed_amplitude``) exceeds the largest envelope the
+        stable seed reaches by itself in ``watch_s`` seconds (:meth:`seed_peak_factor`).
+
+        A detector that judges the amplitude near f_c and keeps zero false alarms over
+        ``watch_s`` of stable cutting cannot decide earlier (it is not a strict bound:
+        it ignores the time any estimate needs, and a very long look could tell the
+        seed's bandwidth from a line's).  For growth at a constant sigma from the seed,
+        ln(1 + factor) / sigma.  None if the cut never chatters or the line never gets
+        there."""
+        if self.onset_s is None:
+            return None
+        level = self.seed_amplitude * (1.0 + self.seed_peak_factor(watch_s))
+        after = (self.control_t >= self.onset_s) & (self.chatter_amplitude >= level)
+        i = np.flatnonzero(after)
+        return float(self.control_t[i[0]] - self.onset_s) if i.size else None
+
+
+def _nearest_knot(knot_t: np.ndarray, subset, ct: np.ndarray) -> np.ndarray:
+    """For each control time, the index (into the knots) of the nearest knot of ``subset``."""
+    idx = np.asarray(subset)
+    pos = np.clip(np.searchsorted(knot_t[idx], ct), 0, idx.size - 1)
+    prev = np.clip(pos - 1, 0, idx.size - 1)
+    pick = np.where(np.abs(knot_t[idx][prev] - ct) < np.abs(knot_t[idx][pos] - ct), prev, pos)
+    return idx[pick]
+
 
 def _interp_profile(knots, t):
     k = np.asarray(knots, dtype=float)
@@ -269,11 +310,10 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     speed_c = _interp_profile(cut.speed_knots, ct)
     depth_c = _interp_profile(cut.depth_knots, ct)
     # sidebands: relative amplitudes of the nearest growing knot (of the first knot if none)
-    idx_grow = np.asarray(grow or [0])
-    pos = np.clip(np.searchsorted(knot_t[idx_grow], ct), 0, idx_grow.size - 1)
-    prev = np.clip(pos - 1, 0, idx_grow.size - 1)
-    pick = np.where(np.abs(knot_t[idx_grow][prev] - ct) < np.abs(knot_t[idx_grow][pos] - ct), prev, pos)
-    nearest = idx_grow[pick]
+    # for the coherent line, of the nearest stable knot for the seed (Floquet: a stable
+    # mode of the periodic cut rings with its own tooth-passing sidebands)
+    nearest = _nearest_knot(knot_t, grow or [0], ct)
+    nearest_calm = _nearest_knot(knot_t, calm, ct)
     positive = np.nonzero(sigma > 0)[0]
     onset = None
     if positive.size:
@@ -333,27 +373,34 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     f_t_t = cutting.teeth * speed / (2 * np.pi)
     phase_c = 2 * np.pi * np.concatenate([[0.0], np.cumsum(0.5 * (fc_t[1:] + fc_t[:-1]) / fs)])
     phase_t = cutting.teeth * theta
-    near_t = np.interp(t, ct, nearest).astype(int)
-    carrier = np.zeros(n)
-    norm = np.zeros(n)
-    for idx in np.unique(near_t):
-        sel = near_t == idx
-        side = pts[int(idx)].sidebands
-        g0 = cut.sensor.gain(pts[int(idx)].frequency_hz)
-        for j, rel in enumerate(side):
-            k = j - SIDEBANDS
-            f_k = fc_t[sel] + k * f_t_t[sel]
-            ok = (f_k > 0) & (f_k <= f_max)
-            if rel == 0 or not ok.any():
-                continue
-            gk = cut.sensor.gain(np.abs(f_k)) / g0 * rel
-            comp = np.where(ok, np.real(gk * np.exp(1j * (phase_c[sel] + k * phase_t[sel]))), 0.0)
-            carrier[sel] += comp
-            norm[sel] += np.where(ok, np.abs(gk) ** 2, 0.0)
-    carrier /= np.sqrt(np.maximum(norm, 1e-30))        # peak of the main line ~ 1
+    ci = np.minimum(np.rint(t / CONTROL_DT).astype(int), ct.size - 1)   # control point of each sample
+
+    def sideband_carrier(knot_of_ctrl, f0_t, phase0):
+        """Complex unit line at f0 (phase ``phase0``) with the tooth-passing sidebands of
+        the knot each control point is assigned to, as the sensor sees them (main-line
+        peak ~1; the real part is the signal)."""
+        knot = knot_of_ctrl[ci]
+        out = np.zeros(n, dtype=complex)
+        norm = np.zeros(n)
+        for idx in np.unique(knot):
+            sel = knot == idx
+            g0 = cut.sensor.gain(pts[int(idx)].frequency_hz)
+            for j, rel in enumerate(pts[int(idx)].sidebands):
+                k = j - SIDEBANDS
+                f_k = f0_t[sel] + k * f_t_t[sel]
+                ok = (f_k > 0) & (f_k <= f_max)
+                if rel == 0 or not ok.any():
+                    continue
+                gk = cut.sensor.gain(np.abs(f_k)) / g0 * rel
+                out[sel] += np.where(ok, gk * np.exp(1j * (phase0[sel] + k * phase_t[sel])), 0.0)
+                norm[sel] += np.where(ok, np.abs(gk) ** 2, 0.0)
+        return out / np.sqrt(np.maximum(norm, 1e-30))
+
+    carrier = np.real(sideband_carrier(nearest, fc_t, phase_c))
     # the seed: the least-damped mode kept alive by process noise is a narrow-band
-    # random vibration (Lorentzian of half-width |sigma| / 2 pi Hz around f_c), RMS a0/sqrt 2;
-    # the coherent line grows out of it: (A - a0) carrier, 0 while the cut is stable
+    # random vibration (Lorentzian of half-width |sigma| / 2 pi Hz around f_c, with the
+    # stable knot's sidebands), main line RMS a0/sqrt 2; the coherent line grows out of
+    # it: (A - a0) carrier, 0 while the cut is stable
     decay = float(np.median(np.abs(sigma[sigma < 0]))) if np.any(sigma < 0) else 10.0
     decay = max(decay, 1.0)
     rho = math.exp(-decay / fs)
@@ -361,7 +408,7 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     env = scipy.signal.lfilter([math.sqrt(1 - rho ** 2) / math.sqrt(2)], [1.0, -rho], w)
     fs_t = np.interp(t, ct, f_seed)
     phase_s = 2 * np.pi * np.concatenate([[0.0], np.cumsum(0.5 * (fs_t[1:] + fs_t[:-1]) / fs)])
-    seed_part = a0 * np.real(env * np.exp(1j * phase_s))
+    seed_part = a0 * np.real(env * sideband_carrier(nearest_calm, fs_t, phase_s))
     chatter = np.maximum(amp_t - a0, 0.0) * carrier + seed_part
 
     noise = noise_rms * rng.standard_normal(n)

@@ -13,9 +13,13 @@ each speed; the ground truth onset is the generator's (the time the simulated gr
 rate turns positive, i.e. the step).  Latency = first chatter decision - onset, in ms
 and in spindle revolutions; target (issue 9): within max(10 revolutions, 100 ms) at
 SNR >= 10 dB.  A case is detected if a decision comes within 1 s.  Printed per case
-with the simulated growth rate sigma: a line that starts at the noise-excited seed
-needs ~ln(A_threshold / A_seed) / sigma to become visible at all, so the latency of
-slowly growing chatter is bounded below by physics, not by the detector.
+with the simulated growth rate sigma and the **amplitude bound**: the time the coherent
+line needs to rise above the largest envelope the stable seed (the least-damped mode
+that process noise keeps ringing, 20 dB under the sensor noise) reaches by itself in
+10 minutes -- ln(1 + k) / sigma, k ~ 3 (``SyntheticSignal.amplitude_bound_s``).  A
+detector with zero false alarms in 10 minutes that judges the amplitude cannot decide
+much earlier, so where the bound exceeds the target the target is out of reach, by
+physics rather than by the detector.
 
 False alarms: stable cuts (half the map's limit) with strong forced vibration (10 %
 runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a structural
@@ -52,6 +56,15 @@ def limit(m, speed):
     return float(iv[:, 0].min()) if iv.size else float(m.depth_max)
 
 
+def harmonic_bins(settings: DetectorSettings, speed: float, f_hz: float) -> float:
+    """Distance of ``f_hz`` from the nearest spindle harmonic in bins of the detector's
+    short segment at ``speed`` (the comb claims at least ~3.8 bins each side, more
+    around a strong harmonic: closer chatter waits for the 4x longer analysis)."""
+    f_spin = speed / (2 * math.pi)
+    k = round(f_hz / f_spin)
+    return abs(f_hz - k * f_spin) / (settings.sample_rate_hz / settings.segment(speed))
+
+
 def bench_setup(map_path: str, n_speeds: int):
     """The map, its cutter configuration and structure, the number of teeth, the map's
     chatter frequencies and ``n_speeds`` benchmark speeds (rad/s, geometric, from 1.5x the
@@ -73,6 +86,8 @@ def main() -> int:
     ap.add_argument("--snr", type=float, nargs="+", default=[10.0, 20.0, 30.0])
     ap.add_argument("--factors", type=float, nargs="+", default=[2.0, 3.0])
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
+    ap.add_argument("--false-alarm-target-minutes", type=float, default=10.0,
+                    help="the zero-false-alarm span the amplitude bound assumes (issue 9: 10 min)")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
@@ -86,9 +101,9 @@ def main() -> int:
     print()
     print("latency (depth step at 0.5 s into factor x the map's limit; onset = generator's)")
     print(f"{'speed':>7} {'f_spin':>7} {'factor':>6} {'SNR':>4} {'sigma':>7} {'f_c':>6} "
-          f"{'latency':>9} {'revs':>6} {'target':>8} {'met':>4}  measured f")
+          f"{'latency':>9} {'revs':>6} {'target':>8} {'met':>4} {'bound':>6} {'to harm':>7}  measured f")
     print(f"{'rad/s':>7} {'Hz':>7} {'':>6} {'dB':>4} {'1/s':>7} {'Hz':>6} {'ms':>9} {'':>6} "
-          f"{'ms':>8}")
+          f"{'ms':>8} {'':>4} {'ms':>6} {'bins':>7}")
     rows = []
     t_start = time.perf_counter()
     for speed in speeds:
@@ -112,12 +127,15 @@ def main() -> int:
                 target = max(10.0 / f_spin, 0.1)
                 p = max(sig.points, key=lambda q: q.growth_rate_per_s)
                 lat = None if on is None or on.t_s - sig.onset_s > 1.0 else on.t_s - sig.onset_s
-                rows.append((speed, factor, snr, p.growth_rate_per_s, lat, target, bool(early)))
+                bound = sig.amplitude_bound_s(60.0 * args.false_alarm_target_minutes)
+                rows.append((speed, factor, snr, p.growth_rate_per_s, lat, target, bool(early), bound))
                 print(f"{speed:7.0f} {f_spin:7.1f} {factor:6.1f} {snr:4.0f} "
                       f"{p.growth_rate_per_s:7.1f} {p.frequency_hz:6.0f} "
                       + (f"{lat * 1e3:9.0f} {lat * f_spin:6.1f}" if lat is not None else
                          f"{'missed':>9} {'':>6}")
                       + f" {target * 1e3:8.0f} {('yes' if lat is not None and lat <= target else 'no'):>4}"
+                      + (f" {bound * 1e3:6.0f}" if bound is not None else f" {'-':>6}")
+                      + f" {harmonic_bins(settings, speed, p.frequency_hz):7.1f}"
                       + (f"  {on.chatter_frequency_hz:.0f} Hz" if on is not None else "")
                       + ("  (EARLY decision before the onset!)" if early else ""))
     n = len(rows)
@@ -132,6 +150,19 @@ def main() -> int:
     if lats.size:
         print(f"latency median {np.median(lats) * 1e3:.0f} ms, p90 {np.percentile(lats, 90) * 1e3:.0f} ms, "
               f"max {lats.max() * 1e3:.0f} ms")
+    bounded = [r for r in rows if r[7] is not None]
+    out_of_reach = [r for r in bounded if r[7] > r[5]]
+    print(f"amplitude bound (the coherent main line above the largest envelope the stable seed reaches "
+          f"in {args.false_alarm_target_minutes:g} min; SyntheticSignal.amplitude_bound_s): "
+          f"beyond the target in {len(out_of_reach)}/{n} cases"
+          + (" (" + ", ".join(f"{r[0]:.0f} rad/s {r[1]:g}x sigma {r[3]:.0f}" for r in out_of_reach) + ")"
+             if out_of_reach else ""))
+    extra = [r[4] - r[7] for r in bounded if r[4] is not None]
+    if extra:
+        print(f"detector's own delay (latency - bound): median {np.median(extra) * 1e3:.0f} ms, "
+              f"p90 {np.percentile(extra, 90) * 1e3:.0f} ms, max {max(extra) * 1e3:.0f} ms; within target "
+              f"among the cases the bound allows: {sum(r[4] is not None and r[4] <= r[5] for r in bounded if r[7] <= r[5])}"
+              f"/{len(bounded) - len(out_of_reach)}")
     for snr in args.snr:
         sel = [r for r in rows if r[2] == snr]
         ok = [r for r in sel if r[4] is not None]
