@@ -375,3 +375,33 @@ def test_every_sample_rate_and_speed_analyses_without_error(fs):
             (fs, speed, f_tone, on)
         checked += 1
     assert checked >= 10
+
+
+def test_indicator_is_line_power_over_noise_in_reference_band():
+    """The indicator means the same at every speed: a line of power P over white noise of
+    one-sided density N0 reads 10 log10(P / (N0 x 25 Hz)) less the window's equivalent
+    noise bandwidth (1.85 bins, Kaiser) plus the median floor's bias (+0.8 dB for 4
+    degrees of freedom) -- whether the segments are 126 ms (800 rad/s) or 40 ms long.
+    Per bin it would differ by 10 log10(126 / 40) = 5 dB (2 false alarms in 40 min)."""
+    from chatter_monitor.detection.spectrum import KAISER_BETA
+    fs, sigma, amp = 20000.0, 1.0, 0.3
+    w = np.kaiser(4096, KAISER_BETA)
+    enbw = w.size * np.sum(w ** 2) / np.sum(w) ** 2
+    expected = 10 * math.log10((amp ** 2 / 2) / (2 * sigma ** 2 / fs * 25.0)) \
+        - 10 * math.log10(enbw) + 0.8
+    rng = np.random.default_rng(1)
+    n = int(fs * 2.5)
+    t = np.arange(n) / fs
+    medians = []
+    for speed in (800.0, 2000.0, 8000.0):
+        f_spin = speed / (2 * math.pi)
+        f = (round(2000.0 / f_spin) + 0.5) * f_spin          # midway between two harmonics
+        vals = []
+        for k in range(5):
+            det = ChatterDetector(DetectorSettings(fs, 4, long_factor=0))
+            det.set_speed(speed, 0.0)
+            det.add_chunk(sigma * rng.standard_normal(n) + amp * np.sin(2 * np.pi * f * t + k))
+            vals.append(det.state.indicator_db)
+        medians.append(float(np.median(vals)))
+    assert medians == pytest.approx([expected] * 3, abs=1.5), (medians, expected)
+    assert max(medians) - min(medians) < 2.0

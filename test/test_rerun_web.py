@@ -208,3 +208,101 @@ def test_the_web_server_leaves_no_process_behind(tmp_path):
     server.close()
     left = subprocess.run(["pgrep", "-f", f"--web-viewer-port {port}"], capture_output=True, text=True)
     assert left.stdout.strip() == "", f"left running: {left.stdout}"
+
+
+def make_vibration_recording(path: Path):
+    """0.6 s of a 20 kHz signal with forced harmonics and a chatter line at 1234.5 Hz through
+    the detector, logged as the node logs it (map view beside it)."""
+    from chatter_monitor.detection.detector import ChatterDetector, DetectorSettings
+    from chatter_monitor.recording.rerun_log import RerunRecorder
+    from chatter_monitor.recording.rerun_vibration import VibrationRerun
+    fs = 20000.0
+    det = ChatterDetector(DetectorSettings(fs, 8))
+    det.set_speed(3000.0, 0.0)
+    t = np.arange(int(0.6 * fs)) / fs
+    x = np.random.default_rng(0).standard_normal(t.size) + 2.0 * np.sin(2 * np.pi * 1234.5 * t) \
+        + sum(10.0 / k * np.sin(2 * np.pi * k * 477.46 * t) for k in range(1, 15))
+    rec = RerunRecorder("save", path=path, stability_map=StabilityMap.load(BUNDLED_MAP), units=SHOP,
+                        vibration=True)
+    vr = VibrationRerun(rec, spectrum_period_s=0.1)
+    for i in range(0, x.size, 1024):
+        st = det.add_chunk(x[i:i + 1024])
+        vr.log(st, det.spectrum, T0 + int(st.t_s * 1e9))
+    rec.close()
+    assert det.state.chatter and det.spectrum.peak_hz == pytest.approx(1234.5, abs=3.0)
+    return det
+
+
+def find_spectrum_frame(img: np.ndarray):
+    """Bounding box of the spectrum's dark-grey frame in the right third of the screen."""
+    from chatter_monitor.recording.rerun_vibration import FRAME_COLOR
+    part = img[:, int(img.shape[1] * 0.66):, :].astype(int)
+    m = np.all(np.abs(part - np.asarray(FRAME_COLOR[:3])) <= 8, axis=2)
+    rows, cols = np.nonzero(m.sum(axis=1) > 200)[0], np.nonzero(m.sum(axis=0) > 120)[0]
+    if rows.size < 2 or cols.size < 2:
+        return None
+    off = int(img.shape[1] * 0.66)
+    return cols.min() + off, rows.min(), cols.max() + off, rows.max()
+
+
+@pytest.mark.slow
+def test_vibration_spectrum_is_readable_in_the_web_viewer(tmp_path):
+    """The spectrum panel as a person sees it: a landscape plot frame (not the thin,
+    upside-down strip that kHz x dB in Rerun's 1:1 2-D view gave); the red threshold line
+    at 15 dB of the frame's dB scale, the floor line below it, and the spectrum's blue
+    line rising above the threshold at the chatter frequency only."""
+    chromium = find_chromium()
+    if chromium is None:
+        pytest.skip("no Chromium installed (Debian package 'chromium'; .ci/run installs it with apt-get)")
+    from PIL import Image
+    from chatter_monitor.recording import rerun_vibration as rv
+
+    out = artefact_dir()
+    rrd = tmp_path / "vibration.rrd"
+    det = make_vibration_recording(rrd)
+    server = RerunWebServer(rrd, tmp_path / "rerun_serve.log")
+    browser = Chromium(chromium, width=1600, height=1000, log=tmp_path / "chromium.log")
+    checks: dict[str, object] = {}
+    try:
+        browser.open(server.url)
+        deadline = time.monotonic() + 75.0
+        shot = None
+        while time.monotonic() < deadline:
+            time.sleep(3.0)
+            shot = browser.screenshot(out / "rerun_web_vibration.png")
+            img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+            box = find_spectrum_frame(img)
+            if box is None:
+                continue
+            x0, y0, x1, y1 = box
+            inner = img[y0 + 3:y1 - 2, x0 + 3:x1 - 2]
+            red = np.all(np.abs(inner - np.asarray(rv.THRESHOLD_COLOR[:3])) <= 30, axis=2)
+            red_rows = np.nonzero(red.sum(axis=1) > 0.6 * inner.shape[1])[0]
+            blue = np.all(np.abs(inner - np.asarray(rv.PSD_COLOR[:3])) <= 35, axis=2)
+            scale = (y1 - y0) / rv.SPECTRUM_HEIGHT
+            want_thr = rv.y_of_db(det.settings.threshold_db) * scale - 3
+            f_top = float(det.spectrum.freqs_hz[-1])
+            px_chatter = int(rv.x_of_hz(1234.5, f_top) * (x1 - x0) / rv.SPECTRUM_WIDTH) - 3
+            thr_row = float(red_rows.mean()) if red_rows.size else -1.0
+            above = blue[:max(int(thr_row) - 3, 0), :]
+            cols_above = np.nonzero(above.any(axis=0))[0]
+            checks = {
+                "frame aspect": (x1 - x0) / max(1, y1 - y0),
+                "threshold row": thr_row, "expected threshold row": float(want_thr),
+                "blue above threshold, columns": cols_above.tolist(),
+                "chatter column": px_chatter,
+                "blue below threshold": int(blue[int(thr_row) + 3:, :].sum()) if red_rows.size else 0,
+            }
+            if red_rows.size and cols_above.size:
+                break
+        assert shot is not None
+    finally:
+        browser.close()
+        server.close()
+    (out / "checks_vibration.txt").write_text("\n".join(f"{k}: {v}" for k, v in checks.items()) + "\n")
+    assert checks, f"the spectrum's frame never appeared (screenshot {shot})"
+    assert checks["frame aspect"] == pytest.approx(rv.SPECTRUM_WIDTH / rv.SPECTRUM_HEIGHT, rel=0.05), checks
+    assert checks["threshold row"] == pytest.approx(checks["expected threshold row"], abs=4), checks
+    cols = checks["blue above threshold, columns"]
+    assert cols and all(abs(c - checks["chatter column"]) <= 8 for c in cols), checks
+    assert checks["blue below threshold"] > 500, checks

@@ -9,7 +9,7 @@ frequencies at that speed; without, over the whole band.
 ``--json`` prints ``chatter`` (bool: a chatter decision was made),
 ``onset_s`` (time of the first chatter decision from the start of the
 signal, or null), ``chatter_frequency_hz`` (at that decision, or null),
-``indicator`` (the final indicator, dB above the noise floor, or null if the
+``indicator`` (the final indicator, dB over the noise in 25 Hz, or null if the
 signal is too short for one), ``threshold`` (dB), plus the decision times,
 the data a decision needs and the listening bands.
 """
@@ -36,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", metavar="MAP",
                         help="stability map: listen around its predicted chatter frequencies")
     parser.add_argument("--threshold-db", type=float, default=DetectorSettings.threshold_db,
-                        help=f"indicator threshold, dB above the noise floor; default "
+                        help=f"indicator threshold, dB over the noise in 25 Hz; default "
                              f"{DetectorSettings.threshold_db:g}")
     parser.add_argument("--release-db", type=float, default=DetectorSettings.release_db,
                         help=f"the indicator must fall below this to clear; default "

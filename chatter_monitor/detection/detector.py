@@ -3,23 +3,33 @@
 Indicator
 ---------
 Every half segment the detector estimates the spectrum of the latest
-window (Welch: ``segments`` Hann segments of ``segment_revolutions`` spindle
+window (Welch: ``segments`` Kaiser segments of ``segment_revolutions`` spindle
 revolutions each, 50 % overlap), removes the spindle-harmonic comb
 (:mod:`.spectrum`: runout at every multiple of the spindle frequency, tooth
 passing at every S-th, widened for the speed's spread during the window and
 for leakage) and estimates the local noise floor from the median of the
 remaining bins.  The **indicator** is the strongest remaining line inside the
 listening bands (the map's predicted chatter frequencies +-``band_fraction``,
-:mod:`.listening`; the whole band without a map), in dB above that floor.
+:mod:`.listening`; the whole band without a map): its power over the noise
+in ``reference_bandwidth_hz`` (25 Hz), in dB -- the peak over the per-bin
+floor less 10 log10(T x reference_bandwidth_hz) for segments of T seconds.
 Its frequency (parabolic interpolation) is the measured chatter frequency.
+
+Why a reference bandwidth rather than the per-bin floor: a line (and the
+noise-excited response of a stable, lightly damped mode narrower than a bin,
+which looks like one) stands 10 log10(T) higher over the per-bin floor the
+longer the segment, so a fixed per-bin threshold is stricter at high speed
+(40 ms segments) than at low speed (16 revolutions: 126 ms at 800 rad/s).
+Per bin, the benchmark's stable cuts reached 17.5 dB at 800 rad/s and gave
+2 false alarms in 40 minutes at a 15 dB threshold, against at most 11 dB
+above 1900 rad/s; per 25 Hz they reach 13.6 dB at every speed.
 
 The fine resolution: a second analysis with ``long_factor`` x longer
 segments (only while the speed is steady) separates chatter that lies closer
-to a spindle harmonic than the short window resolves.  Its indicator counts
-``fine_margin_db`` (6 dB) less: it has 4x the bins, and at its resolution the
-noise-excited response of a stable, lightly damped mode (a few Hz wide)
-already looks like a line -- at full value it gave ~7 false alarms a minute
-on stable 40 dB-SNR cuts in the benchmark.
+to a spindle harmonic than the short window resolves.  The same reference
+bandwidth makes its indicator comparable with the short one (it counts
+10 log10(long_factor) dB less per bin: at full per-bin value it gave ~7
+false alarms a minute on stable 40 dB-SNR cuts).
 
 Why this choice: the energy ratio of non-synchronous to synchronous content
 depends on how strong the forced vibration is -- heavy tooth-passing
@@ -79,7 +89,7 @@ class DetectorSettings:
     segment_revolutions: float = 16.0
     min_segment_s: float = 0.04
     long_factor: int = 4                  # second, finer analysis (0 or 1: off)
-    fine_margin_db: float = 6.0           # the finer analysis counts this much less
+    reference_bandwidth_hz: float = 25.0  # the indicator: line power over the noise in this band
     segments: int = 2
     band_fraction: float = 0.15
     speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
@@ -96,7 +106,7 @@ class DetectorSettings:
                   ("min_duration_revolutions", self.min_duration_revolutions, 0.0, 1000.0),
                   ("segment_revolutions", self.segment_revolutions, 2.0, 200.0),
                   ("min_segment_s", self.min_segment_s, 0.0, 10.0),
-                  ("fine_margin_db", self.fine_margin_db, 0.0, 30.0),
+                  ("reference_bandwidth_hz", self.reference_bandwidth_hz, 0.01, 1e5),
                   ("band_fraction", self.band_fraction, 0.01, 1.0),
                   ("speed_tolerance", self.speed_tolerance, 0.0, 0.1),
                   ("gap_tolerance_s", self.gap_tolerance_s, 1e-4, 10.0),
@@ -185,6 +195,7 @@ class Spectrum:
     predicted_hz: np.ndarray   # the map's chatter frequencies at this speed
     peak_hz: float | None
     indicator_db: float | None
+    reference_db: float = 0.0  # 10 log10(T x reference bandwidth): indicator = psd/floor - this
 
 
 @dataclass
@@ -364,8 +375,6 @@ class ChatterDetector:
                 if self._fine is None or self.analyses - self._fine[0] >= 4 or self._fine[1] != seg_l:
                     self._fine = (self.analyses, seg_l, self._line(t, speed, seg_l, predicted, keep=False))
                 fine = self._fine[2]
-                if fine is not None:
-                    fine = (fine[0] - s.fine_margin_db, fine[1], fine[2])
                 if fine is not None and (best is None or fine[0] > best[0]):
                     best = fine
             else:
@@ -380,7 +389,8 @@ class ChatterDetector:
             indicator_db=indicator, threshold_db=s.threshold_db, release_db=s.release_db,
             chatter_frequency_hz=peak if (self.chatter or indicator >= s.threshold_db) else None,
             onset_s=self.onset_s, spindle_speed_rad_s=speed,
-            reason=(f"line at {peak:.0f} Hz, {indicator:.1f} dB above the noise floor "
+            reason=(f"line at {peak:.0f} Hz, {indicator:.1f} dB over the noise in "
+                    f"{s.reference_bandwidth_hz:g} Hz "
                     f"(threshold {s.threshold_db:g} dB)"),
             listening_from_model=from_model, gaps=self.clock.gaps)
         return self.state
@@ -407,7 +417,8 @@ class ChatterDetector:
             return None
         ratio = np.where(cand, psd / floor, 0.0)
         i = int(np.argmax(ratio))
-        indicator = 10.0 * math.log10(max(ratio[i], 1e-30))
+        reference_db = 10.0 * math.log10(seg / fs * s.reference_bandwidth_hz)
+        indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
         peak = peak_frequency(freqs, psd, i)
         if keep:
             f_nom = speed / (2 * math.pi)
@@ -415,7 +426,8 @@ class ChatterDetector:
             self.spectrum = Spectrum(
                 t_s=t, freqs_hz=freqs, psd=psd, floor=floor, comb=comb.mask, listen=listen,
                 harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
-                predicted_hz=predicted, peak_hz=peak, indicator_db=indicator)
+                predicted_hz=predicted, peak_hz=peak, indicator_db=indicator,
+                reference_db=reference_db)
         return indicator, peak, from_model
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:

@@ -186,7 +186,7 @@ class Fusion:
         if f is not None and speed is not None:
             rec, by = self.recommend(speed, depth, f)
         measured = (f"chatter measured: a vibration line at {f:.0f} Hz, {det.indicator_db:.0f} dB "
-                    f"above the noise floor (threshold {det.threshold_db:g} dB), not locked to "
+                    f"over the noise in 25 Hz (threshold {det.threshold_db:g} dB), not locked to "
                     f"the tooth-passing harmonics") if f is not None else \
             "chatter measured in the vibration signal"
         said = {STABLE: "the model predicted a stable cut here",

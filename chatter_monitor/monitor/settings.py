@@ -170,7 +170,7 @@ SETTINGS: tuple[Setting, ...] = (
             "float64 (Float64MultiArray).", choices=("float32", "float64"), read_only=True),
     Setting("vibration_threshold_db", 15.0, "double",
             "Chatter when the strongest non-synchronous line in the listening bands stands "
-            "this far above the noise floor (dB) for the minimum duration.", lo=3.0, hi=60.0,
+            "this far over the noise in 25 Hz (dB) for the minimum duration.", lo=3.0, hi=60.0,
             read_only=True),
     Setting("vibration_release_db", 10.0, "double",
             "Chatter clears when the indicator stays below this (dB; hysteresis, at most "

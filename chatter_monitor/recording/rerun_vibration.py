@@ -2,13 +2,19 @@
 
 Entities (timeline ``receipt_time``, integer ns, as :mod:`.rerun_log`):
 
-- ``vibration/spectrum/psd``: the last spectrum (Welch, comb-free bins) as a line,
-  x = frequency in kHz, y = dB above the noise floor (so the threshold is a
-  horizontal line at ``threshold_db``); ``vibration/spectrum/floor`` (0 dB)
-  and ``vibration/spectrum/threshold`` lines; ``vibration/spectrum/tooth_passing``
-  vertical markers at the tooth-passing harmonics, ``vibration/spectrum/predicted``
-  at the map's predicted chatter frequencies, ``vibration/spectrum/peak`` the
-  measured line (red when chatter is decided);
+- ``vibration/spectrum/...``: the last spectrum drawn in a fixed plot frame of
+  ``SPECTRUM_WIDTH`` x ``SPECTRUM_HEIGHT`` units (Rerun's 2-D view keeps a 1:1
+  aspect and draws y down, so 0-9 kHz by -10-70 dB in their own units would be
+  a thin, upside-down strip -- the map view has the same frame, see
+  :mod:`.rerun_map`): x = frequency (kHz tick labels), y = power over the noise
+  in the detector's reference bandwidth (25 Hz), dB, up -- the indicator's
+  unit, so the threshold is a horizontal line at ``threshold_db``.  ``psd``
+  (comb-free bins, blue) and ``synchronous`` (the comb, grey), ``floor`` (the
+  noise per bin, at -10 log10(T x 25 Hz)), ``threshold`` (red),
+  ``tooth_passing`` (grey verticals), ``predicted`` (the map's chatter
+  frequencies, blue verticals, labelled), ``peak`` (the measured line, red when
+  chatter is decided); static ``frame``, ``ticks``, ``tick_labels`` and
+  ``axis_titles`` outside the frame;
 - scalar series ``vibration/indicator/value_db`` and ``vibration/indicator/threshold_db``
   (and ``release_db``), ``vibration/indicator/chatter`` (0/1);
 - text log ``vibration/events`` (onsets, clears, gaps).
@@ -29,15 +35,42 @@ SPECTRUM = "vibration/spectrum"
 INDICATOR = "vibration/indicator"
 EVENTS = "vibration/events"
 TIMELINE = "receipt_time"
-Y_MIN_DB, Y_MAX_DB = -10.0, 80.0
+Y_MIN_DB, Y_MAX_DB = -10.0, 70.0
+#: the spectrum's plot frame (Rerun units, y down) and the visible margins around it
+SPECTRUM_WIDTH, SPECTRUM_HEIGHT = 1000.0, 620.0
+MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 110.0, 40.0, 70.0, 120.0
+FRAME_COLOR = (60, 60, 60, 255)
+PSD_COLOR = (30, 110, 220, 255)
+COMB_COLOR = (170, 170, 170, 255)
+THRESHOLD_COLOR = (220, 30, 30, 255)
+PREDICTED_COLOR = (40, 90, 240, 255)
+
+
+def spectrum_bounds() -> tuple[list[float], list[float]]:
+    """x and y ranges of the spectrum view's visual bounds (frame plus label margins)."""
+    return ([-MARGIN_LEFT, SPECTRUM_WIDTH + MARGIN_RIGHT],
+            [-MARGIN_TOP, SPECTRUM_HEIGHT + MARGIN_BOTTOM])
+
+
+def y_of_db(db):
+    """Plot y (down) of a level in dB, clipped to the frame."""
+    d = np.clip(np.asarray(db, dtype=float), Y_MIN_DB, Y_MAX_DB)
+    return SPECTRUM_HEIGHT * (Y_MAX_DB - d) / (Y_MAX_DB - Y_MIN_DB)
+
+
+def x_of_hz(f_hz, f_top_hz: float):
+    """Plot x of a frequency, 0 .. ``f_top_hz`` across the frame."""
+    return SPECTRUM_WIDTH * np.asarray(f_hz, dtype=float) / f_top_hz
 
 
 def views():
     """The blueprint panel for ``vibration/``: spectrum on top of the indicator."""
     import rerun.blueprint as rrb
+    xr, yr = spectrum_bounds()
     return rrb.Vertical(
-        rrb.Spatial2DView(origin=SPECTRUM, name="Vibration spectrum: kHz vs dB over the floor "
-                                                "(tooth passing grey, predicted chatter blue)"),
+        rrb.Spatial2DView(origin=SPECTRUM, name="Vibration spectrum: frequency (kHz) x dB over the "
+                                                "noise in 25 Hz (tooth passing grey, predicted chatter blue)",
+                          visual_bounds=rrb.VisualBounds2D(x_range=xr, y_range=yr)),
         rrb.TimeSeriesView(origin=INDICATOR, name="Chatter indicator and threshold (dB)"),
         rrb.TextLogView(origin=EVENTS, name="Vibration events"),
         row_shares=[3, 2, 1])
@@ -52,6 +85,7 @@ class VibrationRerun:
         self.period_ns = int(spectrum_period_s * 1e9)
         self._last_spectrum_ns: int | None = None
         self._static_done = False
+        self._axes_for: float | None = None      # the top frequency the axes were drawn for
         self.rows = 0
 
     @property
@@ -62,7 +96,7 @@ class VibrationRerun:
 
     def _static(self, rr) -> None:
         rec = self.recorder.rec
-        for key, name, color in (("value_db", "indicator (dB over the floor)", (30, 110, 220, 255)),
+        for key, name, color in (("value_db", "indicator (dB over the noise in 25 Hz)", (30, 110, 220, 255)),
                                  ("threshold_db", "threshold", (220, 30, 30, 255)),
                                  ("release_db", "release", (245, 130, 0, 255)),
                                  ("chatter", "chatter decided (0/1)", (120, 120, 120, 255))):
@@ -103,40 +137,73 @@ class VibrationRerun:
         except Exception:
             pass
 
-    @staticmethod
-    def _log_spectrum(rr, rec, sp, det) -> None:
-        f_khz = sp.freqs_hz / 1e3
+    def _log_axes(self, rr, rec, f_top_hz: float) -> None:
+        """Frame, ticks, tick labels and axis titles (static; again if the band changes)."""
+        from chatter_monitor.recording.rerun_map import LABEL_COLOR, nice_ticks
+        w, h = SPECTRUM_WIDTH, SPECTRUM_HEIGHT
+        rec.log(f"{SPECTRUM}/frame", rr.LineStrips2D([[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]],
+                                                     colors=[FRAME_COLOR], radii=[-1.5], draw_order=4.0),
+                static=True)
+        marks, pos, labels = [], [], []
+        for t in nice_ticks(0.0, f_top_hz / 1e3, 8):
+            x = float(x_of_hz(t * 1e3, f_top_hz))
+            marks.append([[x, h], [x, h + 10]])
+            pos.append([x, h + 26])
+            labels.append(f"{t:g}")
+        for t in nice_ticks(Y_MIN_DB, Y_MAX_DB, 8):
+            y = float(y_of_db(t))
+            marks.append([[0, y], [-10, y]])
+            pos.append([-50, y])
+            labels.append(f"{t:g}")
+        rec.log(f"{SPECTRUM}/ticks", rr.LineStrips2D(marks, colors=[FRAME_COLOR], radii=[-1.0]), static=True)
+        rec.log(f"{SPECTRUM}/tick_labels", rr.Points2D(pos, labels=labels, show_labels=True, radii=[0.0],
+                                                       colors=[LABEL_COLOR]), static=True)
+        rec.log(f"{SPECTRUM}/axis_titles", rr.Points2D(
+            [[w / 2, h + 70], [0.2 * w, -30]], radii=[0.0], show_labels=True,
+            labels=["frequency (kHz)", "dB over the noise in 25 Hz (up)"], colors=[LABEL_COLOR]),
+            static=True)
+        self._axes_for = f_top_hz
+
+    def _log_spectrum(self, rr, rec, sp, det) -> None:
+        f_top = float(sp.freqs_hz[-1])
+        if self._axes_for != f_top:
+            self._log_axes(rr, rec, f_top)
+        x = x_of_hz(sp.freqs_hz, f_top)
         with np.errstate(divide="ignore", invalid="ignore"):
-            db = 10 * np.log10(np.maximum(sp.psd, 1e-300) / sp.floor)
-        db = np.clip(np.where(np.isfinite(db), db, Y_MIN_DB), Y_MIN_DB, Y_MAX_DB)
+            db = 10 * np.log10(np.maximum(sp.psd, 1e-300) / sp.floor) - sp.reference_db
+        db = np.where(np.isfinite(db), db, Y_MIN_DB)
+        y = y_of_db(db)
         free = ~sp.comb
+        w, h = SPECTRUM_WIDTH, SPECTRUM_HEIGHT
         # the comb bins drawn faint (what the detector ignores), the free bins strong
         rec.log(f"{SPECTRUM}/psd", rr.LineStrips2D(
-            [np.column_stack([f_khz, np.where(free, db, np.nan)])], colors=[(30, 110, 220, 255)],
-            radii=[0.004]))
+            [np.column_stack([x, np.where(free, y, np.nan)])], colors=[PSD_COLOR], radii=[-1.2]))
         rec.log(f"{SPECTRUM}/synchronous", rr.LineStrips2D(
-            [np.column_stack([f_khz, np.where(sp.comb, db, np.nan)])], colors=[(170, 170, 170, 255)],
-            radii=[0.003]))
-        top = float(f_khz[-1])
-        rec.log(f"{SPECTRUM}/floor", rr.LineStrips2D([[[0.0, 0.0], [top, 0.0]]],
-                                                       colors=[(90, 90, 90, 255)]))
+            [np.column_stack([x, np.where(sp.comb, y, np.nan)])], colors=[COMB_COLOR], radii=[-1.0]))
+        floor_y = float(y_of_db(-sp.reference_db))
+        rec.log(f"{SPECTRUM}/floor", rr.LineStrips2D([[[0.0, floor_y], [w, floor_y]]],
+                                                       colors=[FRAME_COLOR], radii=[-1.0]))
+        thr_y = float(y_of_db(det.threshold_db))
         rec.log(f"{SPECTRUM}/threshold", rr.LineStrips2D(
-            [[[0.0, det.threshold_db], [top, det.threshold_db]]], colors=[(220, 30, 30, 255)],
-            labels=[f"threshold {det.threshold_db:g} dB"]))
-        th = [h / 1e3 for h in sp.tooth_harmonics_hz]
+            [[[0.0, thr_y], [w, thr_y]]], colors=[THRESHOLD_COLOR], radii=[-1.5], draw_order=3.0,
+            labels=[f"threshold {det.threshold_db:g} dB"], show_labels=True))
+        th = [float(v) for v in x_of_hz(sp.tooth_harmonics_hz, f_top) if 0 <= v <= w]
         rec.log(f"{SPECTRUM}/tooth_passing", rr.LineStrips2D(
-            [[[x, Y_MIN_DB], [x, Y_MAX_DB]] for x in th] or [[[0.0, 0.0], [0.0, 0.0]]],
-            colors=[(120, 120, 120, 255)], radii=[0.002]))
-        pred = [p / 1e3 for p in sp.predicted_hz]
+            [[[v, 0.0], [v, h]] for v in th] or [[[0.0, h], [0.0, h]]],
+            colors=[COMB_COLOR], radii=[-1.0], draw_order=-1.0))
+        pred = [(float(v), p) for v, p in zip(x_of_hz(sp.predicted_hz, f_top), sp.predicted_hz)
+                if 0 <= v <= w]
         rec.log(f"{SPECTRUM}/predicted", rr.LineStrips2D(
-            [[[x, Y_MIN_DB], [x, Y_MAX_DB]] for x in pred] or [[[0.0, 0.0], [0.0, 0.0]]],
-            colors=[(40, 90, 240, 255)], radii=[0.004],
-            labels=[f"predicted {p * 1e3:.0f} Hz" for p in pred] or None))
+            [[[v, 0.0], [v, h]] for v, _ in pred] or [[[0.0, h], [0.0, h]]],
+            colors=[PREDICTED_COLOR], radii=[-1.2], draw_order=-0.5,
+            labels=[f"predicted {p:.0f} Hz" for _, p in pred] or None))
         if sp.peak_hz is not None and sp.indicator_db is not None and math.isfinite(sp.indicator_db):
             rec.log(f"{SPECTRUM}/peak", rr.Points2D(
-                [[sp.peak_hz / 1e3, min(sp.indicator_db, Y_MAX_DB)]],
-                colors=[(220, 30, 30, 255) if det.chatter else (245, 130, 0, 255)], radii=[0.05],
-                labels=[f"{sp.peak_hz:.0f} Hz, {sp.indicator_db:.0f} dB"]))
+                [[float(x_of_hz(sp.peak_hz, f_top)), float(y_of_db(sp.indicator_db))]],
+                colors=[THRESHOLD_COLOR if det.chatter else (245, 130, 0, 255)], radii=[-6.0],
+                draw_order=5.0, labels=[f"{sp.peak_hz:.0f} Hz, {sp.indicator_db:.0f} dB"],
+                show_labels=True))
 
 
-__all__ = ["VibrationRerun", "views", "SPECTRUM", "INDICATOR", "EVENTS"]
+__all__ = ["VibrationRerun", "views", "spectrum_bounds", "x_of_hz", "y_of_db", "SPECTRUM", "INDICATOR",
+           "EVENTS"]
