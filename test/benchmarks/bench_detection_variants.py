@@ -178,7 +178,8 @@ def main() -> int:
                 values.append(np.array([r[1] for r in det.history]))
         if values:
             v = np.concatenate(values)
-            margin = (v.max(), int((v >= 15.0).sum()), v.size, max(longest_run(a >= 15.0) for a in values))
+            margin = (v.max(), int((v >= DetectorSettings.threshold_db).sum()), v.size,
+                      max(longest_run(a >= DetectorSettings.threshold_db) for a in values))
         L = np.array(lats) * 1e3
         print(f"{name:>16} {len(lats):>4}/{len(cases):<4} {met:>4} ({100 * met / len(cases):3.0f} %) "
               f"{np.median(L):5.0f} ms {np.percentile(L, 90):4.0f} {L.max():6.0f} "
@@ -186,10 +187,12 @@ def main() -> int:
               flush=True)
     if margin is not None:
         print()
-        print(f"default detector on the stable cuts: indicator max {margin[0]:.1f} dB (threshold 15 dB), "
+        thr = DetectorSettings.threshold_db
+        print(f"default detector on the stable cuts: indicator max {margin[0]:.1f} dB (threshold {thr:g} dB), "
               f"{margin[1]} of {margin[2]} analyses at or above it, longest run "
-              f"{margin[3]} consecutive analyses -- held off only by the "
-              f"minimum duration")
+              f"{margin[3]} consecutive analyses"
+              + (" -- held off only by the minimum duration" if margin[1] else
+                 f" -- {thr - margin[0]:.1f} dB below the threshold"))
     return 0
 
 
