@@ -202,3 +202,35 @@ class Chromium:
             except OSError:
                 pass
         self._log.close()
+
+
+def render_until(chromium: str, rrd: Path, shot: Path, measure, done, tmp: Path,
+                 timeout_s: float = 75.0) -> tuple[dict, Path | None]:
+    """Serve ``rrd`` to Rerun's web viewer in Chromium and screenshot it every 3 s into
+    ``shot`` until ``done(checks)``, ``checks = measure(image)`` (an RGB int array; None
+    while what it looks for has not appeared), or the timeout; (last checks, screenshot)."""
+    import time
+
+    import numpy as np
+    from PIL import Image
+
+    server = RerunWebServer(rrd, tmp / "rerun_serve.log")
+    browser = Chromium(chromium, width=1600, height=1000, log=tmp / "chromium.log")
+    checks: dict = {}
+    path = None
+    try:
+        browser.open(server.url)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            time.sleep(3.0)
+            path = browser.screenshot(shot)
+            found = measure(np.asarray(Image.open(path).convert("RGB")).astype(int))
+            if found is None:
+                continue
+            checks = found
+            if done(checks):
+                break
+    finally:
+        browser.close()
+        server.close()
+    return checks, path

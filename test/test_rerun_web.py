@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,7 @@ from chatter_monitor.recording import palette, rerun_map
 from chatter_monitor.recording.map_view import default_view
 from chatter_monitor.stability.stability_map import StabilityMap
 
-from rerun_browser import Chromium, RerunWebServer, find_chromium
+from rerun_browser import find_chromium, render_until
 
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLED_MAP = ROOT / "bags" / "stability_map.json.gz"
@@ -143,46 +142,34 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
     chromium = find_chromium()
     if chromium is None:
         pytest.skip("no Chromium installed (Debian package 'chromium'; .ci/run installs it with apt-get)")
-    from PIL import Image
-
     out = artefact_dir()
     rrd = tmp_path / "web_test.rrd"
     smap, view, frame, (fill_point, paper_point), last, warnings = make_recording(rrd)
     assert warnings, "the trajectory must produce at least one warning"
-    server = RerunWebServer(rrd, tmp_path / "rerun_serve.log")
-    browser = Chromium(chromium, width=1600, height=1000, log=tmp_path / "chromium.log")
-    checks: dict[str, object] = {}
-    try:
-        browser.open(server.url)
-        deadline = time.monotonic() + 75.0
-        shot = None
-        while time.monotonic() < deadline:
-            time.sleep(3.0)
-            shot = browser.screenshot(out / "rerun_web_viewer.png")
-            img = np.asarray(Image.open(shot).convert("RGB"))
-            box = find_frame(img)
-            if box is None:
-                continue
-            fill_xy = to_screen(box, *frame.xy(*fill_point, clamp=False))
-            paper_xy = to_screen(box, *frame.xy(*paper_point, clamp=False))
-            point_xy = to_screen(box, *frame.xy(last.spindle_speed_rad_s, last.depth_of_cut_m))
-            right = img[:, box[2] + 20:, :]
-            checks = {
-                "frame aspect": (box[2] - box[0]) / max(1, box[3] - box[1]),
-                "unstable fill": colour_share(img, *fill_xy, palette.UNSTABLE_FILL, r=2),
-                "stable paper": colour_share(img, *paper_xy, (255, 255, 255), r=2),
-                # (points are shaded like spheres: darker towards the rim)
-                "operating point": colour_share(img, *point_xy, palette.VERDICT_COLORS[CHATTER], r=2, tol=45),
-                "ERROR rows": count_in_range(right, ERROR_TEXT),
-                "WARN rows": count_in_range(right, WARN_TEXT),
-            }
-            if (checks["unstable fill"] > 0.9 and checks["stable paper"] > 0.9
-                    and checks["operating point"] > 0.5 and checks["ERROR rows"] > 15 and checks["WARN rows"] > 15):
-                break
-        assert shot is not None
-    finally:
-        browser.close()
-        server.close()
+
+    def measure(img):
+        box = find_frame(img)
+        if box is None:
+            return None
+        fill_xy = to_screen(box, *frame.xy(*fill_point, clamp=False))
+        paper_xy = to_screen(box, *frame.xy(*paper_point, clamp=False))
+        point_xy = to_screen(box, *frame.xy(last.spindle_speed_rad_s, last.depth_of_cut_m))
+        right = img[:, box[2] + 20:, :]
+        return {
+            "frame aspect": (box[2] - box[0]) / max(1, box[3] - box[1]),
+            "unstable fill": colour_share(img, *fill_xy, palette.UNSTABLE_FILL, r=2),
+            "stable paper": colour_share(img, *paper_xy, (255, 255, 255), r=2),
+            # (points are shaded like spheres: darker towards the rim)
+            "operating point": colour_share(img, *point_xy, palette.VERDICT_COLORS[CHATTER], r=2, tol=45),
+            "ERROR rows": count_in_range(right, ERROR_TEXT),
+            "WARN rows": count_in_range(right, WARN_TEXT),
+        }
+
+    def done(c):
+        return (c["unstable fill"] > 0.9 and c["stable paper"] > 0.9 and c["operating point"] > 0.5
+                and c["ERROR rows"] > 15 and c["WARN rows"] > 15)
+
+    checks, shot = render_until(chromium, rrd, out / "rerun_web_viewer.png", measure, done, tmp_path)
     (out / "checks.txt").write_text("\n".join(f"{k}: {v}" for k, v in checks.items()) + "\n")
     assert checks, f"the map view's frame never appeared (screenshot {shot})"
     assert checks["frame aspect"] == pytest.approx(rerun_map.WIDTH / rerun_map.HEIGHT, rel=0.03), checks
@@ -216,12 +203,10 @@ def make_vibration_recording(path: Path):
     from chatter_monitor.detection.detector import ChatterDetector, DetectorSettings
     from chatter_monitor.recording.rerun_log import RerunRecorder
     from chatter_monitor.recording.rerun_vibration import VibrationRerun
-    fs = 20000.0
-    det = ChatterDetector(DetectorSettings(fs, 8))
+    from test_vibration_recording import FS, chatter_signal
+    det = ChatterDetector(DetectorSettings(FS, 8))
     det.set_speed(3000.0, 0.0)
-    t = np.arange(int(0.6 * fs)) / fs
-    x = np.random.default_rng(0).standard_normal(t.size) + 2.0 * np.sin(2 * np.pi * 1234.5 * t) \
-        + sum(10.0 / k * np.sin(2 * np.pi * k * 477.46 * t) for k in range(1, 15))
+    x = chatter_signal()
     rec = RerunRecorder("save", path=path, stability_map=StabilityMap.load(BUNDLED_MAP), units=SHOP,
                         vibration=True)
     vr = VibrationRerun(rec, spectrum_period_s=0.1)
@@ -254,51 +239,37 @@ def test_vibration_spectrum_is_readable_in_the_web_viewer(tmp_path):
     chromium = find_chromium()
     if chromium is None:
         pytest.skip("no Chromium installed (Debian package 'chromium'; .ci/run installs it with apt-get)")
-    from PIL import Image
     from chatter_monitor.recording import rerun_vibration as rv
 
     out = artefact_dir()
     rrd = tmp_path / "vibration.rrd"
     det = make_vibration_recording(rrd)
-    server = RerunWebServer(rrd, tmp_path / "rerun_serve.log")
-    browser = Chromium(chromium, width=1600, height=1000, log=tmp_path / "chromium.log")
-    checks: dict[str, object] = {}
-    try:
-        browser.open(server.url)
-        deadline = time.monotonic() + 75.0
-        shot = None
-        while time.monotonic() < deadline:
-            time.sleep(3.0)
-            shot = browser.screenshot(out / "rerun_web_vibration.png")
-            img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
-            box = find_spectrum_frame(img)
-            if box is None:
-                continue
-            x0, y0, x1, y1 = box
-            inner = img[y0 + 3:y1 - 2, x0 + 3:x1 - 2]
-            red = np.all(np.abs(inner - np.asarray(rv.THRESHOLD_COLOR[:3])) <= 30, axis=2)
-            red_rows = np.nonzero(red.sum(axis=1) > 0.6 * inner.shape[1])[0]
-            blue = np.all(np.abs(inner - np.asarray(rv.PSD_COLOR[:3])) <= 35, axis=2)
-            scale = (y1 - y0) / rv.SPECTRUM_HEIGHT
-            want_thr = rv.y_of_db(det.settings.threshold_db) * scale - 3
-            f_top = float(det.spectrum.freqs_hz[-1])
-            px_chatter = int(rv.x_of_hz(1234.5, f_top) * (x1 - x0) / rv.SPECTRUM_WIDTH) - 3
-            thr_row = float(red_rows.mean()) if red_rows.size else -1.0
-            above = blue[:max(int(thr_row) - 3, 0), :]
-            cols_above = np.nonzero(above.any(axis=0))[0]
-            checks = {
-                "frame aspect": (x1 - x0) / max(1, y1 - y0),
-                "threshold row": thr_row, "expected threshold row": float(want_thr),
-                "blue above threshold, columns": cols_above.tolist(),
-                "chatter column": px_chatter,
-                "blue below threshold": int(blue[int(thr_row) + 3:, :].sum()) if red_rows.size else 0,
-            }
-            if red_rows.size and cols_above.size:
-                break
-        assert shot is not None
-    finally:
-        browser.close()
-        server.close()
+
+    def measure(img):
+        box = find_spectrum_frame(img)
+        if box is None:
+            return None
+        x0, y0, x1, y1 = box
+        inner = img[y0 + 3:y1 - 2, x0 + 3:x1 - 2]
+        red = np.all(np.abs(inner - np.asarray(rv.THRESHOLD_COLOR[:3])) <= 30, axis=2)
+        red_rows = np.nonzero(red.sum(axis=1) > 0.6 * inner.shape[1])[0]
+        blue = np.all(np.abs(inner - np.asarray(rv.PSD_COLOR[:3])) <= 35, axis=2)
+        scale = (y1 - y0) / rv.SPECTRUM_HEIGHT
+        f_top = float(det.spectrum.freqs_hz[-1])
+        thr_row = float(red_rows.mean()) if red_rows.size else -1.0
+        above = blue[:max(int(thr_row) - 3, 0), :]
+        return {
+            "frame aspect": (x1 - x0) / max(1, y1 - y0),
+            "threshold row": thr_row,
+            "expected threshold row": float(rv.y_of_db(det.settings.threshold_db) * scale - 3),
+            "blue above threshold, columns": np.nonzero(above.any(axis=0))[0].tolist(),
+            "chatter column": int(rv.x_of_hz(1234.5, f_top) * (x1 - x0) / rv.SPECTRUM_WIDTH) - 3,
+            "blue below threshold": int(blue[int(thr_row) + 3:, :].sum()) if red_rows.size else 0,
+        }
+
+    checks, shot = render_until(chromium, rrd, out / "rerun_web_vibration.png", measure,
+                                lambda c: c["threshold row"] >= 0 and c["blue above threshold, columns"],
+                                tmp_path)
     (out / "checks_vibration.txt").write_text("\n".join(f"{k}: {v}" for k, v in checks.items()) + "\n")
     assert checks, f"the spectrum's frame never appeared (screenshot {shot})"
     assert checks["frame aspect"] == pytest.approx(rv.SPECTRUM_WIDTH / rv.SPECTRUM_HEIGHT, rel=0.05), checks

@@ -29,13 +29,21 @@ def _rows(path):
     return dict(rows)
 
 
-def test_spectrum_and_indicator_in_the_rrd(tmp_path):
-    fs = 20000.0
-    det = ChatterDetector(DetectorSettings(fs, 8))
-    det.set_speed(3000.0, 0.0)
-    t = np.arange(int(0.6 * fs)) / fs
-    x = np.random.default_rng(0).standard_normal(t.size) + 2.0 * np.sin(2 * np.pi * 1234.5 * t) \
+FS = 20000.0
+
+
+def chatter_signal() -> np.ndarray:
+    """0.6 s at FS: unit white noise, a chatter line at 1234.5 Hz and 14 harmonics of the
+    spindle at 3000 rad/s (477.46 Hz) -- the forced response."""
+    t = np.arange(int(0.6 * FS)) / FS
+    return np.random.default_rng(0).standard_normal(t.size) + 2.0 * np.sin(2 * np.pi * 1234.5 * t) \
         + sum(10.0 / k * np.sin(2 * np.pi * k * 477.46 * t) for k in range(1, 15))
+
+
+def test_spectrum_and_indicator_in_the_rrd(tmp_path):
+    det = ChatterDetector(DetectorSettings(FS, 8))
+    det.set_speed(3000.0, 0.0)
+    x = chatter_signal()
     path = tmp_path / "v.rrd"
     rec = RerunRecorder("save", path=path, vibration=True)
     vr = VibrationRerun(rec, spectrum_period_s=0.1)
