@@ -116,7 +116,7 @@
     # float32, float64. Default: float32. Start-up only.
     vibration_message_type: float32
     # Chatter when the strongest non-synchronous line in the listening bands
-    # stands this far above the noise floor (dB) for the minimum duration.
+    # stands this far over the noise in 25 Hz (dB) for the minimum duration.
     # Range: [3, 60]. Default: 15.0. Start-up only.
     vibration_threshold_db: 15.0
     # Chatter clears when the indicator stays below this (dB; hysteresis, at
