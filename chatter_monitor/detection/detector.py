@@ -22,7 +22,7 @@ longer the segment, so a fixed per-bin threshold is stricter at high speed
 (40 ms segments) than at low speed (16 revolutions: 126 ms at 800 rad/s).
 Per bin, the benchmark's stable cuts reached 17.5 dB at 800 rad/s and gave
 2 false alarms in 40 minutes at a 15 dB threshold, against at most 11 dB
-above 1900 rad/s; per 25 Hz they reach 13.6 dB at every speed.
+above 1900 rad/s; per 25 Hz they stay at or below 13.6 dB at every speed.
 
 The fine resolution: a second analysis with ``long_factor`` x longer
 segments (only while the speed is steady) separates chatter that lies closer
