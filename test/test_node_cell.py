@@ -93,8 +93,13 @@ def test_diagnostics_at_the_period_and_at_once_on_a_change(make):
     for i in range(200):                           # 200 inputs, verdict unchanged
         h.pub_depth.publish(Float64(data=(0.3 + 1e-4 * i) * MM))
     # (a burst: evaluated keep-latest, issue 13 -- the newest input is always evaluated)
+    # (and its ~/status received: skipped inputs have none, so until the newest one's has
+    # arrived the next send() could take it for its own -- a race seen under CPU load)
+    newest = (0.3 + 1e-4 * 199) * MM
     wait_for(lambda: h.monitor.input_count >= n_inputs + 200 and not h.monitor.keep_latest.due()
-             and len(h.stability) > n_status, what="200 inputs taken, the newest evaluated")
+             and len(h.stability) > n_status
+             and h.stability[-1].number("depth_of_cut_m") == pytest.approx(newest, rel=1e-9),
+             what="200 inputs taken, the newest evaluated and its status received")
     elapsed = time.monotonic() - t0
     periodic = h.diagnostics[n_diag:]
     assert all(d.verdict == "stable" for d in periodic)
