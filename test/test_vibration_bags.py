@@ -109,3 +109,29 @@ def test_readme_points_to_vibration_notes():
     notes = (BAGS / "VIBRATION.md").read_text()
     for name in V.SCENARIOS:
         assert f"- `{name}/`" in notes
+
+
+def test_make_bags_reproduces_the_bundled_vibration_bags(tmp_path, bag_map):
+    """The bundled vibration bags are what ``make-bags`` makes from the bundled map today
+    (the generator once changed without them: the README says 'generated, do not edit').
+    Same messages, topics and stamps; the samples to float32 precision (the simulation's
+    floating point may differ in the last bits between machines); the recorded outcome."""
+    V.make_vibration_bags(bag_map, tmp_path, map_label="bags/stability_map.json.gz")
+    for name in V.SCENARIOS:
+        bundled, items = _items(name)
+        made = rosbag2.open_bag(tmp_path / name)
+        fresh = [(m.log_time_ns, m.topic, m.data) for m in rosbag2.BagReader(made).messages()]
+        assert [(t, topic) for t, topic, _ in fresh] == [(t, topic) for t, topic, _ in items], REGENERATE
+        for (_, topic, a), (_, _, b) in zip(fresh, items):
+            if topic == V.VIBRATION_TOPIC:
+                xa, xb = decode_multi_array(a, FLOAT32_MULTI_ARRAY), decode_multi_array(b, FLOAT32_MULTI_ARRAY)
+                assert np.allclose(xa, xb, rtol=1e-5, atol=1e-5 * float(np.abs(xb).max())), REGENERATE
+            else:
+                assert rosbag2.decode_float64(a) == pytest.approx(rosbag2.decode_float64(b), rel=1e-9)
+        for key, value in bundled.custom_data.items():
+            other = made.custom_data[key]
+            try:
+                assert float(other) == pytest.approx(float(value), rel=1e-6), (key, REGENERATE)
+            except ValueError:
+                assert other == value, (key, REGENERATE)
+    assert (tmp_path / "VIBRATION.md").read_text() == (BAGS / "VIBRATION.md").read_text(), REGENERATE
