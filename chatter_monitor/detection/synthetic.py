@@ -20,8 +20,9 @@ sensor adds:
    narrow-band noise (a Lorentzian of half-width |sigma|/2 pi around f_c, the
    mode's own damping) with the stable knot's tooth-passing sidebands (a stable
    Floquet mode of the periodic cut rings with them as a growing one does), not
-   a line; the coherent chatter line (A - a0) grows out of it.  **Onset** (ground truth): the first time sigma(t) > 0,
-   i.e. when the time-domain model starts to grow -- not the map's boundary.
+   a line; the coherent chatter line (A - a0) grows out of it.  **Onset**
+   (ground truth): the first time sigma(t) > 0, i.e. when the time-domain
+   model starts to grow -- not the map's boundary.
 2. **Forced response** -- the static cutting force of eq. (16) with chip
    thickness c_j sin(phi_j) over one revolution, tooth j's feed per tooth
    c_j = c (1 + runout cos(2 pi j / S)) (spindle runout: a once-per-revolution
@@ -218,8 +219,7 @@ class SyntheticSignal:
 
     def seed_decay_per_s(self) -> float:
         """Decay rate of the seed (1/s): its Lorentzian half-width x 2 pi, as generated."""
-        neg = self.growth_rate[self.growth_rate < 0]
-        return max(float(np.median(np.abs(neg))) if neg.size else 10.0, 1.0)
+        return _seed_decay(self.growth_rate)
 
     def seed_peak_factor(self, watch_s: float) -> float:
         """Expected largest envelope of the stable seed over ``watch_s`` seconds, in units
@@ -246,6 +246,12 @@ class SyntheticSignal:
         after = (self.control_t >= self.onset_s) & (self.chatter_amplitude >= level)
         i = np.flatnonzero(after)
         return float(self.control_t[i[0]] - self.onset_s) if i.size else None
+
+
+def _seed_decay(sigma: np.ndarray) -> float:
+    """The seed's decay rate (1/s): the median stable rate of the control grid, at least 1."""
+    neg = sigma[sigma < 0]
+    return max(float(np.median(np.abs(neg))) if neg.size else 10.0, 1.0)
 
 
 def _nearest_knot(knot_t: np.ndarray, subset, ct: np.ndarray) -> np.ndarray:
@@ -401,8 +407,7 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # random vibration (Lorentzian of half-width |sigma| / 2 pi Hz around f_c, with the
     # stable knot's sidebands), main line RMS a0/sqrt 2; the coherent line grows out of
     # it: (A - a0) carrier, 0 while the cut is stable
-    decay = float(np.median(np.abs(sigma[sigma < 0]))) if np.any(sigma < 0) else 10.0
-    decay = max(decay, 1.0)
+    decay = _seed_decay(sigma)
     rho = math.exp(-decay / fs)
     w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
     env = scipy.signal.lfilter([math.sqrt(1 - rho ** 2) / math.sqrt(2)], [1.0, -rho], w)

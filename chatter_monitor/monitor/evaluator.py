@@ -114,6 +114,7 @@ def percent(fraction: float) -> str:
     text = f"{100.0 * fraction:.0f}"
     return "<1%" if fraction > 0.0 and text == "0" else f"{text}%"
 
+
 class Evaluator:
     """Evaluate operating points against one :class:`StabilityMap` (SI units).
 
