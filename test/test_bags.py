@@ -108,7 +108,11 @@ def test_bundled_bags_are_what_the_generator_makes(tmp_path, bag_map):
         for f in (f"{name}.mcap", "metadata.yaml"):
             a = (tmp_path / "a" / name / f).read_bytes()
             assert a == (tmp_path / "b" / name / f).read_bytes(), f"{name}/{f} is not deterministic"
-            assert a == (BAGS / name / f).read_bytes(), f"bags/{name}/{f} is out of date; {REGENERATE}"
+            bundled = (BAGS / name / f).read_bytes()
+            if a != bundled:    # another machine: the same bag but for the last bits of floats
+                same = _same_mcap if f.endswith(".mcap") else _same_metadata
+                same(tmp_path / "a" / name / f, BAGS / name / f, f"bags/{name}/{f} is out of date; "
+                                                               f"{REGENERATE}")
     assert (tmp_path / "a" / "README.md").read_text() == (BAGS / "README.md").read_text(), REGENERATE
 
 
@@ -350,3 +354,61 @@ def test_bundled_bag_opens_in_rerun(tmp_path, name):
     convert = subprocess.run([str(exe), "mcap", "convert", str(mcap), "-o", str(rrd)],
                              capture_output=True, text=True, timeout=60)
     assert convert.returncode == 0 and rrd.stat().st_size > 10_000, convert.stderr
+
+
+def _close(a, b, where: str, why: str) -> None:
+    """Equal, floats (and strings that are floats) to 1e-9 relative -- the simulation's
+    and numpy's last bits differ between CPUs; float32 arrays to float32 precision."""
+    if isinstance(a, float) or isinstance(b, float):
+        assert a == pytest.approx(b, rel=1e-9, abs=1e-300), (where, a, b, why)
+    elif isinstance(a, str) and isinstance(b, str) and a != b:
+        try:
+            fa, fb = float(a), float(b)
+        except ValueError:
+            raise AssertionError((where, a, b, why)) from None
+        assert fa == pytest.approx(fb, rel=1e-9), (where, a, b, why)
+    elif isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), (where, why)
+        for k in a:
+            _close(a[k], b[k], f"{where}.{k}", why)
+    elif isinstance(a, (list, tuple)):
+        assert isinstance(b, (list, tuple)) and len(a) == len(b), (where, why)
+        if a and all(isinstance(v, float) for v in a):
+            x, y = np.asarray(a), np.asarray(b, dtype=float)
+            assert np.allclose(x, y, rtol=1e-6, atol=1e-6 * float(np.abs(y).max())), (where, why)
+        else:
+            for i, (u, v) in enumerate(zip(a, b)):
+                _close(u, v, f"{where}[{i}]", why)
+    elif hasattr(a, "__slots__"):
+        assert type(a).__name__ == type(b).__name__, (where, why)
+        for k in a.__slots__:
+            _close(getattr(a, k), getattr(b, k), f"{where}.{k}", why)
+    else:
+        assert a == b, (where, a, b, why)
+
+
+def _same_mcap(made: Path, bundled: Path, why: str) -> None:
+    """Same channels, schemas, stamps and metadata; each message the same bytes or, decoded,
+    the same values (floats to 1e-9, float32 samples to float32 precision)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    def load(path):
+        with open(path, "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            msgs = [(c.topic, sch.name if sch else None, m.log_time, m.publish_time, m.data, d)
+                    for sch, c, m, d in reader.iter_decoded_messages()]
+            meta = [(r.name, dict(r.metadata)) for r in reader.iter_metadata()]
+        return msgs, meta
+
+    (ma, meta_a), (mb, meta_b) = load(made), load(bundled)
+    assert len(ma) == len(mb), why
+    _close(meta_a, meta_b, "metadata", why)
+    for i, (x, y) in enumerate(zip(ma, mb)):
+        assert x[:4] == y[:4], (i, x[:4], y[:4], why)
+        if x[4] != y[4]:
+            _close(x[5], y[5], f"{x[0]}#{i}", why)
+
+
+def _same_metadata(made: Path, bundled: Path, why: str) -> None:
+    _close(yaml.safe_load(made.read_text()), yaml.safe_load(bundled.read_text()), "metadata.yaml", why)

@@ -203,6 +203,74 @@ def test_comb_follows_speed_change(model):
     assert stuck.first_onset() is not None and stuck.first_onset().t_s > 1.0
 
 
+def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
+    """Hard depth steps (0.5 ms) between 10 % and 90 % of the map's limit, up and down,
+    at speeds where such a step leaked over the threshold, 40 dB SNR, 10 % runout: the
+    time-domain model is stable throughout, the detector decides nothing and says it
+    waits for steady cutting while a step is in its window.  Without the step guard
+    (``transient_db=0``) the same signals are taken for chatter -- the guard is what
+    holds."""
+    m, cfg, st, freqs, cache = model
+    unguarded = 0
+    for speed in (1074.0, 1935.0, 3487.0):
+        lim = _limit(m, speed)
+        depth = [(0.0, 0.1 * lim), (0.4, 0.1 * lim), (0.4005, 0.9 * lim),
+                 (0.9, 0.9 * lim), (0.9005, 0.1 * lim)]
+        sig = synthesise(SyntheticCut(FS, 1.4, [(0.0, speed)], depth, snr_db=40.0, runout=0.1,
+                                      seed=int(speed)), st, cfg.cutting, cache)
+        assert not sig.chatters
+        settings = DetectorSettings(FS, 8)
+        det = ChatterDetector(settings, freqs, keep_spectrum=False)
+        reasons = []
+        speed_fed = False
+        for i in range(0, sig.x.size, 1024):
+            if not speed_fed:
+                det.set_speed(speed, 0.0)
+                speed_fed = True
+            st_ = det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS)
+            reasons.append((st_.t_s, st_.status, st_.reason))
+        assert det.events == [], (speed, [(e.kind, e.t_s, e.indicator_db) for e in det.events])
+        stepped = [t for t, status, why in reasons if status == WAITING and "stepped" in why]
+        assert stepped and min(stepped) > 0.4 and max(stepped) < 0.9 + 0.2, (speed, stepped)
+        assert any(0.4 < t < 0.9 for t, status, _ in reasons if status == CLEAN)
+        off = _detect(sig, freqs, transient_db=0.0)
+        unguarded += bool(off.events)
+    assert unguarded >= 2
+
+
+def test_forced_step_db_sees_a_step_not_a_ramp_nor_a_line_next_to_a_harmonic():
+    """forced_step_db on spindle-harmonic lines (8 teeth, runout) with white noise 80 dB
+    under them: steady, a straight ramp of +50 % over the window and a growing line 0.6
+    harmonic spacings from a tooth-passing line stay under 0.3 dB; a hard 20 % step is
+    seen (> 1 dB) and bounded late in time, by at most half a segment."""
+    from chatter_monitor.detection.spectrum import forced_step_db, segment_length, window_samples
+    f_spin = 250.0
+    seg = segment_length(FS, f_spin, 16)
+    n = window_samples(seg, 2)
+    t = np.arange(n) / FS
+    rng = np.random.default_rng(5)
+    ks = np.arange(1, 36)
+    amps = np.where(ks % 8 == 0, 1.0, 0.05)
+
+    def lines(a_t):
+        return sum(a_t * a * np.cos(2 * np.pi * k * f_spin * t + 0.3 * k) for k, a in zip(ks, amps))
+
+    noise = 1e-4 * rng.standard_normal(n)
+    strong = ks[amps > 0.5]
+    lo, hi = strong * f_spin * (1 - 1e-3), strong * f_spin * (1 + 1e-3)
+    steady, _ = forced_step_db(lines(1.0) + noise, FS, seg, 2, lo, hi)
+    ramp, _ = forced_step_db(lines(1.0 + 0.5 * t / t[-1]) + noise, FS, seg, 2, lo, hi)
+    grow = 0.3 * np.exp(20 * (t - t[-1])) * np.cos(2 * np.pi * (16.6 * f_spin) * t)
+    line, _ = forced_step_db(lines(1.0) + grow + noise, FS, seg, 2, lo, hi)
+    assert steady < 0.3 and ramp < 0.3 and line < 0.3, (steady, ramp, line)
+    for frac in (0.3, 0.5, 0.7):
+        t0 = frac * t[-1]
+        db, ago = forced_step_db(lines(np.where(t < t0, 1.0, 1.2)) + noise, FS, seg, 2, lo, hi)
+        latest = t[-1] - ago / FS
+        assert db > DetectorSettings.transient_db, (frac, db)
+        assert t0 <= latest <= t0 + 0.5 * seg / FS, (frac, t0, latest)
+
+
 # ----------------------------------------------------------------- decision mechanics
 def _line_signal(bursts, duration=2.0, f_line=1234.5, amp=2.0, seed=1):
     """White noise (unit variance) plus a line switched on during ``bursts`` [(t0, t1)]."""

@@ -63,6 +63,22 @@ def test_measured_chatter_where_map_stable(fusion):
     assert st.model.verdict == STABLE
 
 
+def test_chatter_held_while_the_detector_waits(fusion):
+    """After a gap or a forced-level step during chatter the detector holds the decision
+    with no fresh indicator (``indicator_db`` None): the warning still says what was
+    measured and why it is held, never fails on the missing number."""
+    fu, ev = fusion
+    model = ev.evaluate(700.0, 0.5 * MM)
+    held = Detection(t_s=2.0, status=WAITING, chatter=True, indicator_db=None, threshold_db=15.0,
+                     release_db=10.0, chatter_frequency_hz=1234.0, onset_s=1.0,
+                     spindle_speed_rad_s=700.0,
+                     reason="forced vibration stepped (3.1 dB inside the window)")
+    st = fu.fuse(model, held, now_s=0.0)
+    assert st.evaluation.verdict == CHATTER_DETECTED and st.evaluation.level == ERROR
+    msg = st.evaluation.message
+    assert "1234 Hz" in msg and "held: forced vibration stepped" in msg and "None" not in msg
+
+
 def test_recommendation_respects_map_bands(fusion):
     """At 2 mm only the pocket 1000-1200 rad/s is stable (with the margin): a harmonic speed in it wins;
     with a chatter frequency whose harmonic speeds all miss it, the map's pocket."""

@@ -46,6 +46,27 @@ Decisions
 ``min_duration_revolutions`` revolutions) and ends when it has stayed below
 ``release_db`` that long (hysteresis: between the two nothing changes).
 
+Forced-level steps
+------------------
+A step in the depth or the radial engagement scales every forced line at once,
+and a step's spectrum falls off only as 1/frequency: inside one window it
+spreads a strong line's power over the whole band, far outside any comb.
+Without a guard a hard 20 % depth step of lines 75 dB over the noise raised
+the indicator to 16-20 dB at four of the eight benchmark speeds (chatter
+decided in a stable cut), and a hard 10 % <-> 90 % step at five of eight.  So
+every analysis also measures how abruptly the forced lines changed inside its
+window (:func:`.spectrum.forced_step_db`: the levels of the harmonics that
+stand 40 dB or more over the floor in half-segment blocks, their median per
+block, the largest second difference -- a ramp does not count, chatter next to
+one harmonic neither); over ``transient_db`` (0.5 dB) the window holds a step.
+No decision either way (status 'waiting', timers restarted) while a window
+holds a step; once a whole segment lies after it the newest segment alone
+decides, after 1.5 segments the usual window again (and the fine analysis
+likewise with its own segments).  So the minimum data after a step is one
+segment (16 revolutions, at least 40 ms) plus the minimum duration.  Lines
+under 40 dB over the floor (low SNR) are not checked: their leakage stays
+under the threshold.
+
 Minimum data
 ------------
 No decision before the detector holds one full window of contiguous
@@ -70,8 +91,9 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (averaged_psd, harmonic_comb, noise_floor,
-                                                peak_frequency, segment_length, window_samples)
+from chatter_monitor.detection.spectrum import (harmonic_comb, noise_floor, peak_frequency,
+                                                forced_step_db, segment_length, segment_psds,
+                                                strong_harmonics, window_samples)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 
@@ -91,6 +113,7 @@ class DetectorSettings:
     long_factor: int = 4                  # second, finer analysis (0 or 1: off)
     reference_bandwidth_hz: float = 25.0  # the indicator: line power over the noise in this band
     segments: int = 2
+    transient_db: float = 0.5             # forced-level step in the window (forced_step_db): no decision
     band_fraction: float = 0.15
     speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
     gap_tolerance_s: float = 0.02
@@ -107,6 +130,7 @@ class DetectorSettings:
                   ("segment_revolutions", self.segment_revolutions, 2.0, 200.0),
                   ("min_segment_s", self.min_segment_s, 0.0, 10.0),
                   ("reference_bandwidth_hz", self.reference_bandwidth_hz, 0.01, 1e5),
+                  ("transient_db", self.transient_db, 0.0, 60.0),
                   ("band_fraction", self.band_fraction, 0.01, 1.0),
                   ("speed_tolerance", self.speed_tolerance, 0.0, 0.1),
                   ("gap_tolerance_s", self.gap_tolerance_s, 1e-4, 10.0),
@@ -242,6 +266,8 @@ class ChatterDetector:
         self._above_since: float | None = None
         self._fine = None
         self._below_since: float | None = None
+        self._step_at = -math.inf             # the latest forced-level step (signal s)
+        self._step_db = 0.0
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
                                threshold_db=settings.threshold_db, release_db=settings.release_db,
                                chatter_frequency_hz=None, onset_s=None, spindle_speed_rad_s=None,
@@ -360,7 +386,23 @@ class ChatterDetector:
                                         f"{speed:.0f} rad/s): {len(self.ring) / fs * 1e3:.0f} ms so far")
         predicted = self.frequencies.at(speed)
         self.analyses += 1
-        short = self._line(t, speed, seg, predicted, keep=self.keep_spectrum)
+        short = self._line(t, speed, seg, predicted, s.segments, keep=self.keep_spectrum)
+        if short is not None and self._transient(short[3]):
+            self._note_step(t, short)
+        if t - need / fs < self._step_at:
+            # a depth or engagement step inside the window: its leakage is everywhere.
+            # Once a whole segment lies after it, the newest segment alone decides
+            if t - seg / fs >= self._step_at:
+                short = self._line(t, speed, seg, predicted, 1, keep=self.keep_spectrum)
+                if short is not None and self._transient(short[3]):
+                    self._note_step(t, short)
+            if t - seg / fs < self._step_at:
+                self._above_since = self._below_since = None
+                self._fine = None
+                return self._wait(t, speed, f"forced vibration stepped ({self._step_db:.1f} dB "
+                                            f"inside the window: a depth or engagement step): "
+                                            f"waiting for {seg / fs * 1e3:.0f} ms of steady "
+                                            f"cutting after it")
         best = short
         # the fine resolution: chatter close to a spindle harmonic (closer than the short
         # window resolves) is seen in a window long_factor times longer, when there is one
@@ -368,12 +410,18 @@ class ChatterDetector:
             seg_l = seg * s.long_factor
             need_l = window_samples(seg_l, s.segments)
             lo_l, hi_l = self._speed_range(t - need_l / fs, t)
+            # after a step: the newest long segment alone once it lies after the step
+            parts = s.segments if t - need_l / fs >= self._step_at else 1
+            ready = len(self.ring) >= need_l and t - seg_l / fs >= self._step_at
             # (only while the speed is steady: a long window of a speed ramp smears
             # every harmonic into a chirp, and steadiness is what it is for)
-            if len(self.ring) >= need_l and hi_l - lo_l <= s.speed_tolerance * hi_l:
+            if ready and hi_l - lo_l <= s.speed_tolerance * hi_l:
                 # every 4th analysis (once per segment: it moves slowly), kept in between
-                if self._fine is None or self.analyses - self._fine[0] >= 4 or self._fine[1] != seg_l:
-                    self._fine = (self.analyses, seg_l, self._line(t, speed, seg_l, predicted, keep=False))
+                if self._fine is None or self.analyses - self._fine[0] >= 4 \
+                        or self._fine[1] != (seg_l, parts):
+                    self._fine = (self.analyses, (seg_l, parts),
+                                  self._line(t, speed, seg_l, predicted, parts, keep=False,
+                                             step_check=False))
                 fine = self._fine[2]
                 if fine is not None and (best is None or fine[0] > best[0]):
                     best = fine
@@ -382,7 +430,7 @@ class ChatterDetector:
         if best is None:
             return self._wait(t, speed, "the harmonic comb covers every listening band "
                                         "(speed changing too fast for a spectrum)")
-        indicator, peak, from_model = best
+        indicator, peak, from_model, _ = best
         self._decide(t, indicator, peak, speed)
         self.state = Detection(
             t_s=t, status=CHATTER if self.chatter else CLEAN, chatter=self.chatter,
@@ -395,22 +443,44 @@ class ChatterDetector:
             listening_from_model=from_model, gaps=self.clock.gaps)
         return self.state
 
-    def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, keep: bool):
-        """(indicator dB, peak Hz, listening from the model) of the strongest
-        non-synchronous line in the window of ``seg``-sample segments ending at t;
-        None if the comb leaves nothing to listen to."""
+    def _transient(self, step) -> bool:
+        lim = self.settings.transient_db
+        return lim > 0 and step is not None and step[0] > lim
+
+    def _note_step(self, t: float, line) -> None:
+        """A forced-level step found in the window ending at t: no decision from a
+        window that holds it (``_step_at``: the latest time it can have happened)."""
+        step_db, ago_samples = line[3]
+        self._step_at = max(self._step_at, t - ago_samples / self.settings.sample_rate_hz)
+        self._step_db = step_db
+        self._above_since = self._below_since = None
+        self._fine = None
+
+    def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, segments: int,
+              keep: bool, step_check: bool = True):
+        """(indicator dB, peak Hz, listening from the model, change of the forced
+        lines across the window dB or None) of the strongest non-synchronous line in
+        the window of ``seg``-sample segments ending at t; None if the comb leaves
+        nothing to listen to."""
         s = self.settings
         fs = s.sample_rate_hz
-        need = window_samples(seg, s.segments)
+        need = window_samples(seg, segments)
         lo, hi = self._speed_range(t - need / fs, t)
         f_lo = lo / (2 * math.pi) * (1 - s.speed_tolerance)
         f_hi = hi / (2 * math.pi) * (1 + s.speed_tolerance)
-        freqs, psd = averaged_psd(self.ring.last(need), fs, seg, s.segments)
+        freqs, psds = segment_psds(self.ring.last(need), fs, seg, segments)
+        psd = psds.mean(axis=0)
         f_max = s.max_frequency_fraction * fs
         f_min = max(s.min_frequency_hz, 0.5 * f_lo)
         comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), f_hi, f_min_hz=f_min, f_max_hz=f_max)
         free = ~comb.mask
         floor = noise_floor(psd, free)
+        change = None
+        if step_check and s.transient_db > 0:
+            strong = strong_harmonics(psd, comb.lobes, floor, 40.0)
+            k = (comb.lobes[strong].mean(axis=1) * (freqs[1] - freqs[0]) / ((f_lo + f_hi) / 2)).round()
+            k = k[k >= 1]
+            change = forced_step_db(self.ring.last(need), fs, seg, segments, k * f_lo, k * f_hi)
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
         if not cand.any():
@@ -428,7 +498,7 @@ class ChatterDetector:
                 harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
                 predicted_hz=predicted, peak_hz=peak, indicator_db=indicator,
                 reference_db=reference_db)
-        return indicator, peak, from_model
+        return indicator, peak, from_model, change
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:
         s = self.settings

@@ -20,7 +20,7 @@ Units: Hz, s; power spectral density in (signal unit)^2/Hz (one-sided).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,12 +45,11 @@ def window_samples(segment: int, segments: int) -> int:
     return int(segment + (segments - 1) * (segment // 2))
 
 
-def averaged_psd(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
-    """Welch estimate from the last :func:`window_samples` samples of ``x``.
-
-    Kaiser window (beta :data:`KAISER_BETA`), 50 % overlap, mean removed per
-    segment; returns (freqs Hz, psd (unit^2/Hz), one-sided).
-    """
+def segment_psds(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
+    """One-sided PSD of each of the ``segments`` Kaiser segments (beta
+    :data:`KAISER_BETA`, 50 % overlap, mean removed per segment) of the last
+    :func:`window_samples` samples of ``x``, oldest first; returns (freqs Hz,
+    psds (segments, bins), unit^2/Hz)."""
     n = window_samples(segment, segments)
     x = np.asarray(x, dtype=float)[-n:]
     hop = segment // 2
@@ -59,12 +58,19 @@ def averaged_psd(x: np.ndarray, sample_rate_hz: float, segment: int, segments: i
     frames = np.stack([x[s:s + segment] for s in starts])
     frames = frames - frames.mean(axis=1, keepdims=True)
     spec = np.fft.rfft(frames * w, axis=1)
-    psd = (np.abs(spec) ** 2).mean(axis=0) / (sample_rate_hz * np.sum(w ** 2))
-    psd[1:] *= 2.0
+    psds = np.abs(spec) ** 2 / (sample_rate_hz * np.sum(w ** 2))
+    psds[:, 1:] *= 2.0
     if segment % 2 == 0:
-        psd[-1] /= 2.0
+        psds[:, -1] /= 2.0
     freqs = np.fft.rfftfreq(segment, 1.0 / sample_rate_hz)
-    return freqs, psd
+    return freqs, psds
+
+
+def averaged_psd(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
+    """Welch estimate from the last :func:`window_samples` samples of ``x``: the mean of
+    :func:`segment_psds`; returns (freqs Hz, psd (unit^2/Hz), one-sided)."""
+    freqs, psds = segment_psds(x, sample_rate_hz, segment, segments)
+    return freqs, psds.mean(axis=0)
 
 
 _WINDOWS: dict[int, np.ndarray] = {}
@@ -110,6 +116,8 @@ class Comb:
     mask: np.ndarray
     harmonics_hz: np.ndarray
     coverage: float          # fraction of the analysed band claimed by the comb
+    #: main-lobe bin range [first, last] of every harmonic that reaches the spectrum, (H, 2)
+    lobes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
 
 
 def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spindle_hz_hi: float,
@@ -137,6 +145,7 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
     i1 = np.minimum(n - 1, np.ceil(hi_c / df + MAIN_LOBE_BINS)).astype(int)
     keep = i0 <= n - 1
     i0, i1, lo_c, hi_c = i0[keep], i1[keep], lo_c[keep], hi_c[keep]
+    lobes = np.stack([i0, i1], axis=1)
     if i0.size:
         width = int((i1 - i0).max()) + 1
         idx = np.minimum(i0[:, None] + np.arange(width)[None, :], i1[:, None])
@@ -164,7 +173,65 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
         mask[:int(over[-1]) + 2] = True
     harm = ks[ks * spindle_hz_lo <= f_max_hz] * spindle_hz_lo
     coverage = float(mask[band].mean()) if band.any() else 1.0
-    return Comb(mask=mask, harmonics_hz=harm, coverage=coverage)
+    return Comb(mask=mask, harmonics_hz=harm, coverage=coverage, lobes=lobes)
+
+
+def strong_harmonics(psd: np.ndarray, lobes: np.ndarray, floor: np.ndarray,
+                     strong_db: float = 30.0) -> np.ndarray:
+    """Which harmonics of a :class:`Comb` (its ``lobes``) peak at least ``strong_db``
+    over the local noise ``floor`` (bool per lobe)."""
+    if lobes.size == 0:
+        return np.zeros(0, dtype=bool)
+    a, b = lobes[:, 0], lobes[:, 1] + 1
+    width = int((b - a).max())
+    idx = np.minimum(a[:, None] + np.arange(width)[None, :], (b - 1)[:, None])
+    return psd[idx].max(axis=1) >= 10 ** (strong_db / 10) * floor[(a + b - 1) // 2]
+
+
+def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
+                   lo_hz: np.ndarray, hi_hz: np.ndarray) -> tuple[float, int] | None:
+    """How abruptly the forced (synchronous) vibration changed inside the analysis
+    window: (dB, samples before the window's end by which the largest jump had
+    happened at the latest); None without a strong harmonic.
+
+    The window of ``segments`` ``segment``-sample segments is cut into half-segment
+    blocks at 50 % overlap; in each block, the power of every strong harmonic (between
+    ``lo_hz`` and ``hi_hz``: k f_spin at the window's lowest and highest speed) inside
+    the block's main lobe, in dB; the median over the harmonics of each block's
+    level gives the window's forced-level history L_j, and the result is the largest
+    |L_(j+1) - 2 L_j + L_(j-1)|: a step in the depth or the engagement jumps it, a
+    ramp (a straight or gently bent history) does not.
+
+    Why it matters: a step scales every forced line at once, and the step's spectrum
+    falls off only as 1/frequency, so inside one window it spreads a strong line's
+    power over the whole band, far outside any comb -- a hard 20 % depth step with
+    lines 75 dB over the noise raised the indicator to 16-20 dB at four of the eight
+    benchmark speeds, a 100 ms ramp of 9x nowhere over 11 dB.  A chatter line growing
+    next to one harmonic moves that harmonic's level only, which the median ignores.
+    """
+    if lo_hz.size == 0:
+        return None
+    block = max(16, segment // 2)
+    span = window_samples(segment, segments)
+    blocks = max(3, 1 + (span - block) // (block // 2))
+    if window_samples(block, blocks) > np.asarray(x).size:
+        return None
+    freqs, psds = segment_psds(x, sample_rate_hz, block, blocks)
+    df = float(freqs[1] - freqs[0])
+    n = freqs.size
+    a = np.clip(np.floor(lo_hz / df - MAIN_LOBE_BINS + 0.5), 0, n - 1).astype(int)
+    b = np.clip(np.ceil(hi_hz / df + MAIN_LOBE_BINS - 0.5), 0, n - 1).astype(int) + 1
+    cum = np.concatenate([np.zeros((blocks, 1)), np.cumsum(psds, axis=1)], axis=1)
+    power = cum[:, b] - cum[:, a]                                   # (blocks, harmonics)
+    level = np.median(10 * np.log10(np.maximum(power, 1e-300) / np.maximum(power[:1], 1e-300)),
+                      axis=1)
+    # the largest jump, between blocks i and i + 1 (half-blocks of ``hop`` samples: block
+    # i spans [i, i + 2) hop), is largest for a step between their centres, (i + 1) and
+    # (i + 2) hop; bound it late by one hop more (the windows' tails)
+    i = int(np.argmax(np.abs(np.diff(level))))
+    hop = block // 2
+    ago = max(0, window_samples(block, blocks) - (i + 3) * hop)
+    return float(np.max(np.abs(np.diff(level, 2)))), ago
 
 
 def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.ndarray:
@@ -199,5 +266,6 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
     return float(freqs[i])
 
 
-__all__ = ["segment_length", "window_samples", "averaged_psd", "Comb", "harmonic_comb",
-           "noise_floor", "peak_frequency", "MAIN_LOBE_BINS"]
+__all__ = ["segment_length", "window_samples", "segment_psds", "averaged_psd", "Comb",
+           "harmonic_comb", "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
+           "MAIN_LOBE_BINS"]

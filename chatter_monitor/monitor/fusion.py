@@ -185,10 +185,15 @@ class Fusion:
         rec, by = (None, "none")
         if f is not None and speed is not None:
             rec, by = self.recommend(speed, depth, f)
-        measured = (f"chatter measured: a vibration line at {f:.0f} Hz, {det.indicator_db:.0f} dB "
-                    f"over the noise in 25 Hz (threshold {det.threshold_db:g} dB), not locked to "
-                    f"the tooth-passing harmonics") if f is not None else \
-            "chatter measured in the vibration signal"
+        if f is None:
+            measured = "chatter measured in the vibration signal"
+        elif det.indicator_db is None:      # held while the detector waits (a gap, a step)
+            measured = (f"chatter measured: a vibration line at {f:.0f} Hz, not locked to the "
+                        f"tooth-passing harmonics (held: {det.reason})")
+        else:
+            measured = (f"chatter measured: a vibration line at {f:.0f} Hz, {det.indicator_db:.0f} dB "
+                        f"over the noise in 25 Hz (threshold {det.threshold_db:g} dB), not locked "
+                        f"to the tooth-passing harmonics")
         said = {STABLE: "the model predicted a stable cut here",
                 NEAR_LIMIT: "the model predicted a stable cut close to its limit",
                 NEAR_THRESHOLD: "the model predicted a stable cut near the instability threshold",

@@ -417,8 +417,9 @@ class VibrationInput:
             state = "stale"
         elif det.chatter:
             level = ERROR
-            msg = (f"vibration: CHATTER at {det.chatter_frequency_hz or 0:.0f} Hz, indicator "
-                   f"{det.indicator_db or 0:.1f} dB (threshold {s.threshold_db:g} dB)")
+            ind = (f"indicator {det.indicator_db:.1f} dB (threshold {s.threshold_db:g} dB)"
+                   if det.indicator_db is not None else f"held: {det.reason}")
+            msg = f"vibration: CHATTER at {det.chatter_frequency_hz or 0:.0f} Hz, {ind}"
             state = CHATTER
         elif det.status == WAITING:
             level = OK

@@ -24,7 +24,9 @@ physics rather than by the detector.
 False alarms: stable cuts (half the map's limit) with strong forced vibration (10 %
 runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a structural
 mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minutes``;
-target 0.  Also printed: the detector's cost per 1024-sample chunk.
+target 0.  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
+and 90 % of the limit every 0.5 s, with and without the detector's step guard.  Also
+printed: the detector's cost per 1024-sample chunk.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import argparse
 import math
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +43,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from chatter_monitor.detection.detector import DetectorSettings, detect_signal  # noqa: E402
+from chatter_monitor.detection.detector import (ChatterDetector, DetectorSettings,  # noqa: E402
+                                                detect_signal, feed_signal)
 from chatter_monitor.detection.listening import ChatterFrequencies  # noqa: E402
 from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
 from chatter_monitor.model.config import reconstruct  # noqa: E402
@@ -86,6 +90,8 @@ def main() -> int:
     ap.add_argument("--snr", type=float, nargs="+", default=[10.0, 20.0, 30.0])
     ap.add_argument("--factors", type=float, nargs="+", default=[2.0, 3.0])
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
+    ap.add_argument("--step-minutes", type=float, default=2.0,
+                    help="stable cuts with hard depth steps (10 %% <-> 90 %% of the limit every 0.5 s)")
     ap.add_argument("--false-alarm-target-minutes", type=float, default=10.0,
                     help="the zero-false-alarm span the amplitude bound assumes (issue 9: 10 min)")
     args = ap.parse_args()
@@ -223,7 +229,61 @@ def main() -> int:
     if cost:
         print(f"  detector cost: {np.median(cost) * 1e3:.2f} ms per {CHUNK}-sample chunk (median; "
               f"a chunk is {CHUNK / FS * 1e3:.1f} ms of signal)")
+    if args.step_minutes > 0:
+        step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache)
     return 0
+
+
+def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache) -> None:
+    """Stable cuts whose depth steps hard (0.5 ms) between 10 % and 90 % of the map's
+    limit every 0.5 s, runout 10 %, SNR 40 dB, 30 s pieces: false alarms with the
+    step guard (the default) and without it (``transient_db=0``) on the same signals,
+    and the share of analyses that waited for steady cutting."""
+    print()
+    print(f"depth steps: stable cuts stepping 10 % <-> 90 % of the limit every 0.5 s (0.5 ms "
+          f"steps), runout 10 %, SNR 40 dB, {minutes:g} min in 30 s pieces")
+    off = replace(settings, transient_db=0.0)
+    alarms = {"guard": 0, "off": 0}
+    waited = analysed = steps = 0
+    total = 0.0
+    for k in range(int(math.ceil(minutes * 2))):
+        speed = fa_speeds[k % len(fa_speeds)]
+        lim = limit(m, speed)
+        depth = [(0.0, 0.1 * lim)]
+        for j in range(1, 60):
+            a, b = (0.1, 0.9) if j % 2 else (0.9, 0.1)
+            depth += [(0.5 * j, a * lim), (0.5 * j + 5e-4, b * lim)]
+        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], depth, snr_db=40.0, runout=0.1, seed=3000 + k)
+        sig = synthesise(cut, st, cfg.cutting, cache)
+        if sig.chatters:
+            print(f"  {speed:7.0f} rad/s: the time-domain model chatters at 90 % of the map's limit; skipped")
+            continue
+        for name, sett in (("guard", settings), ("off", off)):
+            det = ChatterDetector(sett, freqs, keep_spectrum=False)
+            states = []
+            orig = det._analyse
+
+            def spy(t, _orig=orig, _states=states):
+                out = _orig(t)
+                _states.append(out.status == "waiting" and "stepped" in out.reason)
+                return out
+
+            det._analyse = spy
+            feed_signal(det, sig.x, sig.speed_readings, CHUNK, sig.speed_times_s)
+            n_on = sum(e.kind == "onset" for e in det.events)
+            alarms[name] += n_on
+            if name == "guard":
+                waited += sum(states)
+                analysed += len(states)
+                if n_on:
+                    e = next(e for e in det.events if e.kind == "onset")
+                    print(f"  FALSE ALARM at {speed:.0f} rad/s, t = {e.t_s:.3f} s, "
+                          f"{e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.1f} dB")
+        steps += 59
+        total += cut.duration_s
+    print(f"  {total / 60:.1f} min, {steps} steps: {alarms['guard']} false alarms with the step "
+          f"guard (target 0), {alarms['off']} without it; {100.0 * waited / max(analysed, 1):.0f} % "
+          f"of the analyses waited for steady cutting after a step")
 
 
 if __name__ == "__main__":

@@ -88,6 +88,7 @@ class Variant(ChatterDetector):
 
 VARIANTS = {
     "default": {},
+    "no step guard": {"transient_db": 0.0},
     "hop/8": {"hop_div": 8},
     "1 segment": {"segments": 1},
     "growth 10/6 dB": {"hop_div": 8, "warn_db": 10.0, "rise_db": 6.0},
