@@ -124,8 +124,8 @@
     # only.
     vibration_release_db: 10.0
     # Minimum duration of a decision (s); the longer of this and 3 spindle
-    # revolutions. Range: [0, 10]. Default: 0.02. Start-up only.
-    vibration_min_duration_s: 0.02
+    # revolutions. Range: [0, 10]. Default: 0.01. Start-up only.
+    vibration_min_duration_s: 0.01
     # A chunk later than its samples allow by more than this (s) means samples
     # were lost: a gap, reported, and the analysis restarts. Range: [0.0001,
     # 10]. Default: 0.02. Start-up only.

@@ -106,7 +106,7 @@ class DetectorSettings:
     teeth: int
     threshold_db: float = 15.0
     release_db: float = 10.0
-    min_duration_s: float = 0.02
+    min_duration_s: float = 0.01
     min_duration_revolutions: float = 3.0
     segment_revolutions: float = 16.0
     min_segment_s: float = 0.04

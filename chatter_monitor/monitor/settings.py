@@ -175,7 +175,7 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("vibration_release_db", 10.0, "double",
             "Chatter clears when the indicator stays below this (dB; hysteresis, at most "
             "vibration_threshold_db).", lo=0.0, hi=60.0, read_only=True),
-    Setting("vibration_min_duration_s", 0.02, "double",
+    Setting("vibration_min_duration_s", 0.01, "double",
             "Minimum duration of a decision (s); the longer of this and 3 spindle "
             "revolutions.", lo=0.0, hi=10.0, read_only=True),
     Setting("vibration_gap_tolerance_s", 0.02, "double",
