@@ -8,6 +8,9 @@ The same cases as ``bench_detection.py`` (45 depth steps into 2x / 3x the map's 
 synthesised once, then run through each variant:
 
 * ``default``   -- the node's detector (``DetectorSettings`` defaults);
+* ``no step guard`` -- ``transient_db=0``: decisions also from windows that hold the
+  depth step (``bench_detection.py --step-minutes`` counts its false alarms on stable
+  cuts with steps; these stable cuts have none);
 * ``hop/8``     -- analyses every 1/8 segment instead of 1/4;
 * ``1 segment`` -- the newest segment alone (no Welch averaging: +3 dB on a growing line);
 * ``growth``    -- a second, early decision: indicator >= ``warn`` dB and rising at every
