@@ -1,10 +1,19 @@
 """Shared test fixtures."""
 
 import os
+import signal
 import sys
 from pathlib import Path
 
 import pytest
+
+# A suite started from a background job (``cmd &`` in a non-interactive shell) inherits
+# SIGINT ignored, and so would every node and replay it starts: the Ctrl-C tests could not
+# stop them, and a looping replay left behind floods the domain for the tests after it
+# (found by running the README's test command in the background).  Python's own handler
+# here gives the children SIGINT's default, as in a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
