@@ -53,7 +53,8 @@ and a step's spectrum falls off only as 1/frequency: inside one window it
 spreads a strong line's power over the whole band, far outside any comb.
 Without a guard a hard 20 % depth step of lines 75 dB over the noise raised
 the indicator to 16-20 dB at four of the eight benchmark speeds (chatter
-decided in a stable cut), and a hard 10 % <-> 90 % step at five of eight.  So
+decided in a stable cut at two), and a hard 10 % <-> 90 % step was decided
+as chatter at five of eight.  So
 every analysis also measures how abruptly the forced lines changed inside its
 window (:func:`.spectrum.forced_step_db`: the levels of the harmonics that
 stand 40 dB or more over the floor in half-segment blocks, their median per
