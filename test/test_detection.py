@@ -222,13 +222,10 @@ def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
         settings = DetectorSettings(FS, 8)
         det = ChatterDetector(settings, freqs, keep_spectrum=False)
         reasons = []
-        speed_fed = False
+        det.set_speed(speed, 0.0)
         for i in range(0, sig.x.size, 1024):
-            if not speed_fed:
-                det.set_speed(speed, 0.0)
-                speed_fed = True
-            st_ = det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS)
-            reasons.append((st_.t_s, st_.status, st_.reason))
+            state = det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS)
+            reasons.append((state.t_s, state.status, state.reason))
         assert det.events == [], (speed, [(e.kind, e.t_s, e.indicator_db) for e in det.events])
         stepped = [t for t, status, why in reasons if status == WAITING and "stepped" in why]
         assert stepped and min(stepped) > 0.4 and max(stepped) < 0.9 + 0.2, (speed, stepped)

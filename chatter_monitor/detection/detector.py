@@ -459,29 +459,29 @@ class ChatterDetector:
 
     def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, segments: int,
               keep: bool, step_check: bool = True):
-        """(indicator dB, peak Hz, listening from the model, change of the forced
-        lines across the window dB or None) of the strongest non-synchronous line in
-        the window of ``seg``-sample segments ending at t; None if the comb leaves
-        nothing to listen to."""
+        """(indicator dB, peak Hz, listening from the model, forced-level step) of the
+        strongest non-synchronous line in the window of ``segments`` ``seg``-sample
+        segments ending at t -- the step is :func:`.spectrum.forced_step_db`'s (dB,
+        samples ago) or None (not checked, or no strong harmonic); None if the comb
+        leaves nothing to listen to."""
         s = self.settings
         fs = s.sample_rate_hz
         need = window_samples(seg, segments)
         lo, hi = self._speed_range(t - need / fs, t)
         f_lo = lo / (2 * math.pi) * (1 - s.speed_tolerance)
         f_hi = hi / (2 * math.pi) * (1 + s.speed_tolerance)
-        freqs, psds = segment_psds(self.ring.last(need), fs, seg, segments)
+        x = self.ring.last(need)
+        freqs, psds = segment_psds(x, fs, seg, segments)
         psd = psds.mean(axis=0)
         f_max = s.max_frequency_fraction * fs
         f_min = max(s.min_frequency_hz, 0.5 * f_lo)
         comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), f_hi, f_min_hz=f_min, f_max_hz=f_max)
         free = ~comb.mask
         floor = noise_floor(psd, free)
-        change = None
+        step = None
         if step_check and s.transient_db > 0:
-            strong = strong_harmonics(psd, comb.lobes, floor, 40.0)
-            k = (comb.lobes[strong].mean(axis=1) * (freqs[1] - freqs[0]) / ((f_lo + f_hi) / 2)).round()
-            k = k[k >= 1]
-            change = forced_step_db(self.ring.last(need), fs, seg, segments, k * f_lo, k * f_hi)
+            k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
+            step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi)
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
         if not cand.any():
@@ -499,7 +499,7 @@ class ChatterDetector:
                 harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
                 predicted_hz=predicted, peak_hz=peak, indicator_db=indicator,
                 reference_db=reference_db)
-        return indicator, peak, from_model, change
+        return indicator, peak, from_model, step
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:
         s = self.settings

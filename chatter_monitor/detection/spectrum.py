@@ -66,13 +66,6 @@ def segment_psds(x: np.ndarray, sample_rate_hz: float, segment: int, segments: i
     return freqs, psds
 
 
-def averaged_psd(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
-    """Welch estimate from the last :func:`window_samples` samples of ``x``: the mean of
-    :func:`segment_psds`; returns (freqs Hz, psd (unit^2/Hz), one-sided)."""
-    freqs, psds = segment_psds(x, sample_rate_hz, segment, segments)
-    return freqs, psds.mean(axis=0)
-
-
 _WINDOWS: dict[int, np.ndarray] = {}
 
 
@@ -118,6 +111,8 @@ class Comb:
     coverage: float          # fraction of the analysed band claimed by the comb
     #: main-lobe bin range [first, last] of every harmonic that reaches the spectrum, (H, 2)
     lobes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=int))
+    #: the harmonic number k of each lobe (k f_spin), (H,)
+    orders: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
 def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spindle_hz_hi: float,
@@ -145,7 +140,7 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
     i1 = np.minimum(n - 1, np.ceil(hi_c / df + MAIN_LOBE_BINS)).astype(int)
     keep = i0 <= n - 1
     i0, i1, lo_c, hi_c = i0[keep], i1[keep], lo_c[keep], hi_c[keep]
-    lobes = np.stack([i0, i1], axis=1)
+    lobes, orders = np.stack([i0, i1], axis=1), ks[keep]
     if i0.size:
         width = int((i1 - i0).max()) + 1
         idx = np.minimum(i0[:, None] + np.arange(width)[None, :], i1[:, None])
@@ -173,11 +168,16 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
         mask[:int(over[-1]) + 2] = True
     harm = ks[ks * spindle_hz_lo <= f_max_hz] * spindle_hz_lo
     coverage = float(mask[band].mean()) if band.any() else 1.0
-    return Comb(mask=mask, harmonics_hz=harm, coverage=coverage, lobes=lobes)
+    return Comb(mask=mask, harmonics_hz=harm, coverage=coverage, lobes=lobes, orders=orders)
+
+
+#: forced lines at least this far over the floor (dB per bin) are watched for steps:
+#: weaker ones leak less than the threshold even when they step
+STRONG_LINE_DB = 40.0
 
 
 def strong_harmonics(psd: np.ndarray, lobes: np.ndarray, floor: np.ndarray,
-                     strong_db: float = 30.0) -> np.ndarray:
+                     strong_db: float = STRONG_LINE_DB) -> np.ndarray:
     """Which harmonics of a :class:`Comb` (its ``lobes``) peak at least ``strong_db``
     over the local noise ``floor`` (bool per lobe)."""
     if lobes.size == 0:
@@ -266,6 +266,6 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
     return float(freqs[i])
 
 
-__all__ = ["segment_length", "window_samples", "segment_psds", "averaged_psd", "Comb",
-           "harmonic_comb", "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
-           "MAIN_LOBE_BINS"]
+__all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
+           "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
+           "MAIN_LOBE_BINS", "STRONG_LINE_DB"]
