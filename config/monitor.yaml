@@ -138,3 +138,10 @@
     # appended to; empty: <map name>.observed.csv next to the stability map;
     # none: no file. Default: "". Start-up only.
     observed_points_file: ""
+    # Correct the map by the measured chatter onsets (observed_points_file's,
+    # and every new one): where the cut chattered at a depth the map called
+    # stable, the map's first unstable depth is lowered to it within this
+    # fraction of the speed around it (tapering to none at twice the
+    # fraction). Only ever more conservative. 0: off, the map as computed.
+    # Range: [0, 0.5]. Default: 0.0. Start-up only.
+    observed_correction_width: 0.0

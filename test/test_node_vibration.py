@@ -198,3 +198,71 @@ def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
         wait_for(lambda: any("model mismatch" in w for w in h.warnings), what="mismatch warning")
     finally:
         h.close()
+
+
+def _observation(path, speed, depth):
+    from chatter_monitor.monitor.observed import ObservedPoint, append_point
+    append_point(path, ObservedPoint(stamp_ns=time.time_ns(), spindle_speed_rad_s=speed,
+                                     depth_of_cut_m=depth, chatter_frequency_hz=1400.0,
+                                     indicator_db=20.0, model_verdict="stable",
+                                     map_limit_depth_m=None, model_mismatch=True))
+
+
+@pytest.mark.parametrize("width, verdict", [(0.0, "stable"), (0.02, "chatter")])
+def test_the_observed_points_file_corrects_the_map_only_when_asked(context, map_file, width, verdict):
+    """observed_correction_width > 0: an onset in the file where the map said stable makes
+    the map say chatter there from start-up; 0 (the default): the map as computed."""
+    from chatter_monitor.monitor.correction import first_unstable_at
+    from chatter_monitor.monitor.observed import default_path
+    speed = 2427.0
+    limit = first_unstable_at(StabilityMap.load(map_file), speed)
+    _observation(default_path(map_file), speed, 0.6 * limit)
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0,
+                observed_correction_width=width)
+    try:
+        st = h.send(speed=speed, depth=0.6 * limit)
+        assert st.verdict == verdict
+        assert h.send(speed=speed, depth=0.55 * limit).verdict != "chatter"
+        vib = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")],
+                       what="vibration status")[-1]
+        assert vib.values["map_correction"].startswith(
+            "off" if width == 0 else "map corrected by 1 of 1 observed chatter onset(s)")
+    finally:
+        h.close()
+
+
+def test_a_measured_onset_corrects_the_map_while_running(context, tmp_path):
+    """A map 4x too optimistic (every unstable depth x4): the chatter bag's onset is a model
+    mismatch; with observed_correction_width the active map then says chatter at the
+    observed point, the episode stays a mismatch (judged when decided)."""
+    from dataclasses import replace
+    from chatter_monitor.monitor.correction import first_unstable_at
+    m = StabilityMap.load(BAGS / "stability_map.json.gz")
+    optimistic = replace(m, intervals=[np.minimum(4.0 * iv, m.depth_max) for iv in m.intervals])
+    map_file = optimistic.save(tmp_path / "optimistic.json.gz")
+    meta, items = _bag("vibration_chatter")
+    truth = float(meta["chatter_monitor.ground_truth_onset_s"])
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0,
+                observed_correction_width=0.02)
+    try:
+        f = Feeder(h)
+        f.replay(items, until_s=truth + 1.0)
+        st = wait_for(lambda: next((s for s in reversed(h.stability)
+                                    if s.verdict == "chatter_detected"), None),
+                      what="chatter_detected on ~/status")
+        assert st.values["mismatch"] == "chatter_measured_where_map_stable"
+        rows = wait_for(lambda: read_points(tmp_path / "optimistic.observed.csv"), what="observed point")
+        speed, depth = float(rows[0]["spindle_speed_rad_s"]), float(rows[0]["depth_of_cut_m"])
+        assert first_unstable_at(optimistic, speed) > 1.2 * depth          # the map said stable
+        wait_for(lambda: h.monitor.stability_map is not optimistic, what="the corrected map")
+        assert first_unstable_at(h.monitor.stability_map, speed) == depth          # exactly
+        assert optimistic.first_unstable_depth.min() == pytest.approx(4 * m.first_unstable_depth.min())
+        st = h.send(speed=speed, depth=depth)
+        assert st.verdict == "chatter_detected" and st.values["model_verdict"] == "chatter"
+        assert st.values["model_mismatch"] == "true"         # the episode's, as decided
+        vib = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                                and s.values["map_correction"].startswith("map corrected by 1")],
+                       what="vibration status with the correction")[-1]
+        assert f"{speed:.0f} rad/s" in vib.values["map_correction"]
+    finally:
+        h.close()

@@ -201,6 +201,11 @@ class Evaluator:
         self._depth_latch = False
         self._threshold_latch = False
 
+    def take_latches(self, other: "Evaluator") -> None:
+        """Continue ``other``'s hysteresis latches (a corrected map of the same tool)."""
+        self._depth_latch = other._depth_latch
+        self._threshold_latch = other._threshold_latch
+
     @property
     def threshold(self) -> float | None:
         """System instability threshold of the map, rad/s (None if the map has none)."""

@@ -87,6 +87,12 @@ class Fusion:
         self._episode_unpredicted = False
         self.last: FusedStatus | None = None
 
+    def use(self, evaluator: Evaluator) -> None:
+        """Go on with ``evaluator`` (the same tool's map, corrected): the episode and the
+        mismatch timer carry over, the listening frequencies too (same lobes)."""
+        self.evaluator = evaluator
+        self.map = evaluator.map
+
     # ------------------------------------------------------------------ speeds
     def _speed_bounds(self) -> tuple[float, float]:
         lo, hi = self.map.speed_range

@@ -68,6 +68,19 @@ class MapSet:
         key = self.active_tool if self.active_tool in self.evaluators else next(iter(self.evaluators))
         self.evaluator = self.evaluators[key]
 
+    def replace(self, key, stability_map, evaluator) -> None:
+        """Put ``stability_map`` (e.g. corrected by observed chatter, :mod:`.correction`) and
+        its ``evaluator`` in place of ``key``'s; the active evaluator's hysteresis latches
+        carry over."""
+        old = self.evaluators.get(key)
+        if old is not None:
+            evaluator.take_latches(old)
+        self.maps[key] = stability_map
+        self.evaluators[key] = evaluator
+        if key == self.active_tool or self.library is None:
+            self.evaluator = evaluator
+            self.stability_map = stability_map
+
     def switch(self, number: int) -> None:
         """Make ``number`` the active tool; unknown: ``tool_error`` until a known one comes."""
         evaluator = self.evaluators.get(number)

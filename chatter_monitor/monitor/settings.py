@@ -189,6 +189,12 @@ SETTINGS: tuple[Setting, ...] = (
             "CSV file the measured chatter onsets (speed, depth, frequency) are appended to; "
             "empty: <map name>.observed.csv next to the stability map; none: no file.",
             read_only=True),
+    Setting("observed_correction_width", 0.0, "double",
+            "Correct the map by the measured chatter onsets (observed_points_file's, and every "
+            "new one): where the cut chattered at a depth the map called stable, the map's "
+            "first unstable depth is lowered to it within this fraction of the speed around it "
+            "(tapering to none at twice the fraction). Only ever more conservative. 0: off, "
+            "the map as computed.", lo=0.0, hi=0.5, read_only=True),
 )
 
 BY_NAME: dict[str, Setting] = {s.name: s for s in SETTINGS}

@@ -62,6 +62,7 @@ from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
 from chatter_monitor.monitor.fusion import Fusion
+from chatter_monitor.monitor.correction import Observation, corrected_map, observations_from_file
 from chatter_monitor.monitor.observed import ObservedPoint, append_point, default_path
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
 from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MULTI_ARRAY
@@ -136,6 +137,14 @@ class VibrationInput:
         self._status_sig = None
         self._last_status_ns = 0
         self.observed_path = self._observed_path(s)
+        # the map corrected by observed chatter (monitor/correction.py), off at width 0
+        self.correction_width = float(s.get("observed_correction_width", 0.0))
+        self.correction_text = "off" if self.correction_width <= 0 else "no observation applies"
+        self._observations: dict = {}           # map key -> [Observation] (model maps' keys)
+        self._model_maps: dict = {}             # map key -> the map as computed
+        self._corrected: set[int] = set()       # ids of the corrected maps in use
+        if self.correction_width > 0:
+            self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
         self._first = True
         self._last_speed = None
@@ -189,7 +198,81 @@ class VibrationInput:
                 return default_path(map_name)
         return None
 
+    # ------------------------------------------------------------------ map correction
+    def _corrections_from_file(self) -> None:
+        """At start-up: the observed-points file's onsets correct the single map (with a
+        tool library the file does not say which tool chattered: only this run's onsets,
+        each on the tool that was active)."""
+        node = self.node
+        if self.observed_path is None or node._library is not None:
+            return
+        found = observations_from_file(self.observed_path)      # ConfigError names the file
+        if found:
+            self._observations[None] = found
+            self._model_maps[None] = node._maps[None]
+            self._install_correction(*self._correct(None, node._maps[None], found))
+
+    def _correct(self, key, model_map, observations):
+        """(key, model map, corrected map, its evaluator, text) from the model map and
+        the observations (on any thread: ~0.1 s for a 2000-speed map)."""
+        smap, applied = corrected_map(model_map, observations, self.correction_width)
+        used = [a for a in applied if a.scale < 1.0]
+        text = (f"map corrected by {len(used)} of {len(applied)} observed chatter onset(s) "
+                f"(width {self.correction_width:g}): " + "; ".join(
+                    f"{a.observation.speed_rad_s:.0f} rad/s: {a.note}" for a in applied[-3:]))
+        return key, model_map, smap, self.node._make_evaluator(smap), text
+
+    def _install_correction(self, key, model_map, smap, evaluator, text) -> None:
+        """On the executor: the corrected map in place of the key's (if still the same map)."""
+        node = self.node
+        current = node._maps.get(key)
+        if current is not model_map and id(current) not in self._corrected:
+            return                              # reloaded meanwhile: corrected on next use
+        old = node._evaluators.get(key)
+        self._model_maps[key] = model_map
+        self._corrected.discard(id(current))
+        self._corrected.add(id(smap))
+        node.mapset.replace(key, smap, evaluator)
+        fu = self._fusions.pop(id(old), None) if old is not None else None
+        if fu is not None:
+            fu.use(evaluator)
+            self._fusions[id(evaluator)] = fu
+        if key == node.active_tool or node._library is None:
+            self._map_id = id(smap)
+        self.correction_text = text
+        node._log.info(f"vibration: {text}")
+
+    def _observe(self, speed: float, depth: float | None) -> None:
+        """A new onset: correct the active map in the background, swap on the executor."""
+        if self.correction_width <= 0 or depth is None or not math.isfinite(depth):
+            return
+        key = self.node.active_tool
+        current = self.node._maps.get(key)
+        if current is None:
+            return
+        model_map = self._model_maps.get(key, current) if id(current) in self._corrected else current
+        self._model_maps[key] = model_map
+        observations = self._observations.setdefault(key, [])
+        observations.append(Observation(float(speed), float(depth)))
+        observations = list(observations)
+
+        def build():
+            try:
+                self._notes.append(("correction", self._correct(key, model_map, observations)))
+            except Exception as exc:
+                self._notes.append(("error", exc))
+            self._trigger()
+        threading.Thread(target=build, name="map-correction", daemon=True).start()
+
     def _fusion(self) -> Fusion:
+        node = self.node
+        key = node.active_tool
+        current = node.stability_map
+        if self._observations.get(key) and current is not self._model_maps.get(key) \
+                and id(current) not in self._corrected:
+            # a reloaded map: corrected by the same observations (at once: a reload is rare)
+            self._model_maps[key] = current
+            self._install_correction(*self._correct(key, current, list(self._observations[key])))
         ev = self.node.evaluator
         fu = self._fusions.get(id(ev))
         if fu is None:
@@ -351,6 +434,9 @@ class VibrationInput:
                 if note[0] == "error":
                     node._callback_failed("vibration analysis", note[1])
                     continue
+                if note[0] == "correction":
+                    self._install_correction(*note[1])
+                    continue
                 _, stamp, reevaluate, new_events, gap, gaps = note
                 if not node.active:
                     continue
@@ -397,6 +483,7 @@ class VibrationInput:
             except OSError as exc:
                 self.observed_error = f"cannot append to {self.observed_path}: {exc.strerror}"
                 node._log.error(f"vibration: observed boundary point not saved: {self.observed_error}")
+        self._observe(speed, depth)
 
     # ------------------------------------------------------------------ status
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
@@ -459,6 +546,7 @@ class VibrationInput:
             ("mismatch", "none" if fused is None or fused.mismatch is None else fused.mismatch),
             ("observed_points", str(self.observed)),
             ("observed_points_file", str(self.observed_path) if self.observed_path else "none"),
+            ("map_correction", self.correction_text),
         ]
         if self.detector.clock.rate_warning:
             level = max(level, WARN)
