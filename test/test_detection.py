@@ -121,6 +121,34 @@ def test_generator_noise_at_stated_snr(model):
     assert np.array_equal(sig.x, again.x)                    # deterministic
 
 
+def test_generator_speed_ripple_gives_the_bessel_sidebands(model):
+    """speed_ripple (a, f_r): the true speed (1 + a sin 2 pi f_r t) phase-modulates the
+    tooth-passing harmonic m f_T with index beta = m f_T a / f_r, so its first sidebands at
+    +-f_r stand J1(beta) / J0(beta) under it (and the speed readings follow the ripple)."""
+    from scipy.special import jv
+    m, cfg, st, freqs, cache = model
+    speed, a, f_r = 2600.0, 0.002, 20.0
+    cut = SyntheticCut(FS, 4.0, [(0.0, speed)], [(0.0, 0.3 * _limit(m, speed))], snr_db=60.0,
+                       runout=0.0, seed=4, speed_ripple=(a, f_r))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    ripple = 1 + a * np.sin(2 * np.pi * f_r * sig.speed_times_s)
+    assert np.allclose(sig.speed_readings / (speed * ripple), 1.0, atol=1e-3)
+    w = np.kaiser(sig.x.size, 12.0)
+    spec = np.abs(np.fft.rfft(sig.x * w)) ** 2
+    f = np.fft.rfftfreq(sig.x.size, 1 / FS)
+    f_t = 8 * speed / (2 * math.pi)
+
+    def peak(f0):
+        sel = np.abs(f - f0) <= 1.0
+        return float(spec[sel].max())
+    for harmonic in (1, 2):
+        beta = harmonic * f_t * a / f_r
+        expected_db = 20 * math.log10(jv(1, beta) / jv(0, beta))
+        for side in (-1, 1):
+            got_db = 10 * math.log10(peak(harmonic * f_t + side * f_r) / peak(harmonic * f_t))
+            assert got_db == pytest.approx(expected_db, abs=0.5), (harmonic, side)
+
+
 def test_amplitude_bound_is_log_growth_over_sigma(model):
     """The benchmark's amplitude bound: growth at constant sigma from the seed a0 reaches
     a0 (1 + k) after ln(1 + k) / sigma; k is the Gumbel estimate of the seed's largest

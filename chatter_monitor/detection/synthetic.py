@@ -30,6 +30,9 @@ sensor adds:
    ones strongest), Fourier-analysed and passed through the structure's tip
    receptance Phi(k Omega, Omega) at each harmonic (eq. 37): the tooth-passing
    forced vibration, resonant where a harmonic meets a mode.
+   The true spindle speed may ripple about its profile (``speed_ripple``: a drive's
+   speed loop, (1 + a sin 2 pi f_r t)); that phase-modulates every harmonic k f_spin
+   with index k f_spin a / f_r, and the speed readings follow it.
 3. **Sensor** -- acceleration (default; -(2 pi f)^2 times displacement) or
    displacement, an optional mounted resonance and high-pass, an anti-alias
    filter (components above ``max_frequency_fraction`` x fs are removed), and
@@ -172,6 +175,9 @@ class SyntheticCut:
     speed_reading_noise: float = 2e-4
     seed: int = 1
     simulation_s: float = 0.25
+    #: the true speed's ripple about the profile: (relative amplitude, frequency Hz) of
+    #: (1 + a sin 2 pi f t) -- a spindle drive's speed loop; the readings follow it
+    speed_ripple: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self):
         if not (self.sample_rate_hz > 0 and math.isfinite(self.sample_rate_hz)):
@@ -263,6 +269,11 @@ def _nearest_knot(knot_t: np.ndarray, subset, ct: np.ndarray) -> np.ndarray:
     return idx[pick]
 
 
+def _ripple(cut: SyntheticCut, t: np.ndarray):
+    a, f = cut.speed_ripple
+    return 1.0 if a == 0 else 1.0 + a * np.sin(2 * np.pi * f * t)
+
+
 def _interp_profile(knots, t):
     k = np.asarray(knots, dtype=float)
     return np.interp(t, k[:, 0], k[:, 1])
@@ -331,7 +342,7 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
             onset = float(ct[i - 1] + CONTROL_DT * (-s0) / (s1 - s0))
 
     # ---- forced response through the receptance
-    speed = _interp_profile(cut.speed_knots, t)
+    speed = _interp_profile(cut.speed_knots, t) * _ripple(cut, t)
     theta = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) / fs)])
     f_spin_min = float(np.min(speed_c)) / (2 * np.pi)
     k_max = max(1, int(f_max // f_spin_min))
@@ -422,7 +433,7 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # ---- the spindle-speed topic: readings with noise
     n_sp = int(cut.duration_s * cut.speed_reading_rate_hz) + 1
     st = np.arange(n_sp) / cut.speed_reading_rate_hz
-    sp = _interp_profile(cut.speed_knots, st) * (1 + cut.speed_reading_noise * rng.standard_normal(n_sp))
+    sp = _interp_profile(cut.speed_knots, st) * _ripple(cut, st) * (1 + cut.speed_reading_noise * rng.standard_normal(n_sp))
     return SyntheticSignal(cut=cut, x=x, sample_rate_hz=fs, speed_times_s=st, speed_readings=sp,
                            onset_s=onset, control_t=ct, growth_rate=sigma, chatter_amplitude=amp_c,
                            chatter_frequency_hz=fc, forced_rms=forced_rms, noise_rms=noise_rms,

@@ -94,6 +94,10 @@ def main() -> int:
                     help="stable cuts with hard depth steps (10 %% <-> 90 %% of the limit every 0.5 s)")
     ap.add_argument("--false-alarm-target-minutes", type=float, default=10.0,
                     help="the zero-false-alarm span the amplitude bound assumes (issue 9: 10 min)")
+    ap.add_argument("--speed-ripple", type=float, nargs=2, default=[0.0, 0.0],
+                    metavar=("FRACTION", "HZ"),
+                    help="true spindle-speed ripple (1 + a sin 2 pi f t) in the false-alarm cuts "
+                         "(the readings follow it)")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
@@ -185,7 +189,9 @@ def main() -> int:
 
     # ---------------------------------------------------------------- false alarms
     print()
-    print(f"false alarms: stable cuts at half the limit, runout 10 %, SNR 40 dB, "
+    ripple = (f", speed ripple {100 * args.speed_ripple[0]:g} % at {args.speed_ripple[1]:g} Hz"
+              if args.speed_ripple[0] else "")
+    print(f"false alarms: stable cuts at half the limit, runout 10 %, SNR 40 dB{ripple}, "
           f"{args.false_alarm_minutes:g} min in 30 s pieces")
     cand = np.linspace(speeds[0], speeds[-1], 300)
     rec = st.receptance(np.outer(cand, teeth * np.arange(1, 3)), cand)
@@ -206,7 +212,7 @@ def main() -> int:
         speed = fa_speeds[k % len(fa_speeds)]
         lim = limit(m, speed)
         cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
-                           seed=1000 + k)
+                           seed=1000 + k, speed_ripple=tuple(args.speed_ripple))
         sig = synthesise(cut, st, cfg.cutting, cache)
         if sig.chatters:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
