@@ -11,6 +11,7 @@ pinned for one version of the solver or map.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,9 @@ from chatter_monitor.detection.buffer import ChunkClock
 from chatter_monitor.detection.detector import (CHATTER, CLEAN, WAITING, ChatterDetector,
                                                 DetectorSettings, detect_signal)
 from chatter_monitor.detection.listening import ChatterFrequencies
+from chatter_monitor.detection.spectrum import (harmonic_comb, modulation_mask, modulation_offset,
+                                                noise_floor, segment_length, segment_psds,
+                                                window_samples)
 from chatter_monitor.detection.synthetic import (SyntheticCut, static_force_harmonics,
                                                  synthesise)
 from chatter_monitor.model.config import reconstruct
@@ -294,6 +298,70 @@ def test_forced_step_db_sees_a_step_not_a_ramp_nor_a_line_next_to_a_harmonic():
         latest = t[-1] - ago / FS
         assert db > DetectorSettings.transient_db, (frac, db)
         assert t0 <= latest <= t0 + 0.5 * seg / FS, (frac, t0, latest)
+
+
+def _harmonics_signal(f_spin=250.0, ripple=(0.0, 70.0), extra=(), seed=2):
+    """Spindle harmonics 1..35 (every 8th: tooth passing, amplitude 1; the others 0.05,
+    runout) phase-modulated by a speed ripple (a, f_r), plus ``extra`` lines (Hz, amplitude),
+    white noise 1e-4: the window the detector analyses at ``f_spin`` (two 16-rev segments)."""
+    seg = segment_length(FS, f_spin, 16)
+    n = window_samples(seg, 2)
+    t = np.arange(n) / FS
+    a, f_r = ripple
+    theta = 2 * np.pi * f_spin * (t - a / (2 * np.pi * f_r) * np.cos(2 * np.pi * f_r * t))
+    x = sum((1.0 if k % 8 == 0 else 0.05) * np.cos(k * theta + 0.3 * k) for k in range(1, 36))
+    x = x + sum(amp * np.cos(2 * np.pi * f * t + 1.0) for f, amp in extra)
+    x = x + 1e-4 * np.random.default_rng(seed).standard_normal(n)
+    freqs, psds = segment_psds(x, FS, seg, 2)
+    psd = psds.mean(axis=0)
+    comb = harmonic_comb(freqs, psd, f_spin * (1 - 2e-3), f_spin * (1 + 2e-3), f_min_hz=20.0,
+                         f_max_hz=0.45 * FS)
+    floor = noise_floor(psd, ~comb.mask)
+    return freqs, psd, comb, floor
+
+
+def test_speed_ripple_sidebands_are_recognised_and_chatter_is_not():
+    """modulation_offset: the strongest line outside the comb of harmonics phase-modulated
+    by a 0.1 % ripple at 70 Hz (4.5 bins: just outside the comb) is a sideband pair of that
+    offset about its harmonic, with
+    the pairs of the other strong harmonics as the k^2 law says; chatter near f_T / 2
+    with its -1 sideband mirrored about it (914 and 1086 Hz about 1000 Hz, equally strong:
+    the worst case) and its +1 sideband at 2914 Hz is not, nor a lone line."""
+    freqs, psd, comb, floor = _harmonics_signal(ripple=(1e-3, 70.0))
+    df = freqs[1] - freqs[0]
+    ratio = np.where(comb.mask, 0.0, psd / floor)
+    i = int(np.argmax(ratio))
+    assert 10 * np.log10(ratio[i]) > 30                      # a strong line: chatter-like
+    mod = modulation_offset(psd, floor, comb, i)
+    assert mod is not None and abs(mod.offset_bins * df - 70.0) <= 1.5 * df
+    masked = np.where(modulation_mask(psd, floor, comb, mod), 0.0, ratio)
+    assert 10 * np.log10(masked.max()) < 10                  # the family is all there was
+    for extra in ([(914.0, 3e-3), (1086.0, 3e-3), (2914.0, 1e-3)], [(914.0, 3e-3)]):
+        freqs, psd, comb, floor = _harmonics_signal(extra=extra)
+        ratio = np.where(comb.mask, 0.0, psd / floor)
+        i = int(np.argmax(ratio))
+        assert abs(freqs[i] - 914.0) <= df or abs(freqs[i] - 1086.0) <= df
+        assert modulation_offset(psd, floor, comb, i) is None, extra
+
+
+def test_speed_ripple_is_not_chatter_and_chatter_with_ripple_is_heard(model):
+    """A stable cut at 800 rad/s whose spindle ripples 0.1 % at 40 Hz: no chatter with the
+    modulation check, chatter decided without it (so the check is what keeps it quiet);
+    a chatter cut with the same ripple is still detected after its onset."""
+    m, cfg, st, freqs, cache = model
+    speed = 800.0
+    lim = _limit(m, speed)
+    cut = SyntheticCut(FS, 6.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                       seed=1000, speed_ripple=(1e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    assert [e for e in _detect(sig, freqs, modulation_check=False).events if e.kind == "onset"]
+    speed, chat = _chatter_cut(model)
+    cut = replace(chat.cut, speed_ripple=(1e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    on = _detect(sig, freqs).first_onset()
+    assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.6
 
 
 # ----------------------------------------------------------------- decision mechanics

@@ -68,6 +68,24 @@ segment (16 revolutions, at least 40 ms) plus the minimum duration.  Lines
 under 40 dB over the floor (low SNR) are not checked: their leakage stays
 under the threshold.
 
+Speed ripple
+------------
+A ripple of the true spindle speed at f_r (a drive's speed loop) phase-modulates
+every harmonic: sideband pairs at k f_spin +- f_r whose power grows as k^2.  Beside
+a forced line 75 dB over the noise they are lines of their own outside the comb,
+and without a check a 0.03 % ripple at 40 Hz was decided as chatter at 4 of the 8
+benchmark speeds.  So the strongest candidate, while it would count (at or over
+``release_db``), is tested as a sideband (:func:`.spectrum.modulation_offset`: a
+pair of equal lines about a harmonic, and the pairs the k^2 law predicts about the
+other strong harmonics present); if it is one, the whole family is taken out
+(:func:`.spectrum.modulation_mask`) and the next candidate tested, up to six
+families (``modulation_check``; the status says "sidebands +-N Hz ... ignored").
+Chatter is not a sideband family: its lines f_c + j f_T are one-sided about most
+harmonics, and its one symmetric pair (about f_T / 2) has nothing at the same
+offset about the tooth-passing harmonics.  It does not cope with a strong ripple
+whose first sidebands hide in the comb (0.3 % at 40 Hz: second sidebands 30 dB
+under the line, overlapping the runout harmonics' own).
+
 Minimum data
 ------------
 No decision before the detector holds one full window of contiguous
@@ -92,9 +110,10 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (harmonic_comb, noise_floor, peak_frequency,
-                                                forced_step_db, segment_length, segment_psds,
-                                                strong_harmonics, window_samples)
+from chatter_monitor.detection.spectrum import (forced_step_db, harmonic_comb, modulation_mask,
+                                                modulation_offset, noise_floor, peak_frequency,
+                                                segment_length, segment_psds, strong_harmonics,
+                                                window_samples)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 
@@ -115,6 +134,7 @@ class DetectorSettings:
     reference_bandwidth_hz: float = 25.0  # the indicator: line power over the noise in this band
     segments: int = 2
     transient_db: float = 0.5             # forced-level step in the window (forced_step_db): no decision
+    modulation_check: bool = True         # speed-ripple sidebands are not chatter (modulation_offset)
     band_fraction: float = 0.15
     speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
     gap_tolerance_s: float = 0.02
@@ -431,7 +451,7 @@ class ChatterDetector:
         if best is None:
             return self._wait(t, speed, "the harmonic comb covers every listening band "
                                         "(speed changing too fast for a spectrum)")
-        indicator, peak, from_model, _ = best
+        indicator, peak, from_model, _, modulation_hz = best
         self._decide(t, indicator, peak, speed)
         self.state = Detection(
             t_s=t, status=CHATTER if self.chatter else CLEAN, chatter=self.chatter,
@@ -440,7 +460,9 @@ class ChatterDetector:
             onset_s=self.onset_s, spindle_speed_rad_s=speed,
             reason=(f"line at {peak:.0f} Hz, {indicator:.1f} dB over the noise in "
                     f"{s.reference_bandwidth_hz:g} Hz "
-                    f"(threshold {s.threshold_db:g} dB)"),
+                    f"(threshold {s.threshold_db:g} dB)"
+                    + (f"; sidebands +-{modulation_hz:.0f} Hz about the spindle harmonics "
+                       f"ignored (spindle speed ripple)" if modulation_hz else "")),
             listening_from_model=from_model, gaps=self.clock.gaps)
         return self.state
 
@@ -489,6 +511,19 @@ class ChatterDetector:
         ratio = np.where(cand, psd / floor, 0.0)
         i = int(np.argmax(ratio))
         reference_db = 10.0 * math.log10(seg / fs * s.reference_bandwidth_hz)
+        modulation_hz = None
+        if s.modulation_check:
+            # a line that is a speed-ripple sideband of the harmonics is forced, not chatter
+            # (spectrum.modulation_offset); up to 6 families, only while it would count
+            for _ in range(6):
+                if 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db < s.release_db:
+                    break
+                mod = modulation_offset(psd, floor, comb, i)
+                if mod is None:
+                    break
+                modulation_hz = mod.offset_bins * float(freqs[1] - freqs[0])
+                ratio[modulation_mask(psd, floor, comb, mod)] = 0.0
+                i = int(np.argmax(ratio))
         indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
         peak = peak_frequency(freqs, psd, i)
         if keep:
@@ -499,7 +534,7 @@ class ChatterDetector:
                 harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
                 predicted_hz=predicted, peak_hz=peak, indicator_db=indicator,
                 reference_db=reference_db)
-        return indicator, peak, from_model, step
+        return indicator, peak, from_model, step, modulation_hz
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:
         s = self.settings

@@ -234,6 +234,154 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     return float(np.max(np.abs(np.diff(level, 2)))), ago
 
 
+#: a line at least this far under its nearest harmonic may be that harmonic's modulation
+#: sideband (dB); its mirror within MIRROR_DB of it; the pairs the k^2 law predicts at the
+#: other harmonics, where they stand VISIBLE_DB or more over the floor, within SCALING_DB
+MODULATION_BELOW_DB = 10.0
+MIRROR_DB = 6.0
+VISIBLE_DB = 15.0
+SCALING_DB = 6.0
+#: only harmonics at most this far under the carrier are checked (dB)
+PEER_DB = 10.0
+
+
+def harmonic_peaks(psd: np.ndarray, lobes: np.ndarray) -> np.ndarray:
+    """The bin of each harmonic's maximum inside its main lobe (``Comb.lobes``)."""
+    if lobes.size == 0:
+        return np.zeros(0, dtype=int)
+    a, b = lobes[:, 0], lobes[:, 1] + 1
+    width = int((b - a).max())
+    idx = np.minimum(a[:, None] + np.arange(width)[None, :], (b - 1)[:, None])
+    return idx[np.arange(idx.shape[0]), np.argmax(psd[idx], axis=1)]
+
+
+@dataclass(frozen=True)
+class Modulation:
+    """A modulation of the spindle harmonics found by :func:`modulation_offset`: the
+    sideband offset (bins) of the line found, its power over its carrier's (``ratio``)
+    at harmonic ``order``; at harmonic k the ratio scales as (k/order)^exponent (2 for
+    first sidebands, 2q for q-th ones: the line may be a second or third sideband whose
+    first hides in the comb), and the multiples of the offset as its powers."""
+
+    offset_bins: float
+    ratio: float
+    order: int
+    exponent: int = 2         # the ratio scales as (k / order)^exponent
+
+
+def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) -> Modulation | None:
+    """If the line at bin ``i`` is a sideband of a modulation of the spindle harmonics,
+    the :class:`Modulation`, else None.
+
+    A ripple of the true spindle speed at f_r (a drive's speed loop) phase-modulates
+    every harmonic k f_spin with index beta_k = k f_spin a / f_r: sideband pairs at
+    k f_spin +- f_r, equal in power, J1(beta_k)^2 / J0(beta_k)^2 ~ beta_k^2 / 4 of the
+    harmonic, so growing as k^2.  Beside a forced line 75 dB over the noise they stand
+    out of the noise far from the comb (0.03 % at 40 Hz: ~29 dB) and look like chatter.
+    The test: the line stands ``MODULATION_BELOW_DB`` or more under its nearest
+    harmonic, its mirror about that harmonic is within ``MIRROR_DB``, and at the other
+    harmonics at most ``PEER_DB`` under that one where the k^2 law (k^4, k^6 for a second,
+    third sideband) puts the pair ``VISIBLE_DB`` over the floor, both lines
+    of the pair are there within ``SCALING_DB`` of the prediction -- at least half of
+    them (when there are none, e.g. a sideband of the highest strong harmonic, the
+    mirror decides).  Regenerative chatter has lines f_c + j f_T: one-sided
+    about most harmonics, and where it does make a symmetric pair (about a multiple of
+    f_T / 2, e.g. f_c and its -1 sideband about f_T / 2) the same offset about the
+    tooth-passing harmonics holds nothing, so it fails the last test.
+    """
+    peaks = harmonic_peaks(psd, comb.lobes)
+    if peaks.size < 2:
+        return None
+    n = psd.size
+    # the line's own peak: the bin may be the skirt of a sideband half inside the comb
+    for _ in range(8):
+        up = i + 1 if i + 1 < n and psd[i + 1] > psd[i] else i
+        down = i - 1 if i > 0 and psd[i - 1] > psd[i] else i
+        step = up if psd[up] >= psd[down] else down
+        if step == i:
+            break
+        i = step
+    # the carrier: either harmonic beside the line (a ripple faster than half the
+    # spindle frequency puts a sideband nearer to the next harmonic than to its own)
+    right = int(np.searchsorted(peaks, i))
+    for j in (right - 1, right):
+        if 0 <= j < peaks.size:
+            mod = _sideband_of(psd, floor, comb, peaks, i, j)
+            if mod is not None:
+                return mod
+    return None
+
+
+def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> "Modulation | None":
+    """:func:`modulation_offset`'s test of the line at bin i as a sideband of harmonic j."""
+    n = psd.size
+    off = int(i - peaks[j])
+    p_line = float(psd[i])
+    carrier = float(psd[peaks[j]])
+    if off == 0 or carrier < p_line * 10 ** (MODULATION_BELOW_DB / 10):
+        return None
+
+    def side(c: int, o: int) -> float | None:
+        q = c + o
+        return None if q < 1 or q > n - 2 else float(psd[q - 1:q + 2].max())
+
+    mirror = side(int(peaks[j]), -off)
+    if mirror is None or abs(10 * math.log10(max(mirror, 1e-300) / p_line)) > MIRROR_DB:
+        return None
+    r0 = 0.5 * (p_line + mirror) / carrier
+    k0 = float(comb.orders[j])
+    # the law at the peers: the q-th sidebands' power ratio scales as (k/k0)^(2q); the line
+    # may be a first, second or third sideband (q unknown: the first may hide in the comb)
+    tried = []
+    for q in (1, 2, 3):
+        visible = matched = 0
+        for m in range(peaks.size):
+            if m == j:
+                continue
+            c = int(peaks[m])
+            if psd[c] < carrier * 10 ** (-PEER_DB / 10):
+                continue            # a much weaker harmonic: its pair is drowned by the others'
+            ratio = r0 * (float(comb.orders[m]) / k0) ** (2 * q)
+            pred = float(psd[c]) * ratio
+            if ratio > 0.25 or pred < floor[c] * 10 ** (VISIBLE_DB / 10):
+                continue            # beyond the small-index law, or under the noise
+            lo, hi = side(c, -off), side(c, off)
+            if lo is None or hi is None:
+                continue
+            visible += 1
+            if all(abs(10 * math.log10(max(v, 1e-300) / pred)) <= SCALING_DB for v in (lo, hi)):
+                matched += 1
+        tried.append((visible, matched))
+        if visible and matched >= (visible + 1) // 2:
+            break
+    else:
+        if any(v for v, _ in tried):
+            return None
+        q = 1                       # no peer to check: the mirror decides
+    base, r1 = float(abs(off)), r0
+    return Modulation(offset_bins=base, ratio=min(r1, 1.0), order=int(comb.orders[j]), exponent=2 * q)
+
+
+def modulation_mask(psd: np.ndarray, floor: np.ndarray, comb: Comb, mod: Modulation,
+                    orders: int = 4, half_width: float = MAIN_LOBE_BINS) -> np.ndarray:
+    """Bins of the modulation's sidebands (bool per bin): +-q x offset about every
+    harmonic peak, q = 1..``orders``, each +-``half_width`` bins, where the sideband's
+    predicted power (the harmonic's x (ratio (k/order)^2)^q) reaches half the floor."""
+    n = psd.size
+    mask = np.zeros(n, dtype=bool)
+    peaks = harmonic_peaks(psd, comb.lobes)
+    h = int(math.ceil(half_width))
+    ratio = np.minimum(mod.ratio * (comb.orders / float(mod.order)) ** mod.exponent, 1.0)
+    for q in range(1, orders + 1):
+        show = psd[peaks] * ratio ** q >= 0.5 * floor[peaks]
+        for sign in (-1, 1):
+            centre = peaks[show] + sign * int(round(q * mod.offset_bins))
+            for d in range(-h, h + 1):
+                idx = centre + d
+                mask[idx[(idx >= 0) & (idx < n)]] = True
+    return mask
+
+
 def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.ndarray:
     """Local noise floor per bin: the median of the non-comb bins (``free``) in
     blocks of about ``block_bins`` free bins, interpolated between block centres.
@@ -268,4 +416,5 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
            "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
+           "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
            "MAIN_LOBE_BINS", "STRONG_LINE_DB"]

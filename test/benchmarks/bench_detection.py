@@ -2,6 +2,7 @@
 
     python test/benchmarks/bench_detection.py [--map bags/stability_map.json.gz]
         [--speeds 8] [--snr 10 20 30] [--factors 2 3] [--false-alarm-minutes 10]
+        [--step-minutes 2] [--speed-ripple FRACTION HZ]
 
 Signals from ``chatter_monitor/detection/synthetic.py`` (time-domain simulation of the
 map's cutter for the regenerative part, receptance forced response with runout, white
@@ -24,7 +25,8 @@ physics rather than by the detector.
 False alarms: stable cuts (half the map's limit) with strong forced vibration (10 %
 runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a structural
 mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minutes``;
-target 0.  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
+target 0 (``--speed-ripple a f``: the spindle's true speed ripples (1 + a sin 2 pi f t),
+the readings following it).  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
 and 90 % of the limit every 0.5 s, with and without the detector's step guard.  Also
 printed: the detector's cost per 1024-sample chunk.
 """
