@@ -362,6 +362,19 @@ def test_speed_ripple_is_not_chatter_and_chatter_with_ripple_is_heard(model):
     sig = synthesise(cut, st, cfg.cutting, cache)
     on = _detect(sig, freqs).first_onset()
     assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.6
+    # chatter 1.8 short-window bins from a spindle harmonic (1441.6 rad/s, 3x the limit:
+    # only the 4x fine analysis resolves it) with the ripple: the ripple spreads the speed
+    # readings over 0.2 %, which is no drift, so the fine analysis still runs
+    speed = 1441.5508054453035
+    iv = m.intervals_at(speed)
+    lim = float(iv[:, 0].min())
+    cut = SyntheticCut(FS, 1.5, [(0.0, speed)], [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, 3 * lim)],
+                       snr_db=20.0, seed=int(speed) * 7 + 20 + 30, speed_ripple=(1e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    short_bin_hz = speed / (2 * math.pi) / 16          # the short window's bin (16 revolutions)
+    assert sig.chatters and _harmonic_offset_hz(sig.points[-1].frequency_hz, speed) < 2 * short_bin_hz
+    on = _detect(sig, freqs).first_onset()
+    assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.6
 
 
 # ----------------------------------------------------------------- decision mechanics

@@ -25,7 +25,9 @@ Per bin, the benchmark's stable cuts reached 17.5 dB at 800 rad/s and gave
 above 1900 rad/s; per 25 Hz they stay at or below 13.6 dB at every speed.
 
 The fine resolution: a second analysis with ``long_factor`` x longer
-segments (only while the speed is steady) separates chatter that lies closer
+segments (only while the speed is steady: the readings' means over the two
+halves of its window within ``speed_tolerance``, their spread within 5 x that --
+a ripple about a constant speed is steady, a ramp is not) separates chatter that lies closer
 to a spindle harmonic than the short window resolves.  The same reference
 bandwidth makes its indicator comparable with the short one (it counts
 10 log10(long_factor) dB less per bin: at full per-bin value it gave ~7
@@ -430,13 +432,12 @@ class ChatterDetector:
         if s.long_factor > 1:
             seg_l = seg * s.long_factor
             need_l = window_samples(seg_l, s.segments)
-            lo_l, hi_l = self._speed_range(t - need_l / fs, t)
             # after a step: the newest long segment alone once it lies after the step
             parts = s.segments if t - need_l / fs >= self._step_at else 1
             ready = len(self.ring) >= need_l and t - seg_l / fs >= self._step_at
             # (only while the speed is steady: a long window of a speed ramp smears
             # every harmonic into a chirp, and steadiness is what it is for)
-            if ready and hi_l - lo_l <= s.speed_tolerance * hi_l:
+            if ready and self._steady(t - need_l / fs, t):
                 # every 4th analysis (once per segment: it moves slowly), kept in between
                 if self._fine is None or self.analyses - self._fine[0] >= 4 \
                         or self._fine[1] != (seg_l, parts):
@@ -465,6 +466,24 @@ class ChatterDetector:
                        f"ignored (spindle speed ripple)" if modulation_hz else "")),
             listening_from_model=from_model, gaps=self.clock.gaps)
         return self.state
+
+    def _steady(self, t0: float, t1: float) -> bool:
+        """The speed held still over [t0, t1]: no drift (the readings' means over the two
+        halves agree within ``speed_tolerance``) and a spread of at most 5 x that.  A ripple
+        about a constant speed (a drive's speed loop: 0.1 % at 40 Hz spreads the readings
+        over 0.2 %) is steady -- the comb covers its spread --, a ramp is not."""
+        tol = self.settings.speed_tolerance
+        lo, hi = self._speed_range(t0, t1)
+        if hi - lo <= tol * hi:
+            return True
+        if hi - lo > 5 * tol * hi:
+            return False
+        mid = 0.5 * (t0 + t1)
+        first = [v for t, v in self._speeds if t0 <= t < mid]
+        second = [v for t, v in self._speeds if mid <= t <= t1]
+        if len(first) < 3 or len(second) < 3:
+            return False
+        return abs(sum(first) / len(first) - sum(second) / len(second)) <= tol * hi
 
     def _transient(self, step) -> bool:
         lim = self.settings.transient_db

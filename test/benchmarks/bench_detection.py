@@ -98,8 +98,8 @@ def main() -> int:
                     help="the zero-false-alarm span the amplitude bound assumes (issue 9: 10 min)")
     ap.add_argument("--speed-ripple", type=float, nargs=2, default=[0.0, 0.0],
                     metavar=("FRACTION", "HZ"),
-                    help="true spindle-speed ripple (1 + a sin 2 pi f t) in the false-alarm cuts "
-                         "(the readings follow it)")
+                    help="true spindle-speed ripple (1 + a sin 2 pi f t) in the latency and "
+                         "false-alarm cuts (the readings follow it)")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
@@ -111,7 +111,9 @@ def main() -> int:
           f"window {settings.window_revolutions():g} revolutions (>= "
           f"{1.5 * settings.min_segment_s * 1e3:.0f} ms)")
     print()
-    print("latency (depth step at 0.5 s into factor x the map's limit; onset = generator's)")
+    print("latency (depth step at 0.5 s into factor x the map's limit; onset = generator's"
+          + (f"; speed ripple {100 * args.speed_ripple[0]:g} % at {args.speed_ripple[1]:g} Hz)"
+             if args.speed_ripple[0] else ")"))
     print(f"{'speed':>7} {'f_spin':>7} {'factor':>6} {'SNR':>4} {'sigma':>7} {'f_c':>6} "
           f"{'latency':>9} {'revs':>6} {'target':>8} {'met':>4} {'bound':>6} {'to harm':>7}  measured f")
     print(f"{'rad/s':>7} {'Hz':>7} {'':>6} {'dB':>4} {'1/s':>7} {'Hz':>6} {'ms':>9} {'':>6} "
@@ -124,7 +126,8 @@ def main() -> int:
             for snr in args.snr:
                 cut = SyntheticCut(FS, 1.5, [(0.0, float(speed))],
                                    [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
-                                   snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor))
+                                   snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor),
+                                   speed_ripple=tuple(args.speed_ripple))
                 sig = synthesise(cut, st, cfg.cutting, cache)
                 if not sig.chatters:
                     print(f"{speed:7.0f} {'':>7} {factor:6.1f} {snr:4.0f}  (time-domain model: "
