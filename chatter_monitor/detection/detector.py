@@ -26,7 +26,7 @@ above 1900 rad/s; per 25 Hz they stay at or below 13.6 dB at every speed.
 
 The fine resolution: a second analysis with ``long_factor`` x longer
 segments (only while the speed is steady: the readings' means over the two
-halves of its window within ``speed_tolerance``, their spread within 5 x that --
+halves of its window within ``speed_tolerance``, their spread within 2.5 x that --
 a ripple about a constant speed is steady, a ramp is not) separates chatter that lies closer
 to a spindle harmonic than the short window resolves.  The same reference
 bandwidth makes its indicator comparable with the short one (it counts
@@ -469,14 +469,14 @@ class ChatterDetector:
 
     def _steady(self, t0: float, t1: float) -> bool:
         """The speed held still over [t0, t1]: no drift (the readings' means over the two
-        halves agree within ``speed_tolerance``) and a spread of at most 5 x that.  A ripple
+        halves agree within ``speed_tolerance``) and a spread of at most 2.5 x that.  A ripple
         about a constant speed (a drive's speed loop: 0.1 % at 40 Hz spreads the readings
         over 0.2 %) is steady -- the comb covers its spread --, a ramp is not."""
         tol = self.settings.speed_tolerance
         lo, hi = self._speed_range(t0, t1)
         if hi - lo <= tol * hi:
             return True
-        if hi - lo > 5 * tol * hi:
+        if hi - lo > 2.5 * tol * hi:
             return False
         mid = 0.5 * (t0 + t1)
         first = [v for t, v in self._speeds if t0 <= t < mid]
