@@ -115,6 +115,16 @@ class Comb:
     orders: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
+def harmonic_peaks(psd: np.ndarray, lobes: np.ndarray) -> np.ndarray:
+    """The bin of each harmonic's maximum inside its main lobe (``Comb.lobes``)."""
+    if lobes.size == 0:
+        return np.zeros(0, dtype=int)
+    a, b = lobes[:, 0], lobes[:, 1] + 1
+    width = int((b - a).max())
+    idx = np.minimum(a[:, None] + np.arange(width)[None, :], (b - 1)[:, None])
+    return idx[np.arange(idx.shape[0]), np.argmax(psd[idx], axis=1)]
+
+
 def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spindle_hz_hi: float,
                   *, f_min_hz: float, f_max_hz: float, floor_level: float | None = None) -> Comb:
     """The comb for a spindle frequency between ``spindle_hz_lo`` and ``spindle_hz_hi``.
@@ -142,9 +152,7 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
     i0, i1, lo_c, hi_c = i0[keep], i1[keep], lo_c[keep], hi_c[keep]
     lobes, orders = np.stack([i0, i1], axis=1), ks[keep]
     if i0.size:
-        width = int((i1 - i0).max()) + 1
-        idx = np.minimum(i0[:, None] + np.arange(width)[None, :], i1[:, None])
-        peak = psd[idx].max(axis=1)                                    # each harmonic's peak
+        peak = psd[harmonic_peaks(psd, lobes)]                         # each harmonic's peak
         # leakage distance: the last d where peak x envelope stands above half the floor
         # (a weak harmonic claims only its main lobe above the floor, at least 1.5 bins)
         over = (peak / floor_level)[:, None] * _LEAKAGE[None, :] > 0.5
@@ -182,10 +190,8 @@ def strong_harmonics(psd: np.ndarray, lobes: np.ndarray, floor: np.ndarray,
     over the local noise ``floor`` (bool per lobe)."""
     if lobes.size == 0:
         return np.zeros(0, dtype=bool)
-    a, b = lobes[:, 0], lobes[:, 1] + 1
-    width = int((b - a).max())
-    idx = np.minimum(a[:, None] + np.arange(width)[None, :], (b - 1)[:, None])
-    return psd[idx].max(axis=1) >= 10 ** (strong_db / 10) * floor[(a + b - 1) // 2]
+    centre = (lobes[:, 0] + lobes[:, 1]) // 2
+    return psd[harmonic_peaks(psd, lobes)] >= 10 ** (strong_db / 10) * floor[centre]
 
 
 def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
@@ -245,16 +251,6 @@ SCALING_DB = 6.0
 PEER_DB = 10.0
 
 
-def harmonic_peaks(psd: np.ndarray, lobes: np.ndarray) -> np.ndarray:
-    """The bin of each harmonic's maximum inside its main lobe (``Comb.lobes``)."""
-    if lobes.size == 0:
-        return np.zeros(0, dtype=int)
-    a, b = lobes[:, 0], lobes[:, 1] + 1
-    width = int((b - a).max())
-    idx = np.minimum(a[:, None] + np.arange(width)[None, :], (b - 1)[:, None])
-    return idx[np.arange(idx.shape[0]), np.argmax(psd[idx], axis=1)]
-
-
 @dataclass(frozen=True)
 class Modulation:
     """A modulation of the spindle harmonics found by :func:`modulation_offset`: the
@@ -312,7 +308,7 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
     return None
 
 
-def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> "Modulation | None":
+def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> Modulation | None:
     """:func:`modulation_offset`'s test of the line at bin i as a sideband of harmonic j."""
     n = psd.size
     off = int(i - peaks[j])
@@ -332,7 +328,7 @@ def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> "
     k0 = float(comb.orders[j])
     # the law at the peers: the q-th sidebands' power ratio scales as (k/k0)^(2q); the line
     # may be a first, second or third sideband (q unknown: the first may hide in the comb)
-    tried = []
+    any_visible = False
     for q in (1, 2, 3):
         visible = matched = 0
         for m in range(peaks.size):
@@ -351,22 +347,22 @@ def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> "
             visible += 1
             if all(abs(10 * math.log10(max(v, 1e-300) / pred)) <= SCALING_DB for v in (lo, hi)):
                 matched += 1
-        tried.append((visible, matched))
         if visible and matched >= (visible + 1) // 2:
             break
+        any_visible = any_visible or visible > 0
     else:
-        if any(v for v, _ in tried):
+        if any_visible:
             return None
         q = 1                       # no peer to check: the mirror decides
-    base, r1 = float(abs(off)), r0
-    return Modulation(offset_bins=base, ratio=min(r1, 1.0), order=int(comb.orders[j]), exponent=2 * q)
+    return Modulation(offset_bins=float(abs(off)), ratio=min(r0, 1.0), order=int(comb.orders[j]),
+                      exponent=2 * q)
 
 
 def modulation_mask(psd: np.ndarray, floor: np.ndarray, comb: Comb, mod: Modulation,
                     orders: int = 4, half_width: float = MAIN_LOBE_BINS) -> np.ndarray:
     """Bins of the modulation's sidebands (bool per bin): +-q x offset about every
     harmonic peak, q = 1..``orders``, each +-``half_width`` bins, where the sideband's
-    predicted power (the harmonic's x (ratio (k/order)^2)^q) reaches half the floor."""
+    predicted power (the harmonic's x (ratio (k/order)^exponent)^q) reaches half the floor."""
     n = psd.size
     mask = np.zeros(n, dtype=bool)
     peaks = harmonic_peaks(psd, comb.lobes)

@@ -433,7 +433,8 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # ---- the spindle-speed topic: readings with noise
     n_sp = int(cut.duration_s * cut.speed_reading_rate_hz) + 1
     st = np.arange(n_sp) / cut.speed_reading_rate_hz
-    sp = _interp_profile(cut.speed_knots, st) * _ripple(cut, st) * (1 + cut.speed_reading_noise * rng.standard_normal(n_sp))
+    sp = (_interp_profile(cut.speed_knots, st) * _ripple(cut, st)
+          * (1 + cut.speed_reading_noise * rng.standard_normal(n_sp)))
     return SyntheticSignal(cut=cut, x=x, sample_rate_hz=fs, speed_times_s=st, speed_readings=sp,
                            onset_s=onset, control_t=ct, growth_rate=sigma, chatter_amplitude=amp_c,
                            chatter_frequency_hz=fc, forced_rms=forced_rms, noise_rms=noise_rms,

@@ -209,7 +209,6 @@ class VibrationInput:
         found = observations_from_file(self.observed_path)      # ConfigError names the file
         if found:
             self._observations[None] = found
-            self._model_maps[None] = node._maps[None]
             self._install_correction(*self._correct(None, node._maps[None], found))
 
     def _correct(self, key, model_map, observations):
@@ -229,6 +228,8 @@ class VibrationInput:
         if current is not model_map and id(current) not in self._corrected:
             return                              # reloaded meanwhile: corrected on next use
         old = node._evaluators.get(key)
+        if self._map_id == id(current):     # the map listened with: no tool change to see
+            self._map_id = id(smap)
         self._model_maps[key] = model_map
         self._corrected.discard(id(current))
         self._corrected.add(id(smap))
@@ -237,8 +238,6 @@ class VibrationInput:
         if fu is not None:
             fu.use(evaluator)
             self._fusions[id(evaluator)] = fu
-        if key == node.active_tool or node._library is None:
-            self._map_id = id(smap)
         self.correction_text = text
         node._log.info(f"vibration: {text}")
 
