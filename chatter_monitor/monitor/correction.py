@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.units import DisplayUnits
 from chatter_monitor.monitor.observed import read_points
 from chatter_monitor.stability.stability_map import StabilityMap, merge_intervals
 
@@ -52,11 +53,26 @@ class Observation:
 
 @dataclass(frozen=True)
 class Applied:
-    """What one observation did: the scale s = b_o / L_o (1: nothing) and why."""
+    """What one observation did: the scale s = b_o / L_o (1: nothing), the map's first
+    unstable depth L_o there (m, None off the map or without a depth) and why not."""
 
     observation: Observation
     scale: float
     note: str
+    limit_m: float | None = None
+
+    def describe(self, units: DisplayUnits | None = None) -> str:
+        """One clause for a person, speeds and depths in ``units`` (default rad/s, mm)."""
+        units = units or DisplayUnits("rad_s", "mm")
+        o = self.observation
+        where = units.speed_text(o.speed_rad_s)
+        if self.scale < 1.0:
+            return (f"{where}: first unstable depth {units.depth_text(self.limit_m)} -> "
+                    f"{units.depth_text(o.depth_m)} (x{self.scale:.2f})")
+        if self.limit_m is not None:
+            return (f"{where}: {self.note} (first unstable depth "
+                    f"{units.depth_text(self.limit_m)})")
+        return f"{where}: {self.note}"
 
 
 def first_unstable_at(smap: StabilityMap, speed_rad_s: float) -> float:
@@ -94,8 +110,8 @@ def lowered_depths(smap: StabilityMap, observations, width: float) -> tuple[np.n
             continue
         limit = first_unstable_at(smap, w_o)
         if b_o >= limit:
-            applied.append(Applied(obs, 1.0, f"the map says unstable there (first unstable depth "
-                                             f"{limit * 1e3:.3g} mm): nothing to correct"))
+            applied.append(Applied(obs, 1.0, "the map says unstable there: nothing to correct",
+                                   limit))
             continue
         d = np.abs(speeds - w_o) / (width * w_o) if width > 0 else np.full(speeds.size, np.inf)
         weight = np.clip(2.0 - d, 0.0, 1.0)
@@ -104,8 +120,7 @@ def lowered_depths(smap: StabilityMap, observations, width: float) -> tuple[np.n
         lowered = (1.0 - weight) * first + weight * (b_o * (first / limit))
         out = np.minimum(out, lowered)
         s = b_o / limit
-        applied.append(Applied(obs, s, f"first unstable depth {limit * 1e3:.3g} mm -> "
-                                       f"{b_o * 1e3:.3g} mm (x{s:.2f})"))
+        applied.append(Applied(obs, s, "applied", limit))
     return out, applied
 
 

@@ -218,7 +218,7 @@ class VibrationInput:
         used = [a for a in applied if a.scale < 1.0]
         text = (f"map corrected by {len(used)} of {len(applied)} observed chatter onset(s) "
                 f"(width {self.correction_width:g}): " + "; ".join(
-                    f"{a.observation.speed_rad_s:.0f} rad/s: {a.note}" for a in applied[-3:]))
+                    a.describe(self.node.evaluator.units) for a in applied[-3:]))
         return key, model_map, smap, self.node._make_evaluator(smap), text
 
     def _install_correction(self, key, model_map, smap, evaluator, text) -> None:
