@@ -22,7 +22,7 @@ import sys
 
 from chatter_monitor.cli.common import print_json
 from chatter_monitor.core.errors import ConfigError
-from chatter_monitor.detection.detector import DetectorSettings, detect_signal
+from chatter_monitor.detection.detector import PERIOD_DOUBLING, DetectorSettings, detect_signal
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.detection.signalfile import read_signal
 
@@ -77,8 +77,10 @@ def run(args: argparse.Namespace) -> int:
         "threshold": settings.threshold_db,
         "release": settings.release_db,
         "chatter_at_end": st.chatter,
+        "heard": None if first is None else first.heard,
+        "half_tooth_rise_db": st.flip_rise_db,
         "events": [{"kind": e.kind, "t_s": e.t_s, "chatter_frequency_hz": e.chatter_frequency_hz,
-                    "indicator": e.indicator_db} for e in det.events],
+                    "indicator": e.indicator_db, "heard": e.heard} for e in det.events],
         "duration_s": x.size / settings.sample_rate_hz,
         "samples": int(x.size),
         "needed_samples": need,
@@ -96,12 +98,17 @@ def run(args: argparse.Namespace) -> int:
               f"at {args.speed:.0f} rad/s needs {need} ({result['needed_s'] * 1e3:.0f} ms)")
         return 0
     if first is None:
-        print(f"no chatter: final indicator {st.indicator_db:.1f} dB (threshold "
+        final = "none" if st.indicator_db is None else f"{st.indicator_db:.1f} dB"
+        print(f"no chatter: final indicator {final} (threshold "
               f"{settings.threshold_db:g} dB); {st.reason}")
+    elif first.heard == PERIOD_DOUBLING:
+        print(f"CHATTER from {first.t_s:.3f} s at {first.chatter_frequency_hz:.0f} Hz: a period "
+              f"doubling on a spindle harmonic (risen {settings.flip_rise_db:g} dB or more over "
+              f"the stable cut's level); {st.reason}")
     else:
         print(f"CHATTER from {first.t_s:.3f} s at {first.chatter_frequency_hz:.0f} Hz "
               f"(indicator {first.indicator_db:.1f} dB, threshold {settings.threshold_db:g} dB); "
-              f"final indicator {st.indicator_db:.1f} dB")
+              + ("" if st.indicator_db is None else f"final indicator {st.indicator_db:.1f} dB"))
     for e in det.events[1:]:
         print(f"  {e.kind} at {e.t_s:.3f} s", file=sys.stdout)
     return 0

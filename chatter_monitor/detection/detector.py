@@ -112,12 +112,15 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (forced_step_db, harmonic_comb, modulation_mask,
-                                                modulation_offset, noise_floor, peak_frequency,
-                                                segment_length, segment_psds, strong_harmonics,
-                                                window_samples)
+from chatter_monitor.detection.spectrum import (forced_step_db, half_tooth_levels, harmonic_comb,
+                                                modulation_mask, modulation_offset, noise_floor,
+                                                peak_frequency, segment_length, segment_psds,
+                                                strong_harmonics, window_samples)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
+#: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
+#: in its main lobe (dB): the noise alone never gets the rise to ``flip_rise_db``
+FLIP_NOISE_DB = 20.0
 
 
 @dataclass(frozen=True)
@@ -137,6 +140,8 @@ class DetectorSettings:
     segments: int = 2
     transient_db: float = 0.5             # forced-level step in the window (forced_step_db): no decision
     modulation_check: bool = True         # speed-ripple sidebands are not chatter (modulation_offset)
+    flip_rise_db: float = 10.0            # period doubling, even S: half-tooth harmonic risen by (0: off)
+    flip_release_db: float = 5.0
     band_fraction: float = 0.15
     speed_tolerance: float = 2e-3        # relative uncertainty of the speed reading
     gap_tolerance_s: float = 0.02
@@ -154,6 +159,8 @@ class DetectorSettings:
                   ("min_segment_s", self.min_segment_s, 0.0, 10.0),
                   ("reference_bandwidth_hz", self.reference_bandwidth_hz, 0.01, 1e5),
                   ("transient_db", self.transient_db, 0.0, 60.0),
+                  ("flip_rise_db", self.flip_rise_db, 0.0, 60.0),
+                  ("flip_release_db", self.flip_release_db, 0.0, 60.0),
                   ("band_fraction", self.band_fraction, 0.01, 1.0),
                   ("speed_tolerance", self.speed_tolerance, 0.0, 0.1),
                   ("gap_tolerance_s", self.gap_tolerance_s, 1e-4, 10.0),
@@ -175,6 +182,9 @@ class DetectorSettings:
         if self.release_db > self.threshold_db:
             raise ConfigError(f"release_db: must not exceed threshold_db ({self.threshold_db:g}), "
                               f"got {self.release_db:g}")
+        if self.flip_rise_db > 0 and self.flip_release_db > self.flip_rise_db:
+            raise ConfigError(f"flip_release_db: must not exceed flip_rise_db "
+                              f"({self.flip_rise_db:g}), got {self.flip_release_db:g}")
 
     def segment(self, speed_rad_s: float) -> int:
         """Samples per spectral segment at ``speed_rad_s``: ``segment_revolutions``
@@ -207,6 +217,9 @@ class Detection:
     or 'chatter'; ``chatter`` is the decision (held through a wait after a gap);
     ``onset_s`` when the current chatter episode was decided; ``indicator_db``
     and ``chatter_frequency_hz`` from the last analysis (None while waiting).
+    ``flip_rise_db``: how far the strongest half-tooth harmonic has risen over its
+    level since the speed settled (even S; None when not watched); ``kind``:
+    'line' (the indicator decided) or 'period_doubling' (the rise did).
     """
 
     t_s: float
@@ -221,6 +234,8 @@ class Detection:
     reason: str = ""
     listening_from_model: bool = False
     gaps: int = 0
+    flip_rise_db: float | None = None
+    kind: str = "line"
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -254,6 +269,10 @@ class Event:
     chatter_frequency_hz: float | None
     indicator_db: float | None
     spindle_speed_rad_s: float | None
+    heard: str = "line"         # what decided it: 'line' or 'period_doubling' (Detection.kind)
+
+
+LINE, PERIOD_DOUBLING = "line", "period_doubling"
 
 
 class ChatterDetector:
@@ -291,6 +310,10 @@ class ChatterDetector:
         self._below_since: float | None = None
         self._step_at = -math.inf             # the latest forced-level step (signal s)
         self._step_db = 0.0
+        self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
+        self._flip_bound: dict[int, float] = {}  # -> the most it can have been while unmeasured
+        self._flip_speed: float | None = None    # the steady speed of that baseline
+        self._episode_kind = LINE
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
                                threshold_db=settings.threshold_db, release_db=settings.release_db,
                                chatter_frequency_hz=None, onset_s=None, spindle_speed_rad_s=None,
@@ -412,6 +435,9 @@ class ChatterDetector:
         short = self._line(t, speed, seg, predicted, s.segments, keep=self.keep_spectrum)
         if short is not None and self._transient(short[3]):
             self._note_step(t, short)
+        # (the half-tooth baselines follow every window, a step's too: power / reference
+        # is the same on both sides of a depth step while the cut is stable)
+        flip = self._flip_rise(t, speed, need, self._half_tooth(t, speed, seg, predicted))
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
@@ -420,12 +446,19 @@ class ChatterDetector:
                 if short is not None and self._transient(short[3]):
                     self._note_step(t, short)
             if t - seg / fs < self._step_at:
-                self._above_since = self._below_since = None
                 self._fine = None
-                return self._wait(t, speed, f"forced vibration stepped ({self._step_db:.1f} dB "
-                                            f"inside the window: a depth or engagement step): "
-                                            f"waiting for {seg / fs * 1e3:.0f} ms of steady "
-                                            f"cutting after it")
+                # the half-tooth ratio does not move with a depth step: its newest half
+                # segment decides as soon as it lies after the step (the line waits)
+                if flip is not None and flip[0] >= s.flip_rise_db \
+                        and t - max(256, seg // 2) / fs >= self._step_at:
+                    self._below_since = None
+                    self._decide(t, -math.inf, flip[1], speed, flip[0], PERIOD_DOUBLING)
+                    if self.chatter:
+                        return self._publish(t, speed, None, None, False, None, flip,
+                                             PERIOD_DOUBLING, self._step_text(seg))
+                else:
+                    self._above_since = self._below_since = None
+                return self._wait(t, speed, self._step_text(seg))
         best = short
         # the fine resolution: chatter close to a spindle harmonic (closer than the short
         # window resolves) is seen in a window long_factor times longer, when there is one
@@ -453,19 +486,126 @@ class ChatterDetector:
             return self._wait(t, speed, "the harmonic comb covers every listening band "
                                         "(speed changing too fast for a spectrum)")
         indicator, peak, from_model, _, modulation_hz = best
-        self._decide(t, indicator, peak, speed)
+        rise, flip_hz, _ = flip if flip is not None else (None, None, None)
+        # what is heard: the line when the indicator reaches its threshold, else a period
+        # doubling when its harmonic has risen enough, else what the episode was decided on
+        if indicator >= s.threshold_db:
+            kind = LINE
+        elif rise is not None and rise >= s.flip_rise_db:
+            kind = PERIOD_DOUBLING
+        else:
+            kind = self._episode_kind if self.chatter else LINE
+        if kind == PERIOD_DOUBLING and flip_hz is None:     # held, but no longer watched
+            kind = LINE
+        self._decide(t, indicator, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise, kind)
+        return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind)
+
+    def _step_text(self, seg: int) -> str:
+        return (f"forced vibration stepped ({self._step_db:.1f} dB inside the window: a depth "
+                f"or engagement step): waiting for {seg / self.settings.sample_rate_hz * 1e3:.0f} "
+                f"ms of steady cutting after it")
+
+    def _publish(self, t: float, speed: float, indicator: float | None, peak: float | None,
+                 from_model: bool, modulation_hz: float | None, flip, kind: str,
+                 waiting: str = "") -> Detection:
+        """The state after a decision: ``indicator``/``peak`` the line's (None while the
+        line waits after a step, ``waiting`` saying why), ``flip`` the half-tooth rise."""
+        s = self.settings
+        rise, flip_hz, flip_k = flip if flip is not None else (None, None, None)
+        by_flip = kind == PERIOD_DOUBLING
+        parts = []
+        if indicator is not None:
+            parts.append(f"line at {peak:.0f} Hz, {indicator:.1f} dB over the noise in "
+                         f"{s.reference_bandwidth_hz:g} Hz (threshold {s.threshold_db:g} dB)"
+                         + (f"; sidebands +-{modulation_hz:.0f} Hz about the spindle harmonics "
+                            f"ignored (spindle speed ripple)" if modulation_hz else ""))
+        else:
+            parts.append(f"line: {waiting}")
+        if rise is not None and (by_flip or rise >= s.flip_release_db):
+            odd = 2 * flip_k // s.teeth
+            doubling = (f"period doubling: spindle harmonic {flip_k} ({flip_hz:.0f} Hz, "
+                        f"{'' if odd == 1 else f'{odd} x '}half the tooth-passing frequency) "
+                        f"{rise:.1f} dB over the level the stable cut gives there (threshold "
+                        f"{s.flip_rise_db:g} dB)")
+            parts.insert(0 if by_flip else 1, doubling)
+        heard = flip_hz if by_flip else peak
+        loud = (indicator is not None and indicator >= s.threshold_db) or \
+            (rise is not None and rise >= s.flip_rise_db)
         self.state = Detection(
             t_s=t, status=CHATTER if self.chatter else CLEAN, chatter=self.chatter,
             indicator_db=indicator, threshold_db=s.threshold_db, release_db=s.release_db,
-            chatter_frequency_hz=peak if (self.chatter or indicator >= s.threshold_db) else None,
-            onset_s=self.onset_s, spindle_speed_rad_s=speed,
-            reason=(f"line at {peak:.0f} Hz, {indicator:.1f} dB over the noise in "
-                    f"{s.reference_bandwidth_hz:g} Hz "
-                    f"(threshold {s.threshold_db:g} dB)"
-                    + (f"; sidebands +-{modulation_hz:.0f} Hz about the spindle harmonics "
-                       f"ignored (spindle speed ripple)" if modulation_hz else "")),
-            listening_from_model=from_model, gaps=self.clock.gaps)
+            chatter_frequency_hz=heard if (self.chatter or loud) else None,
+            onset_s=self.onset_s, spindle_speed_rad_s=speed, reason="; ".join(parts),
+            listening_from_model=from_model, gaps=self.clock.gaps, flip_rise_db=rise, kind=kind)
         return self.state
+
+    def _half_tooth(self, t: float, speed: float, seg: int, predicted: np.ndarray):
+        """(:func:`.spectrum.half_tooth_levels`, their peak frequencies Hz) in the newest
+        half segment (8 revolutions with the defaults: the harmonics stay 8 bins apart,
+        and a growing line is seen sooner than in the 24-revolution window), in the
+        listening bands; None for an odd S, with the watch off, or with too little data."""
+        s = self.settings
+        if s.flip_rise_db <= 0 or s.teeth % 2:
+            return None
+        fs = s.sample_rate_hz
+        block = max(256, seg // 2)
+        if len(self.ring) < block:
+            return None
+        lo, hi = self._speed_range(t - block / fs, t)
+        freqs, psds = segment_psds(self.ring.last(block), fs, block, 1)
+        psd = psds[0]
+        f_max = s.max_frequency_fraction * fs
+        f_lo = lo / (2 * math.pi) * (1 - s.speed_tolerance)
+        f_min = max(s.min_frequency_hz, 0.5 * f_lo)
+        comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), hi / (2 * math.pi) * (1 + s.speed_tolerance),
+                             f_min_hz=f_min, f_max_hz=f_max)
+        floor = noise_floor(psd, ~comb.mask)
+        listen, _ = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
+        h = half_tooth_levels(psd, floor, comb, s.teeth, use=listen)
+        return None if h is None else (h, [peak_frequency(freqs, psd, int(b)) for b in h.peak_bins])
+
+    def _flip_rise(self, t: float, speed: float, need: int, half):
+        """(rise dB, Hz, order) of the half-tooth harmonic that stands most over what the
+        stable cut gives there (period doubling with an even S; module docstring), or
+        None (odd S, off, speed not steady).
+
+        Per harmonic k, its power P over the larger of (a) the lowest P / reference seen
+        since the speed settled, times today's reference (the runout's share, carried
+        through depth steps) and (b) ``FLIP_NOISE_DB`` over the noise in its lobe (a
+        harmonic at the noise is not measured: its ratio would follow the noise, not the
+        cut); only looks where P was measurable, i.e. over (b), enter (a), and the first
+        one at most at the ratio (b) allowed at the earlier looks."""
+        s = self.settings
+        steady = self._steady(t - need / s.sample_rate_hz, t)
+        if half is None or not steady or (self._flip_speed is not None and abs(
+                speed - self._flip_speed) > 2.5 * s.speed_tolerance * speed):
+            self._flip_base = {}
+            self._flip_bound = {}
+            self._flip_speed = speed if half is not None and steady else None
+            if self._flip_speed is None:
+                return None
+        if self._flip_speed is None:
+            self._flip_speed = speed
+        h, freqs = half
+        clamp = 10 ** (FLIP_NOISE_DB / 10)
+        best = None
+        for k, p, n, f in zip(h.orders.tolist(), h.power.tolist(), h.noise.tolist(), freqs):
+            ratio = p / h.reference
+            base = self._flip_base.get(k)
+            expected = max(n * clamp, 0.0 if base is None else base * h.reference)
+            rise = 10 * math.log10(max(p, 1e-300) / max(expected, 1e-300))
+            if p >= n * clamp:
+                # first measurable: at most what the looks under the clamp allowed (a line
+                # growing out of the noise is measured from the clamp, not from where it was
+                # first seen; a depth step up lifts the reference as much as the harmonic)
+                first = min(ratio, self._flip_bound.get(k, math.inf))
+                self._flip_base[k] = first if base is None else min(base, ratio)
+            else:
+                self._flip_bound[k] = min(self._flip_bound.get(k, math.inf),
+                                          n * clamp / h.reference)
+            if best is None or rise > best[0]:
+                best = (rise, float(f), int(k))
+        return best
 
     def _steady(self, t0: float, t1: float) -> bool:
         """The speed held still over [t0, t1]: no drift (the readings' means over the two
@@ -500,11 +640,11 @@ class ChatterDetector:
 
     def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, segments: int,
               keep: bool, step_check: bool = True):
-        """(indicator dB, peak Hz, listening from the model, forced-level step) of the
-        strongest non-synchronous line in the window of ``segments`` ``seg``-sample
-        segments ending at t -- the step is :func:`.spectrum.forced_step_db`'s (dB,
-        samples ago) or None (not checked, or no strong harmonic); None if the comb
-        leaves nothing to listen to."""
+        """(indicator dB, peak Hz, listening from the model, forced-level step, ripple
+        offset Hz or None) of the strongest non-synchronous line in the window of
+        ``segments`` ``seg``-sample segments ending at t -- the step is
+        :func:`.spectrum.forced_step_db`'s (dB, samples ago) or None (not checked, or
+        no strong harmonic); None if the comb leaves nothing to listen to."""
         s = self.settings
         fs = s.sample_rate_hz
         need = window_samples(seg, segments)
@@ -555,14 +695,20 @@ class ChatterDetector:
                 reference_db=reference_db)
         return indicator, peak, from_model, step, modulation_hz
 
-    def _decide(self, t: float, indicator: float, peak: float, speed: float) -> None:
+    def _decide(self, t: float, indicator: float, peak: float, speed: float,
+                rise: float | None = None, heard: str = LINE) -> None:
+        """Hysteresis and minimum duration.  Above: the indicator at or over
+        ``threshold_db``, or the half-tooth rise at or over ``flip_rise_db``; below: the
+        indicator under ``release_db`` and the rise (when watched) under ``flip_release_db``."""
         s = self.settings
         hold = s.min_duration(speed)
-        if indicator >= s.threshold_db:
+        flip_up = rise is not None and rise >= s.flip_rise_db
+        flip_down = rise is None or rise < s.flip_release_db
+        if indicator >= s.threshold_db or flip_up:
             self._below_since = None
             if self._above_since is None:
                 self._above_since = t
-        elif indicator < s.release_db:
+        elif indicator < s.release_db and flip_down:
             self._above_since = None
             if self._below_since is None:
                 self._below_since = t
@@ -574,11 +720,14 @@ class ChatterDetector:
         if not self.chatter and self._above_since is not None and t - self._above_since >= hold:
             self.chatter = True
             self.onset_s = t
-            self.events.append(Event("onset", t, peak, indicator, speed))
+            self._episode_kind = heard
+            self.events.append(Event("onset", t, peak,
+                                     indicator if math.isfinite(indicator) else None, speed, heard))
         elif self.chatter and self._below_since is not None and t - self._below_since >= hold:
             self.chatter = False
             self.onset_s = None
-            self.events.append(Event("cleared", t, None, indicator, speed))
+            self.events.append(Event("cleared", t, None,
+                                     indicator if math.isfinite(indicator) else None, speed))
 
     # ------------------------------------------------------------------ offline helper
     def first_onset(self) -> Event | None:

@@ -378,6 +378,56 @@ def modulation_mask(psd: np.ndarray, floor: np.ndarray, comb: Comb, mod: Modulat
     return mask
 
 
+@dataclass(frozen=True)
+class HalfToothLevels:
+    """The spindle harmonics at odd multiples of half the tooth-passing frequency
+    (orders k = (S/2)(2m + 1), S even) found by :func:`half_tooth_levels`: ``orders``
+    (k), ``power`` (the PSD summed over each one's main lobe, unit^2 / Hz x bins),
+    ``noise`` (the noise floor summed over the same bins), ``reference`` (the summed
+    power of every other harmonic in the band) and ``peak_bins``."""
+
+    orders: np.ndarray
+    power: np.ndarray
+    noise: np.ndarray
+    reference: float
+    peak_bins: np.ndarray
+
+
+def half_tooth_levels(psd: np.ndarray, floor: np.ndarray, comb: Comb, teeth: int,
+                      use: np.ndarray | None = None) -> HalfToothLevels | None:
+    """Where a period-doubling (flip) chatter of an even-toothed cutter shows: its
+    lines f_T / 2 + j f_T are the spindle harmonics k = (S/2)(2m + 1), inside the comb.
+
+    For each such harmonic in the band: its power over its main lobe (``Comb.lobes``)
+    and the noise's in the same bins; and the reference, the summed power of every
+    other harmonic in the band (tooth passing and runout: they scale with the depth and
+    the feed exactly as the runout part of a half-tooth harmonic does, so power /
+    reference stays put through a depth step while the cut is stable).  ``use`` (bool
+    per bin, e.g. the listening bands) restricts the half-tooth harmonics to those
+    whose peak lies in it.  None for an odd S (their f_T / 2 lies between two
+    harmonics, where the comb leaves it to the line indicator) or without a half-tooth
+    harmonic or a reference harmonic in the band."""
+    if teeth % 2 or comb.lobes.size == 0:
+        return None
+    half = teeth // 2
+    lobes, orders = comb.lobes, comb.orders
+    a, b = lobes[:, 0], lobes[:, 1] + 1
+    cum = np.concatenate([[0.0], np.cumsum(psd)])
+    cum_f = np.concatenate([[0.0], np.cumsum(floor)])
+    power = cum[b] - cum[a]
+    noise = cum_f[b] - cum_f[a]
+    peaks = harmonic_peaks(psd, lobes)
+    band = orders <= comb.harmonics_hz.size          # k f_spin inside the analysed band
+    flip = band & ((orders % teeth) == half)
+    if use is not None:
+        flip &= use[peaks]
+    ref = float(power[band & ((orders % teeth) != half)].sum())
+    if not flip.any() or not ref > 0:
+        return None
+    return HalfToothLevels(orders=orders[flip], power=power[flip], noise=noise[flip],
+                           reference=ref, peak_bins=peaks[flip])
+
+
 def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.ndarray:
     """Local noise floor per bin: the median of the non-comb bins (``free``) in
     blocks of about ``block_bins`` free bins, interpolated between block centres.
@@ -413,4 +463,4 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
            "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
-           "MAIN_LOBE_BINS", "STRONG_LINE_DB"]
+           "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels"]

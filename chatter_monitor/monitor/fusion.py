@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 
 from chatter_monitor.detection.detector import CHATTER as DET_CHATTER
 from chatter_monitor.detection.detector import CLEAN as DET_CLEAN
-from chatter_monitor.detection.detector import Detection
+from chatter_monitor.detection.detector import PERIOD_DOUBLING, Detection
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, CHATTER_DETECTED, ERROR,
                                                 MISMATCH_NOT_MEASURED, MISMATCH_UNPREDICTED,
@@ -193,6 +193,11 @@ class Fusion:
             rec, by = self.recommend(speed, depth, f)
         if f is None:
             measured = "chatter measured in the vibration signal"
+        elif det.kind == PERIOD_DOUBLING:
+            rise = (f", {det.flip_rise_db:.0f} dB over the level the stable cut gives there"
+                    if det.flip_rise_db is not None else f" (held: {det.reason})")
+            measured = (f"chatter measured: a period doubling at {f:.0f} Hz (an odd multiple of "
+                        f"half the tooth-passing frequency, on a spindle harmonic){rise}")
         elif det.indicator_db is None:      # held while the detector waits (a gap, a step)
             measured = (f"chatter measured: a vibration line at {f:.0f} Hz, not locked to the "
                         f"tooth-passing harmonics (held: {det.reason})")

@@ -57,7 +57,8 @@ from std_msgs.msg import Float32MultiArray, Float64MultiArray, MultiArrayDimensi
 from chatter_monitor.ros.publish import quiet_publisher_events
 
 from chatter_monitor.core.errors import ConfigError
-from chatter_monitor.detection.detector import CHATTER, WAITING, ChatterDetector, DetectorSettings
+from chatter_monitor.detection.detector import (CHATTER, PERIOD_DOUBLING, WAITING, ChatterDetector,
+                                                DetectorSettings)
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
@@ -503,8 +504,13 @@ class VibrationInput:
             state = "stale"
         elif det.chatter:
             level = ERROR
-            ind = (f"indicator {det.indicator_db:.1f} dB (threshold {s.threshold_db:g} dB)"
-                   if det.indicator_db is not None else f"held: {det.reason}")
+            if det.kind == PERIOD_DOUBLING and det.flip_rise_db is not None:
+                ind = (f"period doubling on a spindle harmonic, {det.flip_rise_db:.1f} dB over the "
+                       f"stable cut's level (threshold {s.flip_rise_db:g} dB)")
+            elif det.indicator_db is None:
+                ind = f"held: {det.reason}"
+            else:
+                ind = f"indicator {det.indicator_db:.1f} dB (threshold {s.threshold_db:g} dB)"
             msg = f"vibration: CHATTER at {det.chatter_frequency_hz or 0:.0f} Hz, {ind}"
             state = CHATTER
         elif det.status == WAITING:
@@ -530,6 +536,8 @@ class VibrationInput:
             ("indicator_db", fmt(det.indicator_db)), ("threshold_db", fmt(s.threshold_db)),
             ("release_db", fmt(s.release_db)),
             ("chatter_frequency_hz", fmt(det.chatter_frequency_hz)),
+            ("heard", det.kind),
+            ("half_tooth_rise_db", fmt(det.flip_rise_db)),
             ("predicted_chatter_frequencies_hz", " ".join(f"{p:.0f}" for p in pred) or "none"),
             ("tooth_passing_frequency_hz", fmt(None if not speed else s.teeth * speed / (2 * math.pi))),
             ("spindle_speed_rad_s", fmt(speed)),
