@@ -136,12 +136,14 @@ def test_a_line_grown_out_of_the_noise_is_measured_from_the_clamp():
     theta = 2 * np.pi * f0 * t
     base = np.cos(8 * theta) + 0.5 * np.cos(16 * theta) + 0.3 * np.cos(3 * theta)
     noise = 1e-3 * rng.standard_normal(n)
-    # a line at 4 f0 growing from nothing at 2 s with sigma 60 1/s, capped at amplitude 0.3
-    grow = np.where(t > 2.0, np.minimum(1e-6 * np.exp(60 * (t - 2.0)), 0.3), 0.0)
-    x = base + noise + grow * np.cos(4 * theta + 0.3)
+    # a line at 4 f0 switched on at 2.03 s (between two looks), ~16 dB over the clamp (the
+    # noise in its lobe + 20 dB): the look ending 10 ms later sees too little of it, the
+    # next one nearly all -- measured from where it was first seen it has not risen
+    on = np.clip((t - 2.03) / 1e-3, 0.0, 1.0)
+    x = base + noise + 8.4e-3 * on * np.cos(4 * theta + 0.3)
     det = detect_signal(x, DetectorSettings(fs, 8), 2 * np.pi * f0)
     on = det.first_onset()
-    assert on is not None and on.heard == PERIOD_DOUBLING and on.t_s > 2.0
+    assert on is not None and on.heard == PERIOD_DOUBLING and 2.03 < on.t_s < 2.2
     assert on.chatter_frequency_hz == pytest.approx(400.0, abs=2.0)
     # a 20 dB step in everything at 2 s, the half-tooth harmonic from under the clamp to
     # over it (as a strong runout harmonic does when the cut deepens): not chatter
