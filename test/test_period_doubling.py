@@ -190,3 +190,28 @@ def test_the_warning_says_period_doubling(flip_model):
                           "the tooth-passing frequency, on a spindle harmonic), 31 dB over the "
                           "level the stable cut gives there;"), msg
     assert replace(det, kind="line").kind == "line"
+
+
+def test_detect_cli_names_the_period_doubling(flip_model, tmp_path):
+    """``chatter-monitor detect`` on the flip cut (a WAV, speed in rad/s like every
+    command): chatter, heard as a period doubling at f_T / 2, in the JSON and the text."""
+    import json
+    import subprocess
+    import sys
+
+    from chatter_monitor.detection.signalfile import write_wav
+    sig = _cut(flip_model, [(0.0, 0.5 * FLIP_LIMIT), (0.5, 0.5 * FLIP_LIMIT),
+                            (0.5005, 1.6 * FLIP_LIMIT)], seed=7)
+    wav = write_wav(tmp_path / "flip.wav", sig.x, FS)
+    argv = [sys.executable, "-m", "chatter_monitor.cli", "detect", str(wav), "--sample-rate-hz",
+            "20000", "--speed", str(SPEED), "--teeth", "8"]
+    r = subprocess.run(argv + ["--json"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["chatter"] is True and out["heard"] == "period_doubling"
+    assert out["chatter_frequency_hz"] == pytest.approx(382.0, abs=2.0)
+    assert sig.onset_s < out["onset_s"] < sig.onset_s + 0.6
+    assert out["half_tooth_rise_db"] > 20.0
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "at 382 Hz: a period doubling on a spindle harmonic" in r.stdout, r.stdout

@@ -88,6 +88,31 @@ offset about the tooth-passing harmonics.  It does not cope with a strong ripple
 whose first sidebands hide in the comb (0.3 % at 40 Hz: second sidebands 30 dB
 under the line, overlapping the runout harmonics' own).
 
+Period doubling (even number of teeth)
+--------------------------------------
+A flip chatter (Floquet multiplier through -1, the flip lobes of low radial
+immersion) vibrates at f_T / 2 + j f_T.  For an even S those are the spindle
+harmonics k = (S/2)(2m + 1) -- inside the comb, where the line indicator cannot hear
+them (and a fused "clean signal in a predicted lobe" would be wrong).  So every
+analysis also measures, in the newest half segment (8 revolutions), the power of each
+half-tooth harmonic in the listening bands over the summed power of all the other
+harmonics (:func:`.spectrum.half_tooth_levels`).  While the cut is stable that ratio
+is the runout's share and does not move with the depth (every forced line scales
+with it; checked through 10 % <-> 90 % depth steps); a flip chatter grows it.  The
+**half-tooth rise** is the harmonic's power over the larger of (a) the lowest ratio
+seen since the speed settled times today's reference and (b) ``FLIP_NOISE_DB`` (20 dB)
+over the noise in its lobe; at or over ``flip_rise_db`` (10 dB) it counts like the
+indicator over its threshold, under ``flip_release_db`` (5 dB) as below the release
+(same minimum duration).  It decides even while the line waits after a depth step,
+once its half segment lies after the step.  A harmonic first measured (over the
+clamp) after looks under it starts from the clamp, not from where it was first seen
+(a fast growth can cross between two looks).  The baseline restarts when the speed
+moves; a flip chatter already at its limit cycle when the speed settles is not seen,
+nor one whose harmonic never rises 10 dB over a strong forced response.  Example 4,
+8 teeth, down-milling 160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts
+heard (the line indicator alone: 0), median 259 ms, 0 false alarms in 5 min of stable
+and depth-stepped cuts (largest rise 3.6 dB).
+
 Minimum data
 ------------
 No decision before the detector holds one full window of contiguous
