@@ -116,3 +116,36 @@ def test_observations_from_the_observed_points_file(tmp_path):
     bad.write_text("spindle_speed_rad_s,depth_of_cut_m\n700,0.0006\nfast,0.001\n")
     with pytest.raises(ConfigError, match=r"bad\.csv line 3"):
         observations_from_file(bad)
+
+
+def test_the_rerun_overlay_shows_exactly_what_the_correction_added():
+    """The orange band over the Rerun map view (rerun_map.corrected_overlay): opaque-ish
+    orange where the corrected map is unstable and the computed one is not -- between
+    0.6 mm and 1 mm at 600-800 rad/s for an onset at 700 rad/s, 0.6 mm --, transparent
+    everywhere else (above 1 mm the computed map already says chatter)."""
+    from chatter_monitor.core.units import DisplayUnits
+    from chatter_monitor.recording import palette
+    from chatter_monitor.recording.map_view import MapView
+    from chatter_monitor.recording.rerun_map import HEIGHT, WIDTH, MapFrame, corrected_overlay
+    m = make_map()
+    c, _ = corrected_map(m, [Observation(700.0, 0.6 * MM)], 0.2)
+    frame = MapFrame(MapView(0.0, 1700.0, 2.0 * MM), DisplayUnits("rad_s", "mm"))
+    img = corrected_overlay(m, c, frame)
+    assert img.shape == (HEIGHT, WIDTH, 4)
+
+    def px(speed, depth):
+        x, y = frame.xy(speed, depth)
+        return tuple(img[min(int(y), HEIGHT - 1), min(int(x), WIDTH - 1)])
+    assert px(700.0, 0.8 * MM) == palette.CORRECTED_FILL
+    assert px(650.0, 0.62 * MM) == palette.CORRECTED_FILL
+    for speed, depth in ((700.0, 0.55 * MM), (700.0, 1.2 * MM), (300.0, 0.8 * MM), (1100.0, 0.8 * MM)):
+        assert px(speed, depth)[3] == 0, (speed, depth)
+    # its area: the band between the two maps' first unstable depths, interpolated between
+    # grid speeds as the raster does, summed over the columns (within 3 %)
+    xs = (np.arange(WIDTH) + 0.5) / WIDTH * 1700.0
+    f0, f1 = firsts(m), firsts(c)
+    sp = np.array(sorted(f0))
+    band = np.interp(xs, sp, [f0[v] for v in sp]) - np.interp(xs, sp, [f1[v] for v in sp])
+    expected = float(np.sum(band / (2.0 * MM) * HEIGHT))
+    assert expected > 1e4
+    assert (img[..., 3] > 0).sum() == pytest.approx(expected, rel=0.03)

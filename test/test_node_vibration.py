@@ -242,8 +242,9 @@ def test_a_measured_onset_corrects_the_map_while_running(context, tmp_path):
     map_file = optimistic.save(tmp_path / "optimistic.json.gz")
     meta, items = _bag("vibration_chatter")
     truth = float(meta["chatter_monitor.ground_truth_onset_s"])
+    rrd = tmp_path / "corrected.rrd"
     h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0,
-                observed_correction_width=0.02)
+                observed_correction_width=0.02, rerun_mode="save", rerun_path=str(rrd))
     try:
         f = Feeder(h)
         f.replay(items, until_s=truth + 1.0)
@@ -266,3 +267,72 @@ def test_a_measured_onset_corrects_the_map_while_running(context, tmp_path):
         assert f"{speed:.0f} rad/s" in vib.values["map_correction"]
     finally:
         h.close()
+    # the Rerun map view: the onset where it was measured, the corrected band over the map
+    from test_rerun_log import rrd_rows
+    rows = rrd_rows(rrd)
+    assert rows.get(("/map/observed", False), 0) >= 1, rows
+    assert rows.get(("/map/corrected", False), 0) == 1, rows
+
+
+def test_a_period_doubling_through_the_node(context, tmp_path):
+    """An 8-tooth cutter at low immersion chattering in a flip lobe (chatter at f_T / 2,
+    on a spindle harmonic: test_period_doubling.py) through the node with its sd map and
+    a Rerun recording: ``chatter_detected`` with the warning naming the period doubling,
+    the vibration status ``heard: period_doubling`` and its rise, the observed point at
+    f_T / 2, and the Rerun log written without an error."""
+    from chatter_monitor.detection.synthetic import SyntheticCut, synthesise
+    from chatter_monitor.model import config
+    from chatter_monitor.stability.lobes import compute_map
+    from chatter_monitor.stability.receptance import build_structure
+    over = ["cutting.entry_angle_deg=160", "cutting.exit_angle_deg=180",
+            "map.speed_min_rad_s=560", "map.speed_max_rad_s=960", "map.speed_points=21",
+            "map.depth_max_m=0.05"]
+    cfg = config.load(ROOT / "config" / "example4_lumped.yaml", over)
+    smap = compute_map(cfg)
+    map_file = smap.save(tmp_path / "flip_map.json.gz")
+    speed, limit = 600.0, 8.43e-3
+    cut = SyntheticCut(20000.0, 1.6, [(0.0, speed)],
+                       [(0.0, 0.5 * limit), (0.5, 0.5 * limit), (0.5005, 1.3 * limit)],
+                       snr_db=20.0, runout=0.1, simulation_s=0.5, seed=5)
+    sig = synthesise(cut, build_structure(cfg), cfg.cutting)
+    rrd = tmp_path / "flip.rrd"
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0,
+                rerun_mode="save", rerun_path=str(rrd))
+    try:
+        f = Feeder(h)
+        f.value(h.pub_speed, sig.speed_readings[0])
+        k = 1
+        for i in range(0, sig.x.size, 1024):
+            t_end = min(i + 1024, sig.x.size) / 20000.0
+            while k < sig.speed_times_s.size and sig.speed_times_s[k] <= t_end:
+                f.value(h.pub_speed, sig.speed_readings[k])       # the encoder's noisy readings
+                k += 1
+            depth = float(np.interp(t_end, [0.0, 0.5, 0.5005, 2.0],
+                                    [0.5 * limit, 0.5 * limit, 1.3 * limit, 1.3 * limit]))
+            f.value(h.pub_depth, depth)
+            f.chunk(sig.x[i:i + 1024])
+        st = wait_for(lambda: next((s for s in reversed(h.stability)
+                                    if s.verdict == "chatter_detected"), None),
+                      what="chatter_detected on ~/status")
+        assert "chatter measured: a period doubling at 382 Hz" in st.message, st.message
+        assert float(st.values["measured_chatter_frequency_hz"]) == pytest.approx(382.0, abs=2.0)
+        vib = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                                and s.values.get("state") == "chatter"], what="vibration status")[-1]
+        assert vib.values["heard"] == "period_doubling"
+        assert float(vib.values["half_tooth_rise_db"]) >= 10.0
+        assert "period doubling on a spindle harmonic" in vib.message
+        onset = h.monitor.vibration.detector.first_onset()
+        assert 0.0 < onset.t_s - sig.onset_s < 0.6
+        rows = wait_for(lambda: read_points(map_file.parent / "flip_map.observed.csv"), what="observed")
+        assert float(rows[0]["chatter_frequency_hz"]) == pytest.approx(382.0, abs=2.0)
+        assert h.monitor.callback_errors == 0
+    finally:
+        h.close()
+    assert rrd.stat().st_size > 0
+    # the Rerun event line of an onset decided while the line waited after the step
+    # (no line indicator then)
+    from chatter_monitor.detection.detector import Event
+    from chatter_monitor.ros.vibration import _event_text
+    assert _event_text(Event("onset", 0.75, 382.0, None, 600.0, "period_doubling")) == \
+        "chatter onset at 382 Hz: a period doubling on a spindle harmonic"
+    assert _event_text(Event("onset", 0.75, 1412.0, 21.4, 2600.0)) == "chatter onset at 1412 Hz, 21 dB"

@@ -89,8 +89,22 @@ def make_recording(path: Path):
     # where the fill and the paper are checked: off the trajectory's marker and trail
     checks = (solid_point(smap, frame, view, want_unstable=True, away=(stable, chatter)),
               solid_point(smap, frame, view, want_unstable=False, away=(stable, chatter)))
+    # a measured chatter onset where the map said stable, and the map corrected by it
+    # (observed_correction_width 0.1): its marker, and the band it added over the map
+    from chatter_monitor.monitor.correction import Observation, corrected_map, first_unstable_at
+    # (at 40 % of the view's speeds, in the wide stable middle: the band is +-10 % wide)
+    onset = (0.4 * view.speed_high_rad_s, 0.4 * view.depth_max_m)
+    assert all(smap.is_stable(onset[0] * (1 + a), onset[1] * (1 + b))
+               for a in (-0.25, 0.0, 0.25) for b in (-0.2, 0.0, 1.2))
+    corrected, _ = corrected_map(smap, [Observation(*onset)], 0.1)
+    top = min(first_unstable_at(smap, onset[0]), view.depth_max_m)
+    band = (onset[0], onset[1] + 0.5 * (top - onset[1]))       # inside the added band
+    assert smap.is_stable(*band) and not corrected.is_stable(*band)
+    assert frame.y(onset[1]) - frame.y(band[1]) > 25           # clear of the marker
     evaluator = Evaluator(smap, units=SHOP)
     rec = RerunRecorder("save", path=path, stability_map=smap, units=SHOP, point_period_s=0.0)
+    rec.log_observed([(onset[0], onset[1], 1412.0)], T0 + 10 * 100_000_000)
+    rec.log_corrected_map(corrected, T0 + 10 * 100_000_000)
     previous, warnings = None, []
     n = 40
     for i in range(n):
@@ -106,7 +120,7 @@ def make_recording(path: Path):
     rec.log_warning("near limit: test row at WARN level", T0 + n * 100_000_000, WARN)
     rec.close()
     assert ev.verdict == CHATTER
-    return smap, view, frame, checks, ev, warnings
+    return smap, view, frame, checks + (onset, band), ev, warnings
 
 
 def find_frame(img: np.ndarray):
@@ -144,7 +158,18 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
         pytest.skip("no Chromium installed (Debian package 'chromium'; .ci/run installs it with apt-get)")
     out = artefact_dir()
     rrd = tmp_path / "web_test.rrd"
-    smap, view, frame, (fill_point, paper_point), last, warnings = make_recording(rrd)
+    smap, view, frame, (fill_point, paper_point, onset, band), last, warnings = make_recording(rrd)
+    # the added band: the correction's orange, alpha-blended over the white paper -- in
+    # linear light, as Rerun's renderer blends (sRGB decoded, mixed, encoded again)
+    a = palette.CORRECTED_FILL[3] / 255.0
+
+    def to_linear(c):
+        c = c / 255.0
+        return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+    def to_srgb(v):
+        return 255.0 * (12.92 * v if v <= 0.0031308 else 1.055 * v ** (1 / 2.4) - 0.055)
+    band_rgb = tuple(to_srgb(a * to_linear(c) + (1 - a) * 1.0) for c in palette.CORRECTED_FILL[:3])
     assert warnings, "the trajectory must produce at least one warning"
 
     def measure(img):
@@ -161,13 +186,18 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
             "stable paper": colour_share(img, *paper_xy, (255, 255, 255), r=2),
             # (points are shaded like spheres: darker towards the rim)
             "operating point": colour_share(img, *point_xy, palette.VERDICT_COLORS[CHATTER], r=2, tol=45),
+            "observed onset": colour_share(img, *to_screen(box, *frame.xy(*onset)),
+                                           palette.OBSERVED_MARK, r=1, tol=45),
+            "corrected band": colour_share(img, *to_screen(box, *frame.xy(*band)), band_rgb, r=2,
+                                           tol=20),
             "ERROR rows": count_in_range(right, ERROR_TEXT),
             "WARN rows": count_in_range(right, WARN_TEXT),
         }
 
     def done(c):
         return (c["unstable fill"] > 0.9 and c["stable paper"] > 0.9 and c["operating point"] > 0.5
-                and c["ERROR rows"] > 15 and c["WARN rows"] > 15)
+                and c["ERROR rows"] > 15 and c["WARN rows"] > 15 and c["observed onset"] > 0.5
+                and c["corrected band"] > 0.9)
 
     checks, shot = render_until(chromium, rrd, out / "rerun_web_viewer.png", measure, done, tmp_path)
     (out / "checks.txt").write_text("\n".join(f"{k}: {v}" for k, v in checks.items()) + "\n")
@@ -176,6 +206,8 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
     assert checks["unstable fill"] > 0.9, (checks, shot)
     assert checks["stable paper"] > 0.9, (checks, shot)
     assert checks["operating point"] > 0.5, (checks, shot)
+    assert checks["observed onset"] > 0.5, (checks, shot)
+    assert checks["corrected band"] > 0.9, (checks, shot)
     assert checks["ERROR rows"] > 15 and checks["WARN rows"] > 15, (checks, shot)
 
 

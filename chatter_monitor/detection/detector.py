@@ -104,13 +104,15 @@ seen since the speed settled times today's reference and (b) ``FLIP_NOISE_DB`` (
 over the noise in its lobe; at or over ``flip_rise_db`` (10 dB) it counts like the
 indicator over its threshold, under ``flip_release_db`` (5 dB) as below the release
 (same minimum duration).  It decides even while the line waits after a depth step,
-once its half segment lies after the step.  A harmonic first measured (over the
+once its half segment lies after the step; and the step guard does not watch the
+half-tooth harmonics (a flip growing there read as a step and held the decision:
+bench_flip's latency median fell from 259 to 253 ms, its maximum from 504 to 429 ms).  A harmonic first measured (over the
 clamp) after looks under it starts from the clamp, not from where it was first seen
 (a fast growth can cross between two looks).  The baseline restarts when the speed
 moves; a flip chatter already at its limit cycle when the speed settles is not seen,
 nor one whose harmonic never rises 10 dB over a strong forced response.  Example 4,
 8 teeth, down-milling 160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts
-heard (the line indicator alone: 0), median 259 ms, 0 false alarms in 5 min of stable
+heard (the line indicator alone: 0), median 253 ms, 0 false alarms in 5 min of stable
 and depth-stepped cuts (largest rise 3.6 dB).
 
 Minimum data
@@ -687,6 +689,10 @@ class ChatterDetector:
         step = None
         if step_check and s.transient_db > 0:
             k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
+            if s.teeth % 2 == 0 and s.flip_rise_db > 0:
+                # (not the half-tooth harmonics: a period doubling grows there, which is
+                # chatter for the half-tooth watch, not a depth step)
+                k = k[k % s.teeth != s.teeth // 2]
             step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi)
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free

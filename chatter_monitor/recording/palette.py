@@ -19,6 +19,8 @@ HIGH_SPEED_FILL = (225, 200, 240, 255)   # speeds at/above the system instabilit
 THRESHOLD_LINE = (200, 90, 0, 255)       # the system instability threshold
 SPINDLE_SHADE = (215, 215, 215, 255)     # speeds the spindle cannot run
 POCKET_MARK = (0, 110, 200, 255)         # recommended pockets
+OBSERVED_MARK = (230, 0, 120, 255)       # measured chatter onsets (observed boundary points)
+CORRECTED_FILL = (255, 140, 0, 150)      # unstable only in the map corrected by them (RGBA)
 AXIS = (90, 90, 90, 255)
 FRAME = (0, 0, 255, 255)                 # the map view's frame in Rerun (found by the browser test)
 
@@ -28,5 +30,5 @@ def rgb01(color) -> tuple[float, ...]:
     return tuple(c / 255.0 for c in color)
 
 
-__all__ = ["VERDICT_COLORS", "UNSTABLE_FILL", "LOBE_LINE", "HIGH_SPEED_LINE", "HIGH_SPEED_FILL",
+__all__ = ["VERDICT_COLORS", "UNSTABLE_FILL", "OBSERVED_MARK", "CORRECTED_FILL", "LOBE_LINE", "HIGH_SPEED_LINE", "HIGH_SPEED_FILL",
            "THRESHOLD_LINE", "SPINDLE_SHADE", "POCKET_MARK", "AXIS", "FRAME", "rgb01"]

@@ -249,6 +249,28 @@ class RerunRecorder:
         with self._lock:
             self._texts.append((int(receipt_ns), str(text), name))
 
+    def log_observed(self, points, receipt_ns: int) -> None:
+        """The measured chatter onsets so far ((speed rad/s, depth m, frequency Hz), ...)
+        on the map view (``map/observed``); never raises."""
+        self._log_on_map(receipt_ns, lambda: rerun_map.log_observed(self.rec, self._rr, self.frame,
+                                                                    points))
+
+    def log_corrected_map(self, corrected, receipt_ns: int) -> None:
+        """What the map correction made unstable beyond the drawn map (``map/corrected``,
+        orange over it); never raises."""
+        self._log_on_map(receipt_ns, lambda: self.rec.log(
+            "map/corrected", self._rr.Image(rerun_map.corrected_overlay(self.stability_map, corrected,
+                                                                        self.frame), draw_order=-4.0)))
+
+    def _log_on_map(self, receipt_ns: int, log) -> None:
+        if self.rec is None or self._closed or self.frame is None or not self._connected:
+            return
+        try:
+            self.rec.set_time(TIMELINE, timestamp=np.datetime64(int(receipt_ns), "ns"))
+            log()
+        except Exception as exc:           # never let the viewer take the node down
+            self._set_error(f"Rerun logging failed: {type(exc).__name__}: {exc}")
+
     def flush(self) -> None:
         """Send buffered rows with ``send_columns``; never raises."""
         if self.rec is None:

@@ -20,6 +20,11 @@ Static entities under ``map/``:
 - ``map/frame`` (blue rectangle), ``map/ticks`` (tick marks), ``map/tick_labels``
   and ``map/axis_titles``: all *outside* the frame, so no label sits on a line.
 
+Temporal, from a vibration input: ``map/observed`` (every measured chatter onset at
+its speed and depth, labelled with its frequency) and ``map/corrected`` (an RGBA image
+over the map: what ``observed_correction_width`` made unstable beyond the computed
+map, orange).
+
 Temporal ``map/operating_point`` (coloured by verdict, clamped to the frame's
 edge when outside the view), ``map/trail`` and ``map/readout`` (one label above
 the frame: verdict, speed and depth in display units).
@@ -94,6 +99,29 @@ def map_image(smap, frame: MapFrame) -> np.ndarray:
     unstable = mask[::-1] > 0           # unstable_raster has row 0 at zero depth
     img[unstable] = palette.UNSTABLE_FILL[:3]
     return img
+
+
+def corrected_overlay(original, corrected, frame: MapFrame) -> np.ndarray:
+    """RGBA image (HEIGHT, WIDTH, 4): :data:`palette.CORRECTED_FILL` where ``corrected``
+    is unstable and ``original`` is not, transparent elsewhere (row 0 at the top)."""
+    from chatter_monitor.recording.plots import unstable_raster
+    v = frame.view
+    view = MapView(v.speed_low_rad_s, v.speed_high_rad_s, v.depth_max_m)
+    a, _, _ = unstable_raster(original, view, columns=WIDTH, rows=HEIGHT)
+    b, _, _ = unstable_raster(corrected, view, columns=WIDTH, rows=HEIGHT)
+    img = np.zeros((HEIGHT, WIDTH, 4), dtype=np.uint8)
+    img[((b > 0) & ~(a > 0))[::-1]] = palette.CORRECTED_FILL
+    return img
+
+
+def log_observed(rec, rr, frame: MapFrame, points) -> None:
+    """``map/observed``: the measured chatter onsets ``points`` ((speed rad/s, depth m,
+    frequency Hz or None), ...) on the map, clamped onto the frame's edge when outside."""
+    pos = [frame.xy(s, d) for s, d, _ in points]
+    labels = [f"chatter {f:.0f} Hz" if f is not None and math.isfinite(f) else "chatter"
+              for _, _, f in points]
+    rec.log("map/observed", rr.Points2D(pos, colors=[palette.OBSERVED_MARK], radii=[-7.0],
+                                        labels=labels, show_labels=True, draw_order=6.0))
 
 
 def nice_ticks(lo: float, hi: float, count: int = 6) -> list[float]:

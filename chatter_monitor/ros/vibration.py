@@ -84,6 +84,15 @@ EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_f
 GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
 
 
+def _event_text(e) -> str:
+    """One line for the Rerun event log: an onset (line or period doubling) or a clear."""
+    if e.kind != "onset":
+        return "chatter cleared"
+    if e.heard == PERIOD_DOUBLING:
+        return f"chatter onset at {e.chatter_frequency_hz:.0f} Hz: a period doubling on a spindle harmonic"
+    return f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
+
+
 def settings_of(node) -> DetectorSettings:
     """The detector settings from the node's parameters (ConfigError names the parameter)."""
     s = node.settings
@@ -144,6 +153,7 @@ class VibrationInput:
         self._observations: dict = {}           # map key -> [Observation] (model maps' keys)
         self._model_maps: dict = {}             # map key -> the map as computed
         self._corrected: set[int] = set()       # ids of the corrected maps in use
+        self._drawn: list = []                  # onsets on the Rerun map view (speed, depth, Hz)
         if self.correction_width > 0:
             self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
@@ -172,6 +182,13 @@ class VibrationInput:
         if getattr(rec, "rerun", None) is not None:
             from chatter_monitor.recording.rerun_vibration import VibrationRerun
             self.rerun = VibrationRerun(rec.rerun)
+            if id(node._maps.get(None)) in self._corrected:   # corrected from the file above
+                stamp = node.get_clock().now().nanoseconds
+                drawn = self._map_recorder(None)
+                if drawn is not None:
+                    drawn.log_corrected_map(node._maps[None], stamp)
+                for o in self._observations.get(None, []):
+                    self._draw_observed(None, o.speed_rad_s, o.depth_m, None, stamp)
         from rclpy.clock import Clock, ClockType
         self.timer = node.create_timer(0.25, self.heartbeat, clock=Clock(clock_type=ClockType.STEADY_TIME))
         node._log.info(
@@ -210,7 +227,8 @@ class VibrationInput:
         found = observations_from_file(self.observed_path)      # ConfigError names the file
         if found:
             self._observations[None] = found
-            self._install_correction(*self._correct(None, node._maps[None], found))
+            self._install_correction(*self._correct(None, node._maps[None], found),
+                                     node.get_clock().now().nanoseconds)
 
     def _correct(self, key, model_map, observations):
         """(key, model map, corrected map, its evaluator, text) from the model map and
@@ -222,7 +240,26 @@ class VibrationInput:
                     a.describe(self.node.evaluator.units) for a in applied[-3:]))
         return key, model_map, smap, self.node._make_evaluator(smap), text
 
-    def _install_correction(self, key, model_map, smap, evaluator, text) -> None:
+    def _map_recorder(self, key):
+        """The Rerun recorder when its map view draws tool ``key``'s computed map, else None
+        (a tool library's other tools, a reloaded map: the view keeps the map it started with)."""
+        rerun = getattr(self, "rerun", None)          # (None while the node starts)
+        rec = None if rerun is None else rerun.recorder
+        if rec is None or rec.stability_map is None:
+            return None
+        current = self.node._maps.get(key)
+        model = self._model_maps.get(key, current) if id(current) in self._corrected else current
+        return rec if model is rec.stability_map else None
+
+    def _draw_observed(self, key, speed, depth, freq, stamp: int) -> None:
+        """A measured onset on the Rerun map view (``map/observed``), all of them so far."""
+        rec = self._map_recorder(key)
+        if rec is None or depth is None or not (math.isfinite(speed) and math.isfinite(depth)):
+            return
+        self._drawn.append((float(speed), float(depth), freq))
+        rec.log_observed(list(self._drawn), stamp)
+
+    def _install_correction(self, key, model_map, smap, evaluator, text, stamp: int) -> None:
         """On the executor: the corrected map in place of the key's (if still the same map)."""
         node = self.node
         current = node._maps.get(key)
@@ -241,8 +278,11 @@ class VibrationInput:
             self._fusions[id(evaluator)] = fu
         self.correction_text = text
         node._log.info(f"vibration: {text}")
+        rec = self._map_recorder(key)
+        if rec is not None:
+            rec.log_corrected_map(smap, stamp)
 
-    def _observe(self, speed: float, depth: float | None) -> None:
+    def _observe(self, speed: float, depth: float | None, stamp: int) -> None:
         """A new onset: correct the active map in the background, swap on the executor."""
         if self.correction_width <= 0 or depth is None or not math.isfinite(depth):
             return
@@ -258,7 +298,7 @@ class VibrationInput:
 
         def build():
             try:
-                self._notes.append(("correction", self._correct(key, model_map, observations)))
+                self._notes.append(("correction", (*self._correct(key, model_map, observations), stamp)))
             except Exception as exc:
                 self._notes.append(("error", exc))
             self._trigger()
@@ -413,10 +453,7 @@ class VibrationInput:
             if gap is not None:
                 self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
             for e in new_events:
-                self.rerun.log_event(
-                    f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
-                    if e.kind == "onset" else "chatter cleared", stamp,
-                    "ERROR" if e.kind == "onset" else "INFO")
+                self.rerun.log_event(_event_text(e), stamp, "ERROR" if e.kind == "onset" else "INFO")
         first = self._first
         self._first = False
         if changed or new_events or first:
@@ -483,7 +520,8 @@ class VibrationInput:
             except OSError as exc:
                 self.observed_error = f"cannot append to {self.observed_path}: {exc.strerror}"
                 node._log.error(f"vibration: observed boundary point not saved: {self.observed_error}")
-        self._observe(speed, depth)
+        self._draw_observed(self.node.active_tool, speed, depth, e.chatter_frequency_hz, stamp)
+        self._observe(speed, depth, stamp)
 
     # ------------------------------------------------------------------ status
     def status(self) -> tuple[int, str, list[tuple[str, str]]]:
