@@ -47,11 +47,12 @@ def test_spectrum_and_indicator_in_the_rrd(tmp_path):
     path = tmp_path / "v.rrd"
     rec = RerunRecorder("save", path=path, vibration=True)
     vr = VibrationRerun(rec, spectrum_period_s=0.1)
-    decided = 0
+    decided = watched = 0
     for i in range(0, x.size, 1024):
         st = det.add_chunk(x[i:i + 1024])
         vr.log(st, det.spectrum, T0 + int(st.t_s * 1e9))
         decided += st.indicator_db is not None
+        watched += st.flip_rise_db is not None
     vr.log_event("chatter onset at 1234 Hz", T0 + 500_000_000, "ERROR")
     rec.close()
     assert det.state.chatter and det.spectrum is not None
@@ -63,6 +64,8 @@ def test_spectrum_and_indicator_in_the_rrd(tmp_path):
                    "/vibration/indicator/threshold_db", "/vibration/events"):
         assert rows.get((entity, False), 0) >= 1, (entity, sorted(rows))
     assert rows[("/vibration/indicator/value_db", False)] == decided
+    # 8 teeth: the period-doubling watch's rise beside the indicator, every analysis it made
+    assert watched > 0 and rows[("/vibration/indicator/half_tooth_rise_db", False)] == watched
     assert rows[("/vibration/indicator/threshold_db", False)] == vr.rows
     # decimated spectrum: at most one per 0.1 s of signal (+1)
     assert rows[("/vibration/spectrum/psd", False)] <= 0.6 / 0.1 + 1

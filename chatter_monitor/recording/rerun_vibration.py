@@ -16,7 +16,8 @@ Entities (timeline ``receipt_time``, integer ns, as :mod:`.rerun_log`):
   chatter is decided); static ``frame``, ``ticks``, ``tick_labels`` and
   ``axis_titles`` outside the frame;
 - scalar series ``vibration/indicator/value_db`` and ``vibration/indicator/threshold_db``
-  (and ``release_db``), ``vibration/indicator/chatter`` (0/1);
+  (and ``release_db``), ``vibration/indicator/chatter`` (0/1) and, for an even number
+  of teeth, ``vibration/indicator/half_tooth_rise_db`` (the period-doubling watch);
 - text log ``vibration/events`` (onsets, clears, gaps).
 
 The spectrum is decimated to ``spectrum_period_s`` (5 Hz by default); the
@@ -99,7 +100,9 @@ class VibrationRerun:
         for key, name, color in (("value_db", "indicator (dB over the noise in 25 Hz)", (30, 110, 220, 255)),
                                  ("threshold_db", "threshold", (220, 30, 30, 255)),
                                  ("release_db", "release", (245, 130, 0, 255)),
-                                 ("chatter", "chatter decided (0/1)", (120, 120, 120, 255))):
+                                 ("chatter", "chatter decided (0/1)", (120, 120, 120, 255)),
+                                 ("half_tooth_rise_db", "half-tooth rise (dB over the stable cut's "
+                                  "level; period doubling from 10)", (150, 0, 170, 255))):
             rec.log(f"{INDICATOR}/{key}", rr.SeriesLines(names=name, colors=[color]), static=True)
         self._static_done = True
 
@@ -118,6 +121,8 @@ class VibrationRerun:
             rec.log(f"{INDICATOR}/threshold_db", rr.Scalars(detection.threshold_db))
             rec.log(f"{INDICATOR}/release_db", rr.Scalars(detection.release_db))
             rec.log(f"{INDICATOR}/chatter", rr.Scalars(1.0 if detection.chatter else 0.0))
+            if getattr(detection, "flip_rise_db", None) is not None:
+                rec.log(f"{INDICATOR}/half_tooth_rise_db", rr.Scalars(detection.flip_rise_db))
             self.rows += 1
             if spectrum is not None and (self._last_spectrum_ns is None
                                          or receipt_ns - self._last_spectrum_ns >= self.period_ns):
