@@ -106,9 +106,10 @@ indicator over its threshold, under ``flip_release_db`` (5 dB) as below the rele
 (same minimum duration).  It decides even while the line waits after a depth step,
 once its half segment lies after the step; and the step guard does not watch the
 half-tooth harmonics (a flip growing there read as a step and held the decision:
-bench_flip's latency median fell from 259 to 253 ms, its maximum from 504 to 429 ms).  A harmonic first measured (over the
-clamp) after looks under it starts from the clamp, not from where it was first seen
-(a fast growth can cross between two looks).  The baseline restarts when the speed
+bench_flip's latency median fell from 259 to 253 ms, its maximum from 504 to 429
+ms).  A harmonic first measured (over the clamp) after looks under it starts from
+the clamp, not from where it was first seen (a fast growth can cross between two
+looks).  The baseline restarts when the speed
 moves; a flip chatter already at its limit cycle when the speed settles is not seen,
 nor one whose harmonic never rises 10 dB over a strong forced response.  Example 4,
 8 teeth, down-milling 160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts

@@ -30,5 +30,6 @@ def rgb01(color) -> tuple[float, ...]:
     return tuple(c / 255.0 for c in color)
 
 
-__all__ = ["VERDICT_COLORS", "UNSTABLE_FILL", "OBSERVED_MARK", "CORRECTED_FILL", "LOBE_LINE", "HIGH_SPEED_LINE", "HIGH_SPEED_FILL",
-           "THRESHOLD_LINE", "SPINDLE_SHADE", "POCKET_MARK", "AXIS", "FRAME", "rgb01"]
+__all__ = ["VERDICT_COLORS", "UNSTABLE_FILL", "LOBE_LINE", "HIGH_SPEED_LINE", "HIGH_SPEED_FILL",
+           "THRESHOLD_LINE", "SPINDLE_SHADE", "POCKET_MARK", "OBSERVED_MARK", "CORRECTED_FILL",
+           "AXIS", "FRAME", "rgb01"]
