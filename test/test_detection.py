@@ -579,3 +579,45 @@ def test_indicator_is_line_power_over_noise_in_reference_band():
         medians.append(float(np.median(vals)))
     assert medians == pytest.approx([expected] * 3, abs=1.5), (medians, expected)
     assert max(medians) - min(medians) < 2.0
+
+
+def test_step_ringing_is_the_modes_static_share_of_the_force_step():
+    """``SyntheticCut.step_ringing``: a hard depth step rings the least-damped mode by
+    2 zeta |Phi(w)| |dF| -- for Example 4's one-mode lumped tool (y: 389 Hz, k = 5.54e7
+    N/m, zeta 0.04) within 10 % of the single-degree-of-freedom step response's
+    amplitude dF / k at resonance --, decaying at the cut's own rate; a 20 ms ramp of the
+    same size rings by its spectrum at the mode (a few per cent); off by default."""
+    from chatter_monitor.detection.synthetic import Sensor
+    from chatter_monitor.model import config
+    cfg = config.load(ROOT / "config" / "example4_lumped.yaml")
+    st = build_structure(cfg)
+    coef = static_force_harmonics(cfg.cutting, 0.05, 1)
+    feed, d0, d1 = 5e-5, 1e-3, 2e-3
+
+    def run(ramp_s, ringing=True):
+        cut = SyntheticCut(FS, 1.0, [(0.0, 3000.0)], [(0.0, d0), (0.5, d0), (0.5 + ramp_s, d1)],
+                           snr_db=40.0, sensor=Sensor(kind="displacement"), feed_per_tooth_m=feed,
+                           step_ringing=ringing, seed=2)
+        return synthesise(cut, st, cfg.cutting)
+    sig = run(5e-4)
+    assert not sig.chatters
+    i = int(np.searchsorted(sig.control_t, 0.5005))          # the first control point after it
+    ring = sig.chatter_amplitude[i] - sig.seed_amplitude
+    df = abs(coef[0, 0].real) * (d1 - d0) * feed                     # N, the mean y force's step
+    f_c = sig.chatter_frequency_hz[i]
+    r = f_c / 389.0
+    want = 2 * 0.04 * df / (5.54e7 * abs(1 - r * r + 2j * 0.04 * r))
+    assert ring == pytest.approx(want, rel=0.02)
+    assert ring == pytest.approx(df / 5.54e7, rel=0.10)              # SDOF: dF / k
+    # it decays at the cut's own rate (the growth rate at 2 mm, negative)
+    j = int(np.searchsorted(sig.control_t, 0.52))
+    decay = sig.chatter_amplitude[j] - sig.seed_amplitude
+    rate = float(np.mean(sig.growth_rate[i:j]))
+    assert rate < 0 and decay == pytest.approx(ring * math.exp(rate * (sig.control_t[j] - sig.control_t[i])),
+                                               rel=0.05)
+    # a slow ramp rings little; none without the option
+    slow = run(0.02)
+    k = int(np.searchsorted(slow.control_t, 0.521)) + 1
+    assert slow.chatter_amplitude[k] - slow.seed_amplitude < 0.1 * ring
+    off = run(5e-4, ringing=False)
+    assert off.chatter_amplitude[i] == pytest.approx(off.seed_amplitude)

@@ -32,7 +32,10 @@ sensor adds:
    forced vibration, resonant where a harmonic meets a mode.
    The true spindle speed may ripple about its profile (``speed_ripple``: a drive's
    speed loop, (1 + a sin 2 pi f_r t)); that phase-modulates every harmonic k f_spin
-   with index k f_spin a / f_r, and the speed readings follow it.
+   with index k f_spin a / f_r, and the speed readings follow it.  A depth change may
+   ring the least-damped mode (``step_ringing``, off by default: the free vibration a
+   step of the mean force dF gives, 2 zeta |Phi(w_n)| |dF| -- an SDOF's dF / k --,
+   added to the coherent line at f_c and decaying at the cut's own rate).
 3. **Sensor** -- acceleration (default; -(2 pi f)^2 times displacement) or
    displacement, an optional mounted resonance and high-pass, an anti-alias
    filter (components above ``max_frequency_fraction`` x fs are removed), and
@@ -178,6 +181,9 @@ class SyntheticCut:
     #: the true speed's ripple about the profile: (relative amplitude, frequency Hz) of
     #: (1 + a sin 2 pi f t) -- a spindle drive's speed loop; the readings follow it
     speed_ripple: tuple[float, float] = (0.0, 0.0)
+    #: a change of depth (of the mean cutting force) rings the least-damped mode (free
+    #: vibration 2 zeta |Phi(w_n)| |dF|, decaying at the cut's own rate): off by default
+    step_ringing: bool = False
 
     def __post_init__(self):
         if not (self.sample_rate_hz > 0 and math.isfinite(self.sample_rate_hz)):
@@ -252,6 +258,33 @@ class SyntheticSignal:
         after = (self.control_t >= self.onset_s) & (self.chatter_amplitude >= level)
         i = np.flatnonzero(after)
         return float(self.control_t[i[0]] - self.onset_s) if i.size else None
+
+
+def _ring_increments(cut: SyntheticCut, structure: Structure, coef: np.ndarray, ct: np.ndarray,
+                     speed_c: np.ndarray, depth_c: np.ndarray, fc: np.ndarray) -> np.ndarray:
+    """Per control point, the complex kick a depth change gives the least-damped mode's
+    free vibration (sensor units): a step dF of the mean force (``static_force_harmonics``'
+    k = 0 term x depth change x feed) excites a mode of damping ratio zeta at w_n by about
+    its static share 2 zeta |Phi(w_n)| |dF| (an SDOF's G(0) = 2 zeta |G(w_n)|), with
+    phase e^(-i w_n t) so that kicks spread over a ramp add as the ramp's spectrum at w_n
+    (a slow ramp rings little)."""
+    dd = np.diff(depth_c, prepend=depth_c[0])
+    out = np.zeros(ct.size, dtype=complex)
+    idx = np.nonzero(dd)[0]
+    if idx.size == 0:
+        return out
+    w = 2 * np.pi * fc[idx]
+    sp = speed_c[idx]
+    rec = structure.receptance(w[:, None], sp)
+    fy, fz = coef[0, 0].real, coef[0, 1].real
+    phi = np.abs(rec.yy[:, 0] * fy + rec.yz[:, 0] * fz)
+    freqs, decay = structure.resonances(sp)
+    j = np.argmin(np.abs(freqs - w[:, None]), axis=1)
+    rows = np.arange(idx.size)
+    zeta = decay[rows, j] / np.maximum(freqs[rows, j], 1e-9)
+    gain = np.abs(cut.sensor.gain(fc[idx]))
+    out[idx] = 2 * zeta * phi * gain * np.abs(dd[idx]) * cut.feed_per_tooth_m * np.exp(-1j * w * ct[idx])
+    return out
 
 
 def _seed_decay(sigma: np.ndarray) -> float:
@@ -375,10 +408,18 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # ---- chatter amplitude law (sensor units)
     a_sat = forced_rms * 10 ** (cut.chatter_to_forced_db / 20) * math.sqrt(2)   # peak of unit-RMS line
     a0 = noise_rms * 10 ** (cut.seed_db / 20) * math.sqrt(2)
+    ring = _ring_increments(cut, structure, coef, ct, speed_c, depth_c, fc) if cut.step_ringing \
+        else None
     amp_c = np.empty(ct.size)
     a = a0
+    z = 0j                       # the ringing's complex envelope (while the cut is stable)
     for i, s in enumerate(sigma):
-        amp_c[i] = a
+        if ring is not None:
+            z += ring[i]
+            if s > 0 and z:      # a growing cut grows from the ringing
+                a, z = a + abs(z), 0j
+        amp_c[i] = a + abs(z)
+        z *= math.exp(min(s, 0.0) * CONTROL_DT)
         if s > 0:
             a = a * math.exp(s * CONTROL_DT * (1 - a / a_sat))
         else:

@@ -27,7 +27,8 @@ runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a struct
 mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minutes``;
 target 0 (``--speed-ripple a f``: the spindle's true speed ripples (1 + a sin 2 pi f t),
 the readings following it).  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
-and 90 % of the limit every 0.5 s, with and without the detector's step guard.  Also
+and 90 % of the limit every 0.5 s, with and without the detector's step guard
+(``--step-ringing``: each step also rings the least-damped mode, ``SyntheticCut.step_ringing``).  Also
 printed: the detector's cost per 1024-sample chunk.
 """
 
@@ -100,6 +101,8 @@ def main() -> int:
                     metavar=("FRACTION", "HZ"),
                     help="true spindle-speed ripple (1 + a sin 2 pi f t) in the latency and "
                          "false-alarm cuts (the readings follow it)")
+    ap.add_argument("--step-ringing", action="store_true",
+                    help="the depth steps ring the least-damped mode (SyntheticCut.step_ringing)")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
@@ -241,18 +244,20 @@ def main() -> int:
         print(f"  detector cost: {np.median(cost) * 1e3:.2f} ms per {CHUNK}-sample chunk (median; "
               f"a chunk is {CHUNK / FS * 1e3:.1f} ms of signal)")
     if args.step_minutes > 0:
-        step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache)
+        step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
+                          ringing=args.step_ringing)
     return 0
 
 
-def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache) -> None:
+def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ringing=False) -> None:
     """Stable cuts whose depth steps hard (0.5 ms) between 10 % and 90 % of the map's
     limit every 0.5 s, runout 10 %, SNR 40 dB, 30 s pieces: false alarms with the
     step guard (the default) and without it (``transient_db=0``) on the same signals,
     and the share of analyses that waited for steady cutting."""
     print()
     print(f"depth steps: stable cuts stepping 10 % <-> 90 % of the limit every 0.5 s (0.5 ms "
-          f"steps), runout 10 %, SNR 40 dB, {minutes:g} min in 30 s pieces")
+          f"steps), runout 10 %, SNR 40 dB, {minutes:g} min in 30 s pieces"
+          + ("; each step rings the least-damped mode" if ringing else ""))
     off = replace(settings, transient_db=0.0)
     alarms = {"guard": 0, "off": 0}
     waited = analysed = steps = 0
@@ -264,7 +269,8 @@ def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache) ->
         for j in range(1, 60):
             a, b = (0.1, 0.9) if j % 2 else (0.9, 0.1)
             depth += [(0.5 * j, a * lim), (0.5 * j + 5e-4, b * lim)]
-        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], depth, snr_db=40.0, runout=0.1, seed=3000 + k)
+        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], depth, snr_db=40.0, runout=0.1, seed=3000 + k,
+                           step_ringing=ringing)
         sig = synthesise(cut, st, cfg.cutting, cache)
         if sig.chatters:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at 90 % of the map's limit; skipped")
