@@ -20,7 +20,7 @@ import pytest
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock
 from chatter_monitor.detection.detector import (CHATTER, CLEAN, WAITING, ChatterDetector,
-                                                DetectorSettings, detect_signal)
+                                                DetectorSettings, detect_signal, feed_signal)
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.detection.spectrum import (harmonic_comb, modulation_mask, modulation_offset,
                                                 noise_floor, segment_length, segment_psds,
@@ -621,3 +621,38 @@ def test_step_ringing_is_the_modes_static_share_of_the_force_step():
     assert slow.chatter_amplitude[k] - slow.seed_amplitude < 0.1 * ring
     off = run(5e-4, ringing=False)
     assert off.chatter_amplitude[i] == pytest.approx(off.seed_amplitude)
+
+
+def test_a_step_that_rings_a_stable_mode_is_not_chatter(model):
+    """A hard 10 % -> 90 % depth step at 800 rad/s rings the least-damped mode (336 Hz)
+    far over the threshold, decaying at the cut's own rate (about -2.4 1/s at 90 % of the
+    limit): without the step guard that is decided as chatter; with it the abrupt step is
+    noted at once, and after the wait the line's decay since the step (half-segment
+    levels at its frequency) says it is a stable mode ringing -- at the generator's rate."""
+    m, cfg, st, freqs, cache = model
+    speed = 800.0
+    lim = float(m.intervals_at(speed)[:, 0].min())        # the map's limit there (bench_detection's)
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=5, step_ringing=True)
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    i = int(np.searchsorted(sig.control_t, 0.52))
+    sigma = float(sig.growth_rate[i])
+    assert -10.0 < sigma < 0.0
+    assert sig.chatter_amplitude[i] > 100 * sig.noise_rms          # the ringing: strong
+    assert _detect(sig, freqs, transient_db=0.0).first_onset() is not None   # unguarded: "chatter"
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    reasons = []
+    orig = det._analyse
+
+    def watch(t, _orig=orig):
+        out = _orig(t)
+        reasons.append((t, out.reason))
+        return out
+    det._analyse = watch
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    assert det.events == []
+    rings = [r for t, r in reasons if "a stable mode ringing, not chatter" in r]
+    assert rings, reasons[-1]
+    rate = float(rings[-1].split("decays at ")[1].split(" 1/s")[0])
+    assert rate == pytest.approx(-sigma, rel=0.3)

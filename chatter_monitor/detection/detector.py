@@ -70,6 +70,26 @@ segment (16 revolutions, at least 40 ms) plus the minimum duration.  Lines
 under 40 dB over the floor (low SNR) are not checked: their leakage stays
 under the threshold.
 
+A step also **rings** the least-damped mode (its static share of the force step,
+dF / k for one mode), and near the limit that ringing decays slowly: 2-10 1/s at
+90 % of the limit in the benchmark (``SyntheticCut.step_ringing``), a line up to
+74 dB over the noise lasting longer than the wait.  Without more, 45 of 236 hard
+10 % <-> 90 % steps were decided as chatter.  Two checks answer it: (1) the median
+change of the levels of the tooth-passing harmonics standing ``ABRUPT_LINE_DB`` (20
+dB) over the noise in their lobes, from one half segment to the newest (the one
+before agreeing with its own predecessor), reaching ``ABRUPT_STEP_DB`` (3 dB) is a
+step noted at once -- the check above sees a step from weak lines (10 %
+depth) only an analysis or two later, and the ringing is there from the start; (2)
+within ``RING_WATCH_S`` of a step, a line over the release whose power at its
+frequency in blocks after the step (long enough to keep the nearest harmonic off
+the main lobe) falls faster than ``RING_DECAY_PER_S`` (1 1/s, by a regression with
+two standard errors) is a stable mode ringing: it neither starts nor ends an
+episode, and the reason says its decay rate (the cut's own damping at that depth,
+a margin a machinist can use).  With both: 0 false alarms in those 236 steps; the
+latency table is unchanged but for one case (1935 rad/s, 3x, 20 dB: 71 -> 97 ms,
+still in target).  Chatter grows or holds, so it is not held back; a ringing slower than
+1 1/s (a cut within a few per cent of its limit) is not told from chatter.
+
 Speed ripple
 ------------
 A ripple of the true spindle speed at f_r (a drive's speed loop) phase-modulates
@@ -149,6 +169,17 @@ WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 #: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
 #: in its main lobe (dB): the noise alone never gets the rise to ``flip_rise_db``
 FLIP_NOISE_DB = 20.0
+#: after a forced-level step, a line whose level in blocks after the step falls faster
+#: than this (1/s, amplitude; a regression over them, two standard errors) is the step's
+#: ringing of a stable mode, not chatter (which grows or holds); watched RING_WATCH_S (s)
+RING_DECAY_PER_S = 1.0
+RING_WATCH_S = 1.0
+#: the tooth-passing harmonics' levels in the newest half segment this far (dB, median of
+#: their changes) from the one before, that one agreeing with its own predecessor, is a
+#: step noted at once (``ChatterDetector._abrupt_step``)
+ABRUPT_STEP_DB = 3.0
+#: (only tooth-passing harmonics this far over the noise in their lobe, dB, are watched)
+ABRUPT_LINE_DB = 20.0
 
 
 @dataclass(frozen=True)
@@ -342,6 +373,7 @@ class ChatterDetector:
         self._flip_bound: dict[int, float] = {}  # -> the most it can have been while unmeasured
         self._flip_speed: float | None = None    # the steady speed of that baseline
         self._episode_kind = LINE
+        self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
                                threshold_db=settings.threshold_db, release_db=settings.release_db,
                                chatter_frequency_hz=None, onset_s=None, spindle_speed_rad_s=None,
@@ -392,6 +424,7 @@ class ChatterDetector:
             self.ring.clear()
             self._since_analysis = 0
             self._fine = None
+            self._forced_looks = []
         if not np.all(np.isfinite(x)):
             # a NaN from the DAQ is a hole in the signal, like a gap
             self.gap_log.append(Gap(at_s=t_end_s, missing_s=x.size / fs, sample_rate_hz=fs))
@@ -466,6 +499,13 @@ class ChatterDetector:
         # (the half-tooth baselines follow every window, a step's too: power / reference
         # is the same on both sides of a depth step while the cut is stable)
         flip = self._flip_rise(t, speed, need, self._half_tooth(t, speed, seg, predicted))
+        jump = self._abrupt_step(t, max(256, seg // 2) / fs) if s.transient_db > 0 else None
+        if jump is not None and jump > ABRUPT_STEP_DB and t - self._step_at > 0.5 * seg / fs:
+            # an abrupt change of the forced level in the newest half segment: a step
+            self._step_at = t - 0.5 * max(256, seg // 2) / fs
+            self._step_db = jump
+            self._above_since = self._below_since = None
+            self._fine = None
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
@@ -515,9 +555,12 @@ class ChatterDetector:
                                         "(speed changing too fast for a spectrum)")
         indicator, peak, from_model, _, modulation_hz = best
         rise, flip_hz, _ = flip if flip is not None else (None, None, None)
+        ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db else None
+        # a step's ringing over the release neither starts nor ends an episode
+        indicator_used = min(indicator, s.threshold_db - 1e-9) if ringing else indicator
         # what is heard: the line when the indicator reaches its threshold, else a period
         # doubling when its harmonic has risen enough, else what the episode was decided on
-        if indicator >= s.threshold_db:
+        if indicator_used >= s.threshold_db:
             kind = LINE
         elif rise is not None and rise >= s.flip_rise_db:
             kind = PERIOD_DOUBLING
@@ -525,8 +568,48 @@ class ChatterDetector:
             kind = self._episode_kind if self.chatter else LINE
         if kind == PERIOD_DOUBLING and flip_hz is None:     # held, but no longer watched
             kind = LINE
-        self._decide(t, indicator, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise, kind)
-        return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind)
+        self._decide(t, indicator_used, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise,
+                     kind)
+        return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind,
+                             ringing=ringing)
+
+    def _ringing(self, t: float, peak: float, speed: float, seg: int) -> str | None:
+        """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``
+        decays -- its power at ``peak`` in blocks after the step (Kaiser, long enough to
+        hold the nearest spindle harmonic off its main lobe, at least half a segment;
+        ending every quarter segment back from t; three or more) falls faster than
+        ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
+        ringing, not chatter; else None."""
+        s = self.settings
+        fs = s.sample_rate_hz
+        if not math.isfinite(self._step_at) or t - self._step_at > RING_WATCH_S:
+            return None
+        f_spin = speed / (2 * math.pi)
+        off = abs(peak - round(peak / f_spin) * f_spin)
+        block = int(max(seg // 2, 256, math.ceil(3.5 * fs / max(off, 1e-3))))
+        hop = max(64, seg // 4)
+        count = int((t - self._step_at) * fs - block) // hop + 1
+        if count < 3 or len(self.ring) < block + (count - 1) * hop:
+            return None
+        count = min(count, 12)
+        x = self.ring.last(block + (count - 1) * hop)
+        w = np.kaiser(block, 10.0)
+        e = np.exp(-2j * math.pi * peak / fs * np.arange(block))
+        lv = []
+        for j in range(count):
+            b = x[j * hop:j * hop + block]
+            lv.append(10 * math.log10(max(abs(np.dot(w * (b - b.mean()), e)) ** 2, 1e-300)))
+        ts = t - (count - 1 - np.arange(count)) * hop / fs
+        vs = np.array(lv)
+        coef = np.polyfit(ts, vs, 1)
+        resid = vs - np.polyval(coef, ts)
+        se = math.sqrt(float(np.sum(resid ** 2)) / max(count - 2, 1)
+                       / max(float(np.sum((ts - ts.mean()) ** 2)), 1e-18))
+        per_np = 20 * math.log10(math.e)               # dB of the power per neper of amplitude
+        if coef[0] + 2 * se >= -per_np * RING_DECAY_PER_S:
+            return None
+        return (f"the line at {peak:.0f} Hz decays at {-coef[0] / per_np:.1f} 1/s since the "
+                f"depth step: a stable mode ringing, not chatter")
 
     def _step_text(self, seg: int) -> str:
         return (f"forced vibration stepped ({self._step_db:.1f} dB inside the window: a depth "
@@ -535,7 +618,7 @@ class ChatterDetector:
 
     def _publish(self, t: float, speed: float, indicator: float | None, peak: float | None,
                  from_model: bool, modulation_hz: float | None, flip, kind: str,
-                 waiting: str = "") -> Detection:
+                 waiting: str = "", ringing: str | None = None) -> Detection:
         """The state after a decision: ``indicator``/``peak`` the line's (None while the
         line waits after a step, ``waiting`` saying why), ``flip`` the half-tooth rise."""
         s = self.settings
@@ -549,6 +632,8 @@ class ChatterDetector:
                             f"ignored (spindle speed ripple)" if modulation_hz else ""))
         else:
             parts.append(f"line: {waiting}")
+        if ringing:
+            parts.append(ringing)
         if rise is not None and (by_flip or rise >= s.flip_release_db):
             odd = 2 * flip_k // s.teeth
             doubling = (f"period doubling: spindle harmonic {flip_k} ({flip_hz:.0f} Hz, "
@@ -557,7 +642,7 @@ class ChatterDetector:
                         f"{s.flip_rise_db:g} dB)")
             parts.insert(0 if by_flip else 1, doubling)
         heard = flip_hz if by_flip else peak
-        loud = (indicator is not None and indicator >= s.threshold_db) or \
+        loud = (indicator is not None and indicator >= s.threshold_db and not ringing) or \
             (rise is not None and rise >= s.flip_rise_db)
         self.state = Detection(
             t_s=t, status=CHATTER if self.chatter else CLEAN, chatter=self.chatter,
@@ -571,10 +656,10 @@ class ChatterDetector:
         """(:func:`.spectrum.half_tooth_levels`, their peak frequencies Hz) in the newest
         half segment (8 revolutions with the defaults: the harmonics stay 8 bins apart,
         and a growing line is seen sooner than in the 24-revolution window), in the
-        listening bands; None for an odd S, with the watch off, or with too little data."""
+        listening bands; None for an odd S, with the watch off, or with too little data.
+        Also keeps the tooth-passing harmonics' levels in that half segment (any S) for
+        :meth:`_abrupt_step`."""
         s = self.settings
-        if s.flip_rise_db <= 0 or s.teeth % 2:
-            return None
         fs = s.sample_rate_hz
         block = max(256, seg // 2)
         if len(self.ring) < block:
@@ -587,11 +672,51 @@ class ChatterDetector:
         f_min = max(s.min_frequency_hz, 0.5 * f_lo)
         comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), hi / (2 * math.pi) * (1 + s.speed_tolerance),
                              f_min_hz=f_min, f_max_hz=f_max)
+        # the tooth-passing harmonics' levels in this half segment, for the abrupt-step look
+        # (the strong forced lines: a median over every harmonic follows the noise in
+        # 8-revolution blocks, a total follows a chatter line inside one harmonic's lobe)
+        # -- those standing ABRUPT_LINE_DB over the noise in their lobe
         floor = noise_floor(psd, ~comb.mask)
+        tooth = (comb.orders <= comb.harmonics_hz.size) & (comb.orders % s.teeth == 0)
+        cum = np.concatenate([[0.0], np.cumsum(psd)])
+        cum_f = np.concatenate([[0.0], np.cumsum(floor)])
+        a, b = comb.lobes[tooth, 0], comb.lobes[tooth, 1] + 1
+        power, noise = cum[b] - cum[a], cum_f[b] - cum_f[a]
+        strong = power >= noise * 10 ** (ABRUPT_LINE_DB / 10)
+        self._forced_looks.append((t, dict(zip(comb.orders[tooth][strong].tolist(),
+                                               (10 * np.log10(power[strong])).tolist()))))
+        del self._forced_looks[:-8]
+        if s.flip_rise_db <= 0 or s.teeth % 2:
+            return None
         listen, _ = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         h = half_tooth_levels(psd, floor, comb, s.teeth, use=listen)
         return None if h is None else (h, [peak_frequency(freqs, psd, int(b)) for b in h.peak_bins])
 
+    def _abrupt_step(self, t: float, block_s: float) -> float | None:
+        """The median change (dB) of the tooth-passing harmonics' levels from the half
+        segment before to the newest, when the one before agreed with its own predecessor
+        (non-overlapping; all three looked at): a step of the depth shows here within half
+        a segment, before the window's check (:func:`.spectrum.forced_step_db`, harmonics
+        40 dB over the floor) sees it and before the ringing it starts can be decided on."""
+        looks = self._forced_looks
+        if len(looks) < 3:
+            return None
+        got = [looks[-1][1]]
+        for w in (t - block_s, t - 2 * block_s):
+            ti, v = min(looks, key=lambda lv: abs(lv[0] - w))
+            if abs(ti - w) > 0.3 * block_s:
+                return None
+            got.append(v)
+        ks = [k for k in got[0] if k in got[1] and k in got[2]]
+        if not ks:
+            return None
+        new = float(np.median([got[0][k] - got[1][k] for k in ks]))
+        old = float(np.median([got[1][k] - got[2][k] for k in ks]))
+        # (only while the jump is in the newest half segment and the two before agree:
+        # noted once, not again as the step passes through the older ones)
+        if abs(old) > 0.5 * ABRUPT_STEP_DB:
+            return None
+        return abs(new)
     def _flip_rise(self, t: float, speed: float, need: int, half):
         """(rise dB, Hz, order) of the half-tooth harmonic that stands most over what the
         stable cut gives there (period doubling with an even S; module docstring), or
