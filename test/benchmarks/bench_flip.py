@@ -149,18 +149,19 @@ def main() -> int:
             continue
         det = detect_signal(sig.x, settings, sig.speed_readings, speed_times_s=sig.speed_times_s,
                             chunk=CHUNK)
-        # the largest rise seen (a second pass keeps every state: the margin)
+        # the largest rise measured (a second pass sees every one, also those of analyses
+        # that wait after a step and publish none: the margin)
         rises = []
         from chatter_monitor.detection.detector import ChatterDetector, feed_signal
         d2 = ChatterDetector(settings, keep_spectrum=False)
-        orig = d2._analyse
+        orig = d2._flip_rise
 
-        def watch(t, _orig=orig, _rises=rises):
-            out = _orig(t)
-            if out.flip_rise_db is not None:
-                _rises.append(out.flip_rise_db)
+        def watch(*a, _orig=orig, _rises=rises):
+            out = _orig(*a)
+            if out is not None:
+                _rises.append(out[0])
             return out
-        d2._analyse = watch
+        d2._flip_rise = watch
         feed_signal(d2, sig.x, sig.speed_readings, CHUNK, sig.speed_times_s)
         n_on = sum(e.kind == "onset" for e in det.events)
         alarms += n_on
