@@ -64,11 +64,11 @@ class Variant(ChatterDetector):
             return 1024
         return max(64, self.settings.segment(speed) // self.hop_div)
 
-    def _decide(self, t, indicator, peak, speed):
+    def _decide(self, t, indicator, peak, speed, *rest):
         h = self.history
         h.append((t, indicator, peak))
         was = self.chatter
-        super()._decide(t, indicator, peak, speed)
+        super()._decide(t, indicator, peak, speed, *rest)   # (rest: the half-tooth rise, heard)
         if self.warn_db is None or was or self.chatter or indicator < self.warn_db:
             return
         span = max(self.span_s, self.span_revolutions * 2 * math.pi / speed)
