@@ -161,9 +161,9 @@ from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
 from chatter_monitor.detection.spectrum import (forced_step_db, half_tooth_levels, harmonic_comb,
-                                                modulation_mask, modulation_offset, noise_floor,
-                                                peak_frequency, segment_length, segment_psds,
-                                                strong_harmonics, window_samples)
+                                                lobe_sums, modulation_mask, modulation_offset,
+                                                noise_floor, peak_frequency, segment_length,
+                                                segment_psds, strong_harmonics, window_samples)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 #: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
@@ -498,11 +498,12 @@ class ChatterDetector:
             self._note_step(t, short)
         # (the half-tooth baselines follow every window, a step's too: power / reference
         # is the same on both sides of a depth step while the cut is stable)
-        flip = self._flip_rise(t, speed, need, self._half_tooth(t, speed, seg, predicted))
-        jump = self._abrupt_step(t, max(256, seg // 2) / fs) if s.transient_db > 0 else None
+        half = max(256, seg // 2)          # samples of the newest half segment's looks
+        flip = self._flip_rise(t, speed, need, self._half_tooth(t, speed, half, predicted))
+        jump = self._abrupt_step(t, half / fs) if s.transient_db > 0 else None
         if jump is not None and jump > ABRUPT_STEP_DB and t - self._step_at > 0.5 * seg / fs:
             # an abrupt change of the forced level in the newest half segment: a step
-            self._step_at = t - 0.5 * max(256, seg // 2) / fs
+            self._step_at = t - 0.5 * half / fs
             self._step_db = jump
             self._above_since = self._below_since = None
             self._fine = None
@@ -518,7 +519,7 @@ class ChatterDetector:
                 # the half-tooth ratio does not move with a depth step: its newest half
                 # segment decides as soon as it lies after the step (the line waits)
                 if flip is not None and flip[0] >= s.flip_rise_db \
-                        and t - max(256, seg // 2) / fs >= self._step_at:
+                        and t - half / fs >= self._step_at:
                     self._below_since = None
                     self._decide(t, -math.inf, flip[1], speed, flip[0], PERIOD_DOUBLING)
                     if self.chatter:
@@ -652,7 +653,7 @@ class ChatterDetector:
             listening_from_model=from_model, gaps=self.clock.gaps, flip_rise_db=rise, kind=kind)
         return self.state
 
-    def _half_tooth(self, t: float, speed: float, seg: int, predicted: np.ndarray):
+    def _half_tooth(self, t: float, speed: float, block: int, predicted: np.ndarray):
         """(:func:`.spectrum.half_tooth_levels`, their peak frequencies Hz) in the newest
         half segment (8 revolutions with the defaults: the harmonics stay 8 bins apart,
         and a growing line is seen sooner than in the 24-revolution window), in the
@@ -661,7 +662,6 @@ class ChatterDetector:
         :meth:`_abrupt_step`."""
         s = self.settings
         fs = s.sample_rate_hz
-        block = max(256, seg // 2)
         if len(self.ring) < block:
             return None
         lo, hi = self._speed_range(t - block / fs, t)
@@ -678,10 +678,7 @@ class ChatterDetector:
         # -- those standing ABRUPT_LINE_DB over the noise in their lobe
         floor = noise_floor(psd, ~comb.mask)
         tooth = (comb.orders <= comb.harmonics_hz.size) & (comb.orders % s.teeth == 0)
-        cum = np.concatenate([[0.0], np.cumsum(psd)])
-        cum_f = np.concatenate([[0.0], np.cumsum(floor)])
-        a, b = comb.lobes[tooth, 0], comb.lobes[tooth, 1] + 1
-        power, noise = cum[b] - cum[a], cum_f[b] - cum_f[a]
+        power, noise = lobe_sums(psd, comb.lobes[tooth]), lobe_sums(floor, comb.lobes[tooth])
         strong = power >= noise * 10 ** (ABRUPT_LINE_DB / 10)
         self._forced_looks.append((t, dict(zip(comb.orders[tooth][strong].tolist(),
                                                (10 * np.log10(power[strong])).tolist()))))
@@ -729,14 +726,13 @@ class ChatterDetector:
         cut); only looks where P was measurable, i.e. over (b), enter (a), and the first
         one at most at the ratio (b) allowed at the earlier looks."""
         s = self.settings
-        steady = self._steady(t - need / s.sample_rate_hz, t)
-        if half is None or not steady or (self._flip_speed is not None and abs(
-                speed - self._flip_speed) > 2.5 * s.speed_tolerance * speed):
-            self._flip_base = {}
-            self._flip_bound = {}
-            self._flip_speed = speed if half is not None and steady else None
-            if self._flip_speed is None:
-                return None
+        usable = half is not None and self._steady(t - need / s.sample_rate_hz, t)
+        moved = self._flip_speed is not None and \
+            abs(speed - self._flip_speed) > 2.5 * s.speed_tolerance * speed
+        if not usable or moved:                  # a new baseline from the next steady look
+            self._flip_base, self._flip_bound, self._flip_speed = {}, {}, None
+        if not usable:
+            return None
         if self._flip_speed is None:
             self._flip_speed = speed
         h, freqs = half

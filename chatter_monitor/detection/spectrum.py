@@ -115,6 +115,13 @@ class Comb:
     orders: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
 
 
+def lobe_sums(values: np.ndarray, lobes: np.ndarray) -> np.ndarray:
+    """``values`` (per bin, e.g. a PSD or its noise floor) summed over each lobe's bins
+    [first, last] (``Comb.lobes``, (H, 2)); (H,)."""
+    cum = np.concatenate([[0.0], np.cumsum(values)])
+    return cum[lobes[:, 1] + 1] - cum[lobes[:, 0]]
+
+
 def harmonic_peaks(psd: np.ndarray, lobes: np.ndarray) -> np.ndarray:
     """The bin of each harmonic's maximum inside its main lobe (``Comb.lobes``)."""
     if lobes.size == 0:
@@ -411,11 +418,7 @@ def half_tooth_levels(psd: np.ndarray, floor: np.ndarray, comb: Comb, teeth: int
         return None
     half = teeth // 2
     lobes, orders = comb.lobes, comb.orders
-    a, b = lobes[:, 0], lobes[:, 1] + 1
-    cum = np.concatenate([[0.0], np.cumsum(psd)])
-    cum_f = np.concatenate([[0.0], np.cumsum(floor)])
-    power = cum[b] - cum[a]
-    noise = cum_f[b] - cum_f[a]
+    power, noise = lobe_sums(psd, lobes), lobe_sums(floor, lobes)
     peaks = harmonic_peaks(psd, lobes)
     band = orders <= comb.harmonics_hz.size          # k f_spin inside the analysed band
     flip = band & ((orders % teeth) == half)
@@ -463,4 +466,4 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
            "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
-           "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels"]
+           "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums"]

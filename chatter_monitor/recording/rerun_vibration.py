@@ -121,7 +121,7 @@ class VibrationRerun:
             rec.log(f"{INDICATOR}/threshold_db", rr.Scalars(detection.threshold_db))
             rec.log(f"{INDICATOR}/release_db", rr.Scalars(detection.release_db))
             rec.log(f"{INDICATOR}/chatter", rr.Scalars(1.0 if detection.chatter else 0.0))
-            if getattr(detection, "flip_rise_db", None) is not None:
+            if detection.flip_rise_db is not None:
                 rec.log(f"{INDICATOR}/half_tooth_rise_db", rr.Scalars(detection.flip_rise_db))
             self.rows += 1
             if spectrum is not None and (self._last_spectrum_ns is None

@@ -34,7 +34,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
-from chatter_monitor.detection.detector import DetectorSettings, detect_signal  # noqa: E402
+from chatter_monitor.detection.detector import (ChatterDetector, DetectorSettings,  # noqa: E402
+                                                detect_signal, feed_signal)
 from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
 from chatter_monitor.model import config  # noqa: E402
 from chatter_monitor.stability import semidiscretization as sd  # noqa: E402
@@ -152,7 +153,6 @@ def main() -> int:
         # the largest rise measured (a second pass sees every one, also those of analyses
         # that wait after a step and publish none: the margin)
         rises = []
-        from chatter_monitor.detection.detector import ChatterDetector, feed_signal
         d2 = ChatterDetector(settings, keep_spectrum=False)
         orig = d2._flip_rise
 
