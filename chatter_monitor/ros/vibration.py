@@ -89,7 +89,8 @@ def _event_text(e) -> str:
     if e.kind != "onset":
         return "chatter cleared"
     if e.heard == PERIOD_DOUBLING:
-        return f"chatter onset at {e.chatter_frequency_hz:.0f} Hz: a period doubling on a spindle harmonic"
+        return (f"chatter onset at {e.chatter_frequency_hz:.0f} Hz: a period doubling on a "
+                f"spindle harmonic")
     return f"chatter onset at {e.chatter_frequency_hz:.0f} Hz, {e.indicator_db:.0f} dB"
 
 
@@ -247,9 +248,12 @@ class VibrationInput:
         rec = None if rerun is None else rerun.recorder
         if rec is None or rec.stability_map is None:
             return None
+        return rec if self._model_map(key) is rec.stability_map else None
+
+    def _model_map(self, key):
+        """Tool ``key``'s map as computed: the one in use, or what a correction started from."""
         current = self.node._maps.get(key)
-        model = self._model_maps.get(key, current) if id(current) in self._corrected else current
-        return rec if model is rec.stability_map else None
+        return self._model_maps.get(key, current) if id(current) in self._corrected else current
 
     def _draw_observed(self, key, speed, depth, freq, stamp: int) -> None:
         """A measured onset on the Rerun map view (``map/observed``), all of them so far."""
@@ -290,7 +294,7 @@ class VibrationInput:
         current = self.node._maps.get(key)
         if current is None:
             return
-        model_map = self._model_maps.get(key, current) if id(current) in self._corrected else current
+        model_map = self._model_map(key)
         self._model_maps[key] = model_map
         observations = self._observations.setdefault(key, [])
         observations.append(Observation(float(speed), float(depth)))
