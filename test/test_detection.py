@@ -94,6 +94,64 @@ def test_static_force_mean_is_eq32_average():
     assert np.abs(g[1]).sum() > 1e-3 * np.abs(g[0]).sum()   # runout: once per revolution
 
 
+def test_uneven_teeth_force_every_harmonic_as_the_tooth_sum_says():
+    """Each tooth cuts the same pulse shifted by 2 pi j / S, so F_k = f_k sum_j c_j
+    e^(2 pi i j k / S) (f_k: one tooth's pulse, S = 1): checked per harmonic against the
+    one-tooth force, for alternating and random offsets; the engagement override equals
+    a configuration with those angles."""
+    from dataclasses import replace as _replace
+
+    from chatter_monitor.model.config import CuttingConfig
+    cut = CuttingConfig(teeth=6, Kt=1.5e9, Kr=0.3, entry_angle_deg=121.3, exit_angle_deg=178.9)
+    # (angles off the sample grid: a boundary sample is not rounded differently per tooth)
+    one = static_force_harmonics(_replace(cut, teeth=1), runout=0.0, harmonics=30, samples=6 * 2048)
+    rng = np.random.default_rng(5)
+    for e in (0.05 * (-1.0) ** np.arange(6), 0.1 * rng.standard_normal(6)):
+        f = static_force_harmonics(cut, runout=0.0, harmonics=30, samples=6 * 2048, tooth_offsets=e)
+        k = np.arange(31)
+        # tooth j's pulse lags by 2 pi j / S: its k-th coefficient turns by e^(+i k 2 pi j / S)
+        tooth_sum = ((1 + e)[None, :] * np.exp(2j * np.pi * np.outer(k, np.arange(6)) / 6)).sum(axis=1)
+        expect = one * tooth_sum[:, None]
+        assert np.allclose(f, expect, atol=1e-9 * np.abs(f).max())
+        assert np.abs(f[3]).sum() > 1e-3 * np.abs(f[6]).sum()    # the half-tooth harmonic
+    # the cosine runout alone leaves the half-tooth harmonics empty
+    g = static_force_harmonics(cut, runout=0.1, harmonics=30, samples=6 * 2048)
+    assert np.abs(g[3]).sum() < 1e-9 * np.abs(g[6]).sum()
+    h = static_force_harmonics(_replace(cut, entry_angle_deg=30.0, exit_angle_deg=90.0), 0.1, 30)
+    assert np.allclose(static_force_harmonics(cut, 0.1, 30, engagement_deg=(30.0, 90.0)), h)
+
+
+def test_generator_engagement_knots_switch_the_forced_lines(model):
+    """An engagement step in a stable cut: the tooth-passing line's amplitude before and
+    after it is the receptance x force of either engagement (from ``static_force_harmonics``
+    and the structure, not from the signal path); bad knots and offsets are named."""
+    m, cfg, st, freqs, cache = model
+    speed = 2600.0
+    lim = _limit(m, speed)
+    cut = SyntheticCut(FS, 0.6, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=60.0,
+                       engagement_knots=((0.0, 0.0, 60.0), (0.3, 0.0, 60.0), (0.3005, 0.0, 120.0)))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    f_t = cfg.cutting.teeth * speed / (2 * math.pi)
+    n = int(0.25 * FS)
+    t = np.arange(n) / FS
+    for (a, b), x in (((0.0, 60.0), sig.x[int(0.02 * FS):int(0.02 * FS) + n]),
+                      ((0.0, 120.0), sig.x[int(0.33 * FS):int(0.33 * FS) + n])):
+        c = static_force_harmonics(cfg.cutting, cut.runout, cfg.cutting.teeth,
+                                   engagement_deg=(a, b))[cfg.cutting.teeth]
+        rec = st.receptance(np.array([[2 * math.pi * f_t]]), np.array([speed]))
+        want = 2 * abs((rec.yy[0, 0] * c[0] + rec.yz[0, 0] * c[1]) * 0.5 * lim * cut.feed_per_tooth_m
+                       * cut.sensor.gain(f_t))
+        got = 2 * abs(np.dot(x, np.exp(-2j * math.pi * f_t * t))) / n
+        assert got == pytest.approx(want, rel=0.02)
+    with pytest.raises(ConfigError, match="engagement_knots"):
+        SyntheticCut(FS, 1.0, [(0.0, speed)], [(0.0, lim)], engagement_knots=((0.0, 90.0, 30.0),))
+    with pytest.raises(ConfigError, match="tooth_offsets"):
+        SyntheticCut(FS, 1.0, [(0.0, speed)], [(0.0, lim)], tooth_offsets=(0.1, -1.5))
+    with pytest.raises(ConfigError, match="one per tooth"):
+        synthesise(SyntheticCut(FS, 0.2, [(0.0, speed)], [(0.0, lim)], tooth_offsets=(0.1, 0.0)),
+                   st, cfg.cutting, cache)
+
+
 def test_generator_sign_of_growth_agrees_with_map_far_from_boundary(model):
     """Independent methods: the time-domain growth rate is negative at half the map's
     limit and positive at 5x it (zero-order map vs full A(t) simulation)."""

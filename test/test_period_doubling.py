@@ -53,10 +53,12 @@ def _detect(sig, **kw):
 
 
 # ----------------------------------------------------------------- the measure
-def test_half_tooth_levels_are_power_ratios_of_the_harmonics():
+def test_half_tooth_levels_are_power_ratios_of_their_neighbours():
     """Pure harmonics of a 100 Hz spindle, 8 teeth: orders 4 and 12 are the half-tooth
-    ones; each one's level is its power over the summed power of the others (8, 16, 3):
-    10 log10(A_k^2 / sum A_j^2) to within 0.1 dB, whatever the overall scale."""
+    ones; each one's reference is its nearest measurable other harmonic on either side
+    (3 and 8 for 4; 8 and 16 for 12): 10 log10(A_k^2 / (A_below^2 + A_above^2)) to
+    within 0.1 dB, whatever the overall scale; a reference under the line level counts
+    0 (no look), one outside the spectrum None."""
     f0 = 100.0
     seg = 4000                                   # 20 revolutions
     t = np.arange(int(1.5 * seg)) / FS
@@ -70,12 +72,18 @@ def test_half_tooth_levels_are_power_ratios_of_the_harmonics():
         comb = harmonic_comb(freqs, psd, f0, f0, f_min_hz=20.0, f_max_hz=0.45 * FS)
         h = half_tooth_levels(psd, noise_floor(psd, ~comb.mask), comb, 8)
         assert h.orders.tolist() == [4, 12, 20, 28, 36, 44, 52, 60, 68, 76, 84]
-        ref = sum(a ** 2 for k, a in amps.items() if k % 8 != 4)
-        got = 10 * np.log10(h.power[:2] / h.reference)
-        want = [10 * math.log10(amps[4] ** 2 / ref), 10 * math.log10(amps[12] ** 2 / ref)]
+        assert h.neighbours(4, 20.0) == (3, 8) and h.neighbours(12, 20.0) == (8, 16)
+        got = [10 * np.log10(h.power[i] / h.reference(h.neighbours(k, 20.0)))
+               for i, k in enumerate((4, 12))]
+        want = [10 * math.log10(amps[4] ** 2 / (amps[3] ** 2 + amps[8] ** 2)),
+                10 * math.log10(amps[12] ** 2 / (amps[8] ** 2 + amps[16] ** 2))]
         assert got == pytest.approx(want, abs=0.1)
         # the empty half-tooth harmonics hold only noise: far under the clamp
         assert np.all(h.power[2:] < 100 * h.noise[2:])
+        # 20 holds only noise: its nearest measurable neighbours are 16 and none above
+        assert h.neighbours(20, 20.0) == (16,)
+        assert h.reference((3, 5), 10.0) == 0.0          # harmonic 5 is noise only
+        assert h.reference((3, 400), 10.0) is None       # beyond the band
     assert half_tooth_levels(psd, noise_floor(psd, ~comb.mask), comb, 7) is None   # odd S
 
 
@@ -124,6 +132,57 @@ def test_stable_cut_with_hard_depth_steps_is_not_a_period_doubling(flip_model):
         assert len(rises) > 50 and max(rises) < 10.0 - 4.0      # bench_flip: at most 3.6 dB
 
 
+def test_uneven_teeth_and_engagement_steps_are_not_a_period_doubling(flip_model):
+    """Uneven teeth (each tooth's feed 5 % off at random) force every spindle harmonic,
+    the half-tooth ones too, and the arc stepping 20 <-> 45 deg (entry 160 <-> 135)
+    moves harmonic 4's share of all the others by about 8 dB (the one-tooth pulse's
+    spectrum changes shape) -- over the 10 dB threshold with the old all-harmonics
+    reference after a dip, and measured here on the signal -- but its power over its
+    nearest measurable neighbours' by about 1 dB: no decision, rises well under the
+    threshold."""
+    cfg, st, cache = flip_model
+    offsets = tuple(0.05 * np.random.default_rng(51).standard_normal(8))
+    knots = []
+    for j in range(8):
+        a = 160.0 if j % 2 == 0 else 135.0
+        knots += [(0.5 * j, a, 180.0), (0.5 * j + 0.4995, a, 180.0)]
+    sig = _cut(flip_model, [(0.0, 0.5 * FLIP_LIMIT)], duration=4.0, snr_db=40.0, seed=78,
+               tooth_offsets=offsets, engagement_knots=tuple(knots))
+    assert not sig.chatters
+    # the two references on 8-revolution pieces inside either engagement
+    seg = int(round(8 * FS * 2 * math.pi / SPEED))
+    shares, locals_ = [], []
+    for t0 in (0.2, 0.7):                            # 160-180 deg, then 135-180 deg
+        x = sig.x[int(t0 * FS):int(t0 * FS) + seg]
+        freqs, psds = segment_psds(x, FS, seg, 1)
+        comb = harmonic_comb(freqs, psds[0], SPEED / (2 * math.pi), SPEED / (2 * math.pi),
+                             f_min_hz=47.0, f_max_hz=0.45 * FS)
+        floor = noise_floor(psds[0], ~comb.mask)
+        if not np.isfinite(floor).all():             # no free bin: the floor from a longer piece
+            f2, p2 = segment_psds(sig.x[int(t0 * FS):int(t0 * FS) + 3 * seg], FS, 3 * seg, 1)
+            c2 = harmonic_comb(f2, p2[0], SPEED / (2 * math.pi), SPEED / (2 * math.pi),
+                               f_min_hz=47.0, f_max_hz=0.45 * FS)
+            floor = np.interp(freqs, f2, noise_floor(p2[0], ~c2.mask))
+        h = half_tooth_levels(psds[0], floor, comb, 8)
+        shares.append(10 * math.log10(h.power[0] / h.other_power.sum()))
+        locals_.append(10 * math.log10(h.power[0] / h.reference(h.neighbours(4, 20.0))))
+    assert shares[1] - shares[0] > 6.0
+    assert abs(locals_[1] - locals_[0]) < 2.0
+    det = ChatterDetector(DetectorSettings(FS, 8), keep_spectrum=False)
+    rises = []
+    orig = det._analyse
+
+    def watch(t):
+        out = orig(t)
+        if out.flip_rise_db is not None:
+            rises.append(out.flip_rise_db)
+        return out
+    det._analyse = watch
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    assert det.events == []
+    assert len(rises) > 40 and max(rises) < 10.0 - 4.0      # bench_flip --tooth-runout: <= 3.3 dB
+
+
 def test_a_line_grown_out_of_the_noise_is_measured_from_the_clamp():
     """A half-tooth harmonic below the noise clamp that then grows: its rise counts from
     the clamp (not from where it was first measurable), so a fast growth that jumps past
@@ -155,12 +214,19 @@ def test_a_line_grown_out_of_the_noise_is_measured_from_the_clamp():
 
 
 def test_odd_teeth_and_the_switch_leave_the_watch_off():
-    x = np.random.default_rng(0).standard_normal(int(FS))
+    """Noise and a few forced harmonics of a 600 rad/s spindle (3, 5, 8, 16: references
+    for the half-tooth harmonic 4): watched with 8 teeth, not with 7 nor with the switch
+    off; with noise alone there is no reference harmonic, so nothing is measured."""
+    t = np.arange(int(FS)) / FS
+    f0 = 600.0 / (2 * math.pi)
+    noise = np.random.default_rng(0).standard_normal(t.size)
+    x = noise + sum(np.cos(2 * np.pi * k * f0 * t + k) for k in (3, 5, 8, 16))
     for settings in (DetectorSettings(FS, 7), DetectorSettings(FS, 8, flip_rise_db=0.0)):
         det = detect_signal(x, settings, 600.0)
         assert det.state.flip_rise_db is None
     det = detect_signal(x, DetectorSettings(FS, 8), 600.0)
-    assert det.state.flip_rise_db is not None
+    assert det.state.flip_rise_db is not None and det.state.flip_rise_db < 0.0
+    assert detect_signal(noise, DetectorSettings(FS, 8), 600.0).state.flip_rise_db is None
     with pytest.raises(Exception, match="flip_release_db: must not exceed flip_rise_db"):
         DetectorSettings(FS, 8, flip_rise_db=4.0, flip_release_db=5.0)
     with pytest.raises(Exception, match=r"flip_rise_db: must be a number in \[0, 60\], got -1"):

@@ -115,26 +115,41 @@ immersion) vibrates at f_T / 2 + j f_T.  For an even S those are the spindle
 harmonics k = (S/2)(2m + 1) -- inside the comb, where the line indicator cannot hear
 them (and a fused "clean signal in a predicted lobe" would be wrong).  So every
 analysis also measures, in the newest half segment (8 revolutions), the power of each
-half-tooth harmonic in the listening bands over the summed power of all the other
-harmonics (:func:`.spectrum.half_tooth_levels`).  While the cut is stable that ratio
-is the runout's share and does not move with the depth (every forced line scales
-with it; checked through 10 % <-> 90 % depth steps); a flip chatter grows it.  The
-**half-tooth rise** is the harmonic's power over the larger of (a) the lowest ratio
-seen since the speed settled times today's reference and (b) ``FLIP_NOISE_DB`` (20 dB)
-over the noise in its lobe; at or over ``flip_rise_db`` (10 dB) it counts like the
-indicator over its threshold, under ``flip_release_db`` (5 dB) as below the release
-(same minimum duration).  It decides even while the line waits after a depth step,
-once its half segment lies after the step; and the step guard does not watch the
-half-tooth harmonics (a flip growing there read as a step and held the decision:
-bench_flip's latency median fell from 259 to 253 ms, its maximum from 504 to 429
-ms).  A harmonic first measured (over the clamp) after looks under it starts from
-the clamp, not from where it was first seen (a fast growth can cross between two
-looks).  The baseline restarts when the speed
-moves; a flip chatter already at its limit cycle when the speed settles is not seen,
-nor one whose harmonic never rises 10 dB over a strong forced response.  Example 4,
-8 teeth, down-milling 160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts
-heard (the line indicator alone: 0), median 253 ms, 0 false alarms in 5 min of stable
-and depth-stepped cuts (largest rise 3.6 dB).
+half-tooth harmonic in the listening bands over the power of its **neighbours**: the
+nearest other harmonic on either side standing ``FLIP_NOISE_DB`` (20 dB) over the noise
+in its lobe, chosen when the baseline starts and kept with it
+(:func:`.spectrum.half_tooth_levels`, ``HalfToothLevels.neighbours``).  Every harmonic's
+forced part is one tooth's force pulse f_k times the teeth's sum
+sum_j c_j e^(2 pi i j k / S) (``synthetic.static_force_harmonics``): a depth step scales
+them all alike, and an engagement change reshapes f_k, which is smooth in k -- so the
+ratio to the neighbours stays put through both while the cut is stable, and a flip
+chatter grows it.  (With uneven teeth, which force the half-tooth harmonics, the ratio
+to all the other harmonics, used first, moved by 8 dB when the arc went from 20 to 45
+deg and by 19 dB from 10 to 60 deg, Example 4 at 600 rad/s: up to the 10 dB threshold
+and over it; the ratio to the neighbours by 1-2 dB.)  The **half-tooth
+rise** is the harmonic's power over the larger of (a) its baseline, the lowest ratio
+since the speed settled, times today's reference and (b) ``FLIP_NOISE_DB`` over the
+noise in its lobe; at or over ``flip_rise_db`` (10 dB) it counts like the indicator
+over its threshold, under ``flip_release_db`` (5 dB) as below the release (same minimum
+duration).  A ratio enters the baseline only as the geometric mean of two consecutive
+measurable looks that agree within ``FLIP_AGREE_DB`` (3 dB): a half segment holding a
+depth or engagement step mixes the two cuts' lines with the step's leakage and its ratio
+dips by up to 10 dB, which as a baseline read as a 10 dB rise afterwards.  A look whose
+reference harmonics stand under ``FLIP_REF_DB`` (10 dB) over the noise (drowned by a
+step's leakage) does not count; a harmonic's first measurable look claims no rise (no
+baseline yet), unless it grew out of the noise: a harmonic first measured (over the
+clamp) after looks under it is measured from the clamp, not from where it was first
+seen (a fast growth can cross between two looks).  When the half segment's comb leaves
+fewer than ``MIN_FREE_BINS`` bins (uneven teeth: every harmonic strong, 8 bins apart),
+its noise floor is the short window's (a density: the same unit^2/Hz).  It decides even
+while the line waits after a depth step, once its half segment lies after the step; and
+the step guard does not watch the half-tooth harmonics (a flip growing there read as a
+step and held the decision).  The baseline restarts when the speed moves; a flip chatter
+already at its limit cycle when the speed settles is not seen, nor one whose harmonic
+never rises 10 dB over a strong forced response.  Example 4, 8 teeth, down-milling
+160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts heard (the line
+indicator alone: 0), median 253 ms, with even teeth and with uneven ones
+(``--tooth-runout 0.05``); false alarms in the module's README section.
 
 Minimum data
 ------------
@@ -160,10 +175,11 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (forced_step_db, half_tooth_levels, harmonic_comb,
-                                                lobe_sums, modulation_mask, modulation_offset,
-                                                noise_floor, peak_frequency, segment_length,
-                                                segment_psds, strong_harmonics, window_samples)
+from chatter_monitor.detection.spectrum import (forced_shape, forced_step_db, half_tooth_levels,
+                                                harmonic_comb, lobe_sums, modulation_mask,
+                                                modulation_offset, noise_floor, peak_frequency,
+                                                segment_length, segment_psds, shape_change_db, shape_moves,
+                                                strong_harmonics, window_samples)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 #: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
@@ -180,6 +196,21 @@ RING_WATCH_S = 1.0
 ABRUPT_STEP_DB = 3.0
 #: (only tooth-passing harmonics this far over the noise in their lobe, dB, are watched)
 ABRUPT_LINE_DB = 20.0
+#: two consecutive half-tooth looks whose ratios agree this closely (dB) enter the baseline
+FLIP_AGREE_DB = 3.0
+#: a half-tooth look counts only while each of its reference harmonics stands this far
+#: (dB) over the noise in its lobe (they are chosen at FLIP_NOISE_DB)
+FLIP_REF_DB = 10.0
+#: the forced spectrum's shape (the other harmonics' levels, ``spectrum.forced_shape``)
+#: this far (RMS dB) from the baseline's, in two consecutive looks agreeing within
+#: FLIP_SETTLED_DB, is a new engagement: the half-tooth baselines start again there
+FLIP_RESHAPE_DB = 1.0
+FLIP_SETTLED_DB = 0.5
+#: (the shape is taken from the lines this far over the noise in their lobes, dB: their
+#: levels are known to +-0.2 dB; with fewer than 3 in common it cannot tell)
+FLIP_SHAPE_LINE_DB = 35.0
+#: a half segment whose comb leaves fewer free bins takes the short window's noise floor
+MIN_FREE_BINS = 16
 
 
 @dataclass(frozen=True)
@@ -372,6 +403,13 @@ class ChatterDetector:
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
         self._flip_bound: dict[int, float] = {}  # -> the most it can have been while unmeasured
         self._flip_speed: float | None = None    # the steady speed of that baseline
+        self._flip_ref: dict[int, tuple[int, ...]] = {}   # -> its reference harmonics
+        self._flip_last: dict[int, float] = {}   # -> the ratio of its latest measurable look
+        self._flip_rise_was: dict[int, float] = {}   # -> its rise at the latest settled look
+        self._flip_shape = None                  # forced_shape of the baselines' engagement
+        self._flip_prev_shape = None             # ... of the latest look
+        self.flip_reanchors = 0                  # baselines started anew on a new engagement
+        self._short_floor = None                 # (Hz, floor) of the latest short window
         self._episode_kind = LINE
         self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
@@ -499,7 +537,7 @@ class ChatterDetector:
         # (the half-tooth baselines follow every window, a step's too: power / reference
         # is the same on both sides of a depth step while the cut is stable)
         half = max(256, seg // 2)          # samples of the newest half segment's looks
-        flip = self._flip_rise(t, speed, need, self._half_tooth(t, speed, half, predicted))
+        looks = self._half_tooth(t, speed, half, predicted)
         jump = self._abrupt_step(t, half / fs) if s.transient_db > 0 else None
         if jump is not None and jump > ABRUPT_STEP_DB and t - self._step_at > 0.5 * seg / fs:
             # an abrupt change of the forced level in the newest half segment: a step
@@ -507,6 +545,7 @@ class ChatterDetector:
             self._step_db = jump
             self._above_since = self._below_since = None
             self._fine = None
+        flip = self._flip_rise(t, speed, need, looks, half)
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
@@ -676,7 +715,12 @@ class ChatterDetector:
         # (the strong forced lines: a median over every harmonic follows the noise in
         # 8-revolution blocks, a total follows a chatter line inside one harmonic's lobe)
         # -- those standing ABRUPT_LINE_DB over the noise in their lobe
-        floor = noise_floor(psd, ~comb.mask)
+        free = ~comb.mask
+        floor = noise_floor(psd, free)
+        if int(free.sum()) < MIN_FREE_BINS and self._short_floor is not None:
+            # 8 bins between harmonics: with every harmonic strong (uneven teeth) the comb
+            # leaves no bin; the window's floor (a density, unit^2 / Hz) holds here too
+            floor = np.maximum(np.interp(freqs, *self._short_floor), 1e-300)
         tooth = (comb.orders <= comb.harmonics_hz.size) & (comb.orders % s.teeth == 0)
         power, noise = lobe_sums(psd, comb.lobes[tooth]), lobe_sums(floor, comb.lobes[tooth])
         strong = power >= noise * 10 ** (ABRUPT_LINE_DB / 10)
@@ -714,44 +758,107 @@ class ChatterDetector:
         if abs(old) > 0.5 * ABRUPT_STEP_DB:
             return None
         return abs(new)
-    def _flip_rise(self, t: float, speed: float, need: int, half):
+    def _flip_rise(self, t: float, speed: float, need: int, half, block: int = 0):
         """(rise dB, Hz, order) of the half-tooth harmonic that stands most over what the
         stable cut gives there (period doubling with an even S; module docstring), or
         None (odd S, off, speed not steady).
 
-        Per harmonic k, its power P over the larger of (a) the lowest P / reference seen
-        since the speed settled, times today's reference (the runout's share, carried
-        through depth steps) and (b) ``FLIP_NOISE_DB`` over the noise in its lobe (a
-        harmonic at the noise is not measured: its ratio would follow the noise, not the
-        cut); only looks where P was measurable, i.e. over (b), enter (a), and the first
-        one at most at the ratio (b) allowed at the earlier looks."""
+        Per harmonic k, its power P over the larger of (a) the baseline -- the lowest
+        P / reference since the speed settled, the reference being its neighbours'
+        power (``HalfToothLevels.neighbours``, chosen with the baseline), carried through
+        depth and engagement steps -- times today's reference and (b) ``FLIP_NOISE_DB``
+        over the noise in its lobe (a harmonic at the noise is not measured: its ratio
+        would follow the noise, not the cut).  Only measurable looks (over (b)) enter
+        (a), as the geometric mean of two consecutive ones agreeing within
+        ``FLIP_AGREE_DB``, the first such pair at most at the ratio (b) allowed at the
+        earlier looks; a look with a reference under ``FLIP_REF_DB`` is skipped."""
         s = self.settings
         usable = half is not None and self._steady(t - need / s.sample_rate_hz, t)
         moved = self._flip_speed is not None and \
             abs(speed - self._flip_speed) > 2.5 * s.speed_tolerance * speed
         if not usable or moved:                  # a new baseline from the next steady look
-            self._flip_base, self._flip_bound, self._flip_speed = {}, {}, None
+            self._flip_base, self._flip_bound, self._flip_ref, self._flip_last = {}, {}, {}, {}
+            self._flip_rise_was = {}
+            self._flip_speed = self._flip_shape = self._flip_prev_shape = None
         if not usable:
             return None
         if self._flip_speed is None:
             self._flip_speed = speed
         h, freqs = half
         clamp = 10 ** (FLIP_NOISE_DB / 10)
+        # a new engagement (the forced spectrum reshaped and settled): baselines anew
+        shape = forced_shape(h, FLIP_SHAPE_LINE_DB)
+        prev, self._flip_prev_shape = self._flip_prev_shape, shape
+        moves = {} if prev is None else shape_moves(shape, prev)
+        step = shape_change_db(shape, prev) if moves else None
+        # settled: the forced spectrum as in the look before (when there are lines enough
+        # to tell) and no step noted in this half segment; an unsettled look (a step, an
+        # engagement change under way) enters no baseline and raises no rise over the
+        # latest settled look's
+        settled = (step is None or step <= FLIP_SETTLED_DB) \
+            and t - block / s.sample_rate_hz > self._step_at
+        moved = None if self._flip_shape is None else shape_change_db(shape, self._flip_shape)
+        anchor = settled and moved is not None and moved > FLIP_RESHAPE_DB
+        if anchor:
+            self._flip_base, self._flip_bound, self._flip_ref, self._flip_last = {}, {}, {}, {}
+            self._flip_shape = shape
+            self.flip_reanchors += 1
         best = None
         for k, p, n, f in zip(h.orders.tolist(), h.power.tolist(), h.noise.tolist(), freqs):
-            ratio = p / h.reference
+            # the reference: the nearest measurable other harmonic on either side, chosen
+            # with the baseline and kept with it
+            orders = self._flip_ref.get(k) or h.neighbours(k, FLIP_NOISE_DB)
+            ref = h.reference(orders, FLIP_REF_DB) if orders else None
+            if ref is None:                      # nothing to compare with (band edge)
+                for d in (self._flip_base, self._flip_bound, self._flip_ref, self._flip_last,
+                          self._flip_rise_was):
+                    d.pop(k, None)
+                continue
+            self._flip_ref[k] = orders
+            if not ref > 0:       # a reference drowned (a step's leakage): no look at k
+                continue
+            ratio = p / ref
             base = self._flip_base.get(k)
-            expected = max(n * clamp, 0.0 if base is None else base * h.reference)
-            rise = 10 * math.log10(max(p, 1e-300) / max(expected, 1e-300))
+            # (and its own reference harmonics kept their place in it)
+            calm = settled and all(abs(moves.get(j, 0.0)) <= 2 * FLIP_SETTLED_DB for j in orders)
             if p >= n * clamp:
-                # first measurable: at most what the looks under the clamp allowed (a line
-                # growing out of the noise is measured from the clamp, not from where it was
-                # first seen; a depth step up lifts the reference as much as the harmonic)
-                first = min(ratio, self._flip_bound.get(k, math.inf))
-                self._flip_base[k] = first if base is None else min(base, ratio)
+                # a ratio enters the baseline only when the look before (measurable too)
+                # agrees with it: a half segment that holds a depth or engagement step
+                # mixes the two cuts' lines with the step's leakage, which lifts the
+                # weaker lobes most, and its one ratio is off by up to 10 dB
+                last = self._flip_last.get(k)
+                self._flip_last[k] = ratio
+                if anchor:                           # from this settled look
+                    base = self._flip_base[k] = ratio
+                elif calm and last is not None \
+                        and abs(10 * math.log10(ratio / last)) <= FLIP_AGREE_DB:
+                    # the first such pair: at most what the looks under the clamp allowed
+                    # (a line growing out of the noise is measured from the clamp, not from
+                    # where it was first seen; a depth step lifts the reference as much as
+                    # the harmonic)
+                    pair = math.sqrt(ratio * last)
+                    first = min(pair, self._flip_bound.get(k, math.inf))
+                    base = self._flip_base[k] = first if base is None else min(base, pair)
             else:
-                self._flip_bound[k] = min(self._flip_bound.get(k, math.inf),
-                                          n * clamp / h.reference)
+                self._flip_last.pop(k, None)
+                self._flip_bound[k] = min(self._flip_bound.get(k, math.inf), n * clamp / ref)
+            if base is not None and self._flip_shape is None:
+                self._flip_shape = shape             # the engagement of the baseline
+            if base is not None:
+                expected = max(n * clamp, base * ref)
+            elif p < n * clamp:
+                expected = n * clamp
+            elif k in self._flip_bound:     # grown out of the noise: from the clamp
+                expected = max(n * clamp, self._flip_bound[k] * ref)
+            else:                # measurable from its first look, no baseline yet: no rise
+                continue
+            rise = 10 * math.log10(max(p, 1e-300) / max(expected, 1e-300))
+            if calm:
+                self._flip_rise_was[k] = rise
+            elif k in self._flip_rise_was:
+                rise = min(rise, self._flip_rise_was[k])
+            else:
+                continue
             if best is None or rise > best[0]:
                 best = (rise, float(f), int(k))
         return best
@@ -808,6 +915,8 @@ class ChatterDetector:
         comb = harmonic_comb(freqs, psd, max(f_lo, 1e-9), f_hi, f_min_hz=f_min, f_max_hz=f_max)
         free = ~comb.mask
         floor = noise_floor(psd, free)
+        if step_check:                 # (the short window's: the half-tooth looks' fallback)
+            self._short_floor = (freqs, floor)
         step = None
         if step_check and s.transient_db > 0:
             k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]

@@ -390,14 +390,69 @@ class HalfToothLevels:
     """The spindle harmonics at odd multiples of half the tooth-passing frequency
     (orders k = (S/2)(2m + 1), S even) found by :func:`half_tooth_levels`: ``orders``
     (k), ``power`` (the PSD summed over each one's main lobe, unit^2 / Hz x bins),
-    ``noise`` (the noise floor summed over the same bins), ``reference`` (the summed
-    power of every other harmonic in the band) and ``peak_bins``."""
+    ``noise`` (the noise floor summed over the same bins) and ``peak_bins``; and every
+    other harmonic in the band (``other_orders``, ``other_power``, ``other_noise``), the
+    references (:meth:`neighbours`, :meth:`reference`)."""
 
     orders: np.ndarray
     power: np.ndarray
     noise: np.ndarray
-    reference: float
     peak_bins: np.ndarray
+    other_orders: np.ndarray
+    other_power: np.ndarray
+    other_noise: np.ndarray
+
+    def neighbours(self, k: int, line_db: float) -> tuple[int, ...]:
+        """The orders of the nearest other harmonics below and above k (one each side,
+        where there is one) standing ``line_db`` or more over the noise in their lobes."""
+        strong = self.other_power >= self.other_noise * 10 ** (line_db / 10)
+        below = self.other_orders[strong & (self.other_orders < k)]
+        above = self.other_orders[strong & (self.other_orders > k)]
+        return tuple(int(v) for v in ((below.max(),) if below.size else ())
+                     + ((above.min(),) if above.size else ()))
+
+    def reference(self, orders: tuple[int, ...], line_db: float = 0.0) -> float | None:
+        """The summed power of the harmonics ``orders``, less the noise in their lobes;
+        0 when one of them stands less than ``line_db`` over that noise (a spectrum
+        drowned by a step's leakage), None when one is not in this spectrum."""
+        idx = [np.nonzero(self.other_orders == k)[0] for k in orders]
+        if not orders or any(i.size == 0 for i in idx):
+            return None
+        i = np.concatenate(idx)
+        p, n = self.other_power[i], self.other_noise[i]
+        if np.any(p < n * 10 ** (line_db / 10)):
+            return 0.0
+        return float(np.sum(p - n))
+
+
+def forced_shape(levels: HalfToothLevels, line_db: float) -> dict[int, float]:
+    """The shape of the forced spectrum without the half-tooth harmonics: order -> level
+    (dB, power over their total) of every other harmonic standing ``line_db`` over the
+    noise in its lobe.  A depth step scales it as a whole, a flip chatter does not touch
+    it (it adds only to the half-tooth harmonics), an engagement change reshapes it."""
+    ok = levels.other_power >= levels.other_noise * 10 ** (line_db / 10)
+    p = levels.other_power[ok]
+    if not p.size:
+        return {}
+    return dict(zip(levels.other_orders[ok].tolist(), (10 * np.log10(p / p.sum())).tolist()))
+
+
+def shape_moves(a: dict[int, float], b: dict[int, float]) -> dict[int, float]:
+    """Per harmonic in both shapes (:func:`forced_shape`), its level change from ``b`` to
+    ``a`` less the median change (dB; a change of the whole scale, or of which weak lines
+    count, is no reshaping); empty with fewer than 3 in common."""
+    common = [k for k in a if k in b]
+    if len(common) < 3:
+        return {}
+    d = np.array([a[k] - b[k] for k in common])
+    return dict(zip(common, (d - np.median(d)).tolist()))
+
+
+def shape_change_db(a: dict[int, float], b: dict[int, float]) -> float | None:
+    """RMS (dB) of :func:`shape_moves` from shape ``b`` to ``a``; None with fewer than 3
+    harmonics in common."""
+    d = np.array(list(shape_moves(a, b).values()))
+    return float(np.sqrt(np.mean(d ** 2))) if d.size else None
 
 
 def half_tooth_levels(psd: np.ndarray, floor: np.ndarray, comb: Comb, teeth: int,
@@ -406,14 +461,13 @@ def half_tooth_levels(psd: np.ndarray, floor: np.ndarray, comb: Comb, teeth: int
     lines f_T / 2 + j f_T are the spindle harmonics k = (S/2)(2m + 1), inside the comb.
 
     For each such harmonic in the band: its power over its main lobe (``Comb.lobes``)
-    and the noise's in the same bins; and the reference, the summed power of every
-    other harmonic in the band (tooth passing and runout: they scale with the depth and
-    the feed exactly as the runout part of a half-tooth harmonic does, so power /
-    reference stays put through a depth step while the cut is stable).  ``use`` (bool
-    per bin, e.g. the listening bands) restricts the half-tooth harmonics to those
-    whose peak lies in it.  None for an odd S (their f_T / 2 lies between two
-    harmonics, where the comb leaves it to the line indicator) or without a half-tooth
-    harmonic or a reference harmonic in the band."""
+    and the noise's in the same bins; the same for every other harmonic in the band
+    (tooth passing and runout), whose power scales with the depth and the feed exactly
+    as the forced part of a half-tooth harmonic does.  ``use`` (bool per bin, e.g. the
+    listening bands) restricts the half-tooth harmonics to those whose peak lies in it.
+    None for an odd S (their f_T / 2 lies between two harmonics, where the comb leaves
+    it to the line indicator) or without a half-tooth harmonic or another harmonic in
+    the band."""
     if teeth % 2 or comb.lobes.size == 0:
         return None
     half = teeth // 2
@@ -424,11 +478,12 @@ def half_tooth_levels(psd: np.ndarray, floor: np.ndarray, comb: Comb, teeth: int
     flip = band & ((orders % teeth) == half)
     if use is not None:
         flip &= use[peaks]
-    ref = float(power[band & ((orders % teeth) != half)].sum())
-    if not flip.any() or not ref > 0:
+    other = band & ((orders % teeth) != half)
+    if not flip.any() or not other.any():
         return None
     return HalfToothLevels(orders=orders[flip], power=power[flip], noise=noise[flip],
-                           reference=ref, peak_bins=peaks[flip])
+                           peak_bins=peaks[flip], other_orders=orders[other],
+                           other_power=power[other], other_noise=noise[other])
 
 
 def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.ndarray:
@@ -466,4 +521,5 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
            "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
-           "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums"]
+           "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums",
+           "forced_shape", "shape_moves", "shape_change_db"]

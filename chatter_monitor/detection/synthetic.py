@@ -25,15 +25,20 @@ sensor adds:
    model starts to grow -- not the map's boundary.
 2. **Forced response** -- the static cutting force of eq. (16) with chip
    thickness c_j sin(phi_j) over one revolution, tooth j's feed per tooth
-   c_j = c (1 + runout cos(2 pi j / S)) (spindle runout: a once-per-revolution
-   modulation, so the force has every spindle harmonic, the tooth-passing
-   ones strongest), Fourier-analysed and passed through the structure's tip
-   receptance Phi(k Omega, Omega) at each harmonic (eq. 37): the tooth-passing
-   forced vibration, resonant where a harmonic meets a mode.
+   c_j = c (1 + runout cos(2 pi j / S) + e_j), Fourier-analysed and passed through
+   the structure's tip receptance Phi(k Omega, Omega) at each harmonic (eq. 37): the
+   tooth-passing forced vibration, resonant where a harmonic meets a mode.  As each
+   tooth cuts the same pulse, F_k = f_k sum_j c_j e^(2 pi i j k / S): the spindle
+   runout (a once-per-revolution cosine) forces the tooth-passing harmonics and
+   k = mS +- 1 only -- the half-tooth ones k = (S/2)(2m + 1) stay empty --;
+   uneven teeth (``tooth_offsets`` e_j: single teeth's radial runout, insert heights)
+   force every harmonic.  The radial engagement may change over time
+   (``engagement_knots``; the forced response and the step's ringing follow it, the
+   regenerative part keeps the configuration's engagement).
    The true spindle speed may ripple about its profile (``speed_ripple``: a drive's
    speed loop, (1 + a sin 2 pi f_r t)); that phase-modulates every harmonic k f_spin
-   with index k f_spin a / f_r, and the speed readings follow it.  A depth change may
-   ring the least-damped mode (``step_ringing``, off by default: the free vibration a
+   with index k f_spin a / f_r, and the speed readings follow it.  A depth (or
+   engagement) change may ring the least-damped mode (``step_ringing``, off by default: the free vibration a
    step of the mean force dF gives, 2 zeta |Phi(w_n)| |dF| -- an SDOF's dF / k --,
    added to the coherent line at f_c and decaying at the cut's own rate).
 3. **Sensor** -- acceleration (default; -(2 pi f)^2 times displacement) or
@@ -137,21 +142,31 @@ def chatter_points(structure: Structure, cutting: CuttingConfig, speed_rad_s: fl
 
 
 def static_force_harmonics(cutting: CuttingConfig, runout: float, harmonics: int,
-                           samples: int = 4096) -> np.ndarray:
+                           samples: int = 4096, tooth_offsets=None,
+                           engagement_deg: tuple[float, float] | None = None) -> np.ndarray:
     """Complex Fourier coefficients F_k (k = 0..harmonics) of the static cutting force
     per unit depth and unit feed per tooth over one revolution, shape (harmonics+1, 2) (y, z).
 
     Eq. (16) with chip c_j sin(phi_j): F = (K_t b / 2) sum_j g_j a(phi_j) u_j c_j sin(phi_j),
-    u_j = (sin phi_j, cos phi_j); c_j = 1 + runout cos(2 pi j / S).
+    u_j = (sin phi_j, cos phi_j); c_j = 1 + runout cos(2 pi j / S) + e_j, e_j the
+    ``tooth_offsets`` (relative, one per tooth; none: 0).  As every tooth cuts the same
+    pulse f(phi) shifted by 2 pi j / S, F_k = f_k sum_j c_j e^(2 pi i j k / S): the cosine
+    runout feeds only the harmonics k = mS +- 1, uneven teeth every harmonic -- the
+    half-tooth ones k = (S/2)(2m + 1) through the alternating part of e_j.
+    ``engagement_deg`` (entry, exit) overrides the cutting configuration's.
     """
     s = cutting.teeth
     theta = np.arange(samples) * (2 * np.pi / samples)
     j = np.arange(s)
     phi = theta[:, None] + 2 * np.pi * j / s                     # (M, S)
-    g = in_cut(phi, math.radians(cutting.entry_angle_deg), math.radians(cutting.exit_angle_deg))
+    entry, exit_ = engagement_deg if engagement_deg is not None else \
+        (cutting.entry_angle_deg, cutting.exit_angle_deg)
+    g = in_cut(phi, math.radians(entry), math.radians(exit_))
     a = tooth_matrix(phi, cutting.Kr)                            # (M, S, 2, 2)
     u = np.stack([np.sin(phi), np.cos(phi)], axis=-1)            # (M, S, 2)
-    chip = (1 + runout * np.cos(2 * np.pi * j / s)) * np.sin(phi)
+    e = np.zeros(s) if tooth_offsets is None or len(tooth_offsets) == 0 \
+        else np.asarray(tooth_offsets, dtype=float)
+    chip = (1 + runout * np.cos(2 * np.pi * j / s) + e) * np.sin(phi)
     force = 0.5 * cutting.Kt * np.einsum("ms,msab,msb->ma", g * chip, a, u)   # (M, 2)
     coef = np.fft.rfft(force, axis=0) / samples
     return coef[:harmonics + 1]
@@ -184,6 +199,16 @@ class SyntheticCut:
     #: a change of depth (of the mean cutting force) rings the least-damped mode (free
     #: vibration 2 zeta |Phi(w_n)| |dF|, decaying at the cut's own rate): off by default
     step_ringing: bool = False
+    #: uneven teeth: each tooth's feed per tooth off by this fraction (radial runout of
+    #: single teeth, insert heights; one per tooth, e.g. 0.05 for 2.5 um at 50 um/tooth):
+    #: every spindle harmonic is forced, the half-tooth ones too (``runout`` is the
+    #: once-per-revolution cosine alone, which forces only k = mS +- 1)
+    tooth_offsets: tuple[float, ...] = ()
+    #: the radial engagement over time, (t_s, entry_deg, exit_deg) knots, piecewise linear
+    #: (a pocket corner, a wider step-over); empty: the cutting configuration's.  Only the
+    #: forced response (and the step's ringing) follows it: the regenerative part keeps
+    #: the configuration's engagement, so use it for stable cuts
+    engagement_knots: tuple[tuple[float, float, float], ...] = ()
 
     def __post_init__(self):
         if not (self.sample_rate_hz > 0 and math.isfinite(self.sample_rate_hz)):
@@ -196,6 +221,18 @@ class SyntheticCut:
                 raise ConfigError(f"{name}: expected increasing (t_s, value) pairs")
         if min(v for _, v in self.speed_knots) <= 0:
             raise ConfigError("speed_knots: spindle speeds must be positive (rad/s)")
+        e = np.asarray(self.tooth_offsets, dtype=float)
+        if e.size and (e.ndim != 1 or not np.all(np.isfinite(e)) or np.any(e <= -1)):
+            raise ConfigError(f"tooth_offsets: expected one finite fraction > -1 per tooth, "
+                              f"got {self.tooth_offsets!r}")
+        if len(self.engagement_knots):
+            k = np.asarray(self.engagement_knots, dtype=float)
+            if k.ndim != 2 or k.shape[1] != 3 or np.any(np.diff(k[:, 0]) < 0) \
+                    or not np.all(np.isfinite(k)) or np.any(k[:, 1] >= k[:, 2]) \
+                    or np.any(k[:, 1] < 0) or np.any(k[:, 2] > 360):
+                raise ConfigError(f"engagement_knots: expected increasing (t_s, entry_deg, "
+                                  f"exit_deg) with 0 <= entry < exit <= 360, got "
+                                  f"{self.engagement_knots!r}")
 
 
 @dataclass
@@ -260,30 +297,50 @@ class SyntheticSignal:
         return float(self.control_t[i[0]] - self.onset_s) if i.size else None
 
 
-def _ring_increments(cut: SyntheticCut, structure: Structure, coef: np.ndarray, ct: np.ndarray,
-                     speed_c: np.ndarray, depth_c: np.ndarray, fc: np.ndarray) -> np.ndarray:
-    """Per control point, the complex kick a depth change gives the least-damped mode's
-    free vibration (sensor units): a step dF of the mean force (``static_force_harmonics``'
-    k = 0 term x depth change x feed) excites a mode of damping ratio zeta at w_n by about
-    its static share 2 zeta |Phi(w_n)| |dF| (an SDOF's G(0) = 2 zeta |G(w_n)|), with
+def _engagement_coefficients(cut: SyntheticCut, cutting: CuttingConfig, ct: np.ndarray,
+                             k_max: int) -> np.ndarray:
+    """``static_force_harmonics`` at each control time's engagement (``engagement_knots``
+    interpolated; the configuration's without them): (C, k_max + 1, 2), per unit depth
+    and feed per tooth."""
+    if not len(cut.engagement_knots):
+        c = static_force_harmonics(cutting, cut.runout, k_max, tooth_offsets=cut.tooth_offsets)
+        return np.broadcast_to(c, (ct.size,) + c.shape)
+    k = np.asarray(cut.engagement_knots, dtype=float)
+    angles = np.round(np.stack([np.interp(ct, k[:, 0], k[:, 1]),
+                                np.interp(ct, k[:, 0], k[:, 2])], axis=1), 3)
+    pairs, which = np.unique(angles, axis=0, return_inverse=True)
+    coefs = np.stack([static_force_harmonics(cutting, cut.runout, k_max,
+                                             tooth_offsets=cut.tooth_offsets,
+                                             engagement_deg=(float(a), float(b)))
+                      for a, b in pairs])
+    return coefs[np.ravel(which)]
+
+
+def _ring_increments(cut: SyntheticCut, structure: Structure, mean_force: np.ndarray,
+                     ct: np.ndarray, speed_c: np.ndarray, fc: np.ndarray) -> np.ndarray:
+    """Per control point, the complex kick a change of the mean force gives the
+    least-damped mode's free vibration (sensor units): a step dF of the mean force
+    (``mean_force``: ``static_force_harmonics``' k = 0 term x depth, (C, 2) (y, z); x the
+    feed) -- a depth or engagement change -- excites a mode of damping ratio zeta at w_n by
+    about its static share 2 zeta |Phi(w_n)| |dF| (an SDOF's G(0) = 2 zeta |G(w_n)|), with
     phase e^(-i w_n t) so that kicks spread over a ramp add as the ramp's spectrum at w_n
     (a slow ramp rings little)."""
-    dd = np.diff(depth_c, prepend=depth_c[0])
+    df = np.diff(mean_force, axis=0, prepend=mean_force[:1])
     out = np.zeros(ct.size, dtype=complex)
-    idx = np.nonzero(dd)[0]
+    idx = np.nonzero(np.any(df != 0, axis=1))[0]
     if idx.size == 0:
         return out
     w = 2 * np.pi * fc[idx]
     sp = speed_c[idx]
     rec = structure.receptance(w[:, None], sp)
-    fy, fz = coef[0, 0].real, coef[0, 1].real
+    fy, fz = df[idx, 0], df[idx, 1]
     phi = np.abs(rec.yy[:, 0] * fy + rec.yz[:, 0] * fz)
     freqs, decay = structure.resonances(sp)
     j = np.argmin(np.abs(freqs - w[:, None]), axis=1)
     rows = np.arange(idx.size)
     zeta = decay[rows, j] / np.maximum(freqs[rows, j], 1e-9)
     gain = np.abs(cut.sensor.gain(fc[idx]))
-    out[idx] = 2 * zeta * phi * gain * np.abs(dd[idx]) * cut.feed_per_tooth_m * np.exp(-1j * w * ct[idx])
+    out[idx] = 2 * zeta * phi * gain * cut.feed_per_tooth_m * np.exp(-1j * w * ct[idx])
     return out
 
 
@@ -379,16 +436,17 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     theta = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) / fs)])
     f_spin_min = float(np.min(speed_c)) / (2 * np.pi)
     k_max = max(1, int(f_max // f_spin_min))
-    coef = static_force_harmonics(cutting, cut.runout, k_max)          # per unit depth, feed
-    ctrl_stride = 1                      # every 1 ms (a coarser linear interpolation of
-    #                                     the complex amplitudes modulates the lines)
-    cs = speed_c[::ctrl_stride]
-    cd = depth_c[::ctrl_stride]
-    ctt = ct[::ctrl_stride]
+    if len(cut.tooth_offsets) not in (0, cutting.teeth):
+        raise ConfigError(f"tooth_offsets: one per tooth ({cutting.teeth}), got "
+                          f"{len(cut.tooth_offsets)}")
+    # per unit depth and feed, at each control point's engagement: (C, K + 1, 2)
+    coef_c = _engagement_coefficients(cut, cutting, ct, k_max)
+    ctt = ct                             # every 1 ms (a coarser linear interpolation of
+    cs, cd = speed_c, depth_c            # the complex amplitudes modulates the lines)
     harm = np.arange(1, k_max + 1)
     omega = np.outer(cs, harm)                                          # (C, K) rad/s
     rec = structure.receptance(omega, cs)
-    fy, fz = coef[1:, 0], coef[1:, 1]
+    fy, fz = coef_c[:, 1:, 0], coef_c[:, 1:, 1]
     xy = (rec.yy * fy + rec.yz * fz) * (cd * cut.feed_per_tooth_m)[:, None]   # (C, K) m
     gain = cut.sensor.gain(omega / (2 * np.pi))
     amp = np.where(omega / (2 * np.pi) <= f_max, xy * gain, 0.0)
@@ -408,8 +466,8 @@ def synthesise(cut: SyntheticCut, structure: Structure, cutting: CuttingConfig,
     # ---- chatter amplitude law (sensor units)
     a_sat = forced_rms * 10 ** (cut.chatter_to_forced_db / 20) * math.sqrt(2)   # peak of unit-RMS line
     a0 = noise_rms * 10 ** (cut.seed_db / 20) * math.sqrt(2)
-    ring = _ring_increments(cut, structure, coef, ct, speed_c, depth_c, fc) if cut.step_ringing \
-        else None
+    ring = _ring_increments(cut, structure, coef_c[:, 0, :].real * depth_c[:, None], ct, speed_c,
+                            fc) if cut.step_ringing else None
     amp_c = np.empty(ct.size)
     a = a0
     z = 0j                       # the ringing's complex envelope (while the cut is stable)

@@ -2,6 +2,7 @@
 
     python test/benchmarks/bench_flip.py [--speeds 600 700 800 880] [--snr 10 20 30]
         [--factors 1.3 1.6] [--stable-minutes 2] [--speed-ripple FRACTION HZ]
+        [--tooth-runout FRACTION] [--skip-latency]
 
 Example 4's lumped tool (``config/example4_lumped.yaml``, 8 teeth) in down-milling
 160-180 deg, the low-immersion cut where the zero-order map is wrong and the
@@ -43,6 +44,11 @@ from chatter_monitor.stability.receptance import build_structure  # noqa: E402
 
 FS = 20000.0
 CHUNK = 1024
+#: the stable pieces: steady, depth steps 10 % <-> 90 % of the limit every 0.5 s, the
+#: engagement arc (exit 180 deg) stepping every 0.5 s / ramping over 1 s and held 1 s,
+#: between the two entry angles (deg) given
+KINDS = ("steady", "steps", ("engage", 160.0, 135.0), ("ramp", 160.0, 135.0),
+         ("engage", 170.0, 120.0), ("ramp", 170.0, 90.0))
 DOWN = ["cutting.entry_angle_deg=160", "cutting.exit_angle_deg=180"]
 
 
@@ -61,6 +67,11 @@ def main() -> int:
     ap.add_argument("--stable-minutes", type=float, default=2.0)
     ap.add_argument("--speed-ripple", type=float, nargs=2, default=[0.0, 0.0],
                     metavar=("FRACTION", "HZ"))
+    ap.add_argument("--tooth-runout", type=float, default=0.0, metavar="FRACTION",
+                    help="uneven teeth: each tooth's feed per tooth off by a normal fraction of "
+                         "this standard deviation (SyntheticCut.tooth_offsets; 0: the cosine "
+                         "runout alone, which forces no half-tooth harmonic)")
+    ap.add_argument("--skip-latency", action="store_true")
     args = ap.parse_args()
     cfg = config.load(ROOT / "config" / "example4_lumped.yaml", DOWN)
     st = build_structure(cfg)
@@ -72,14 +83,20 @@ def main() -> int:
     limits = {s: flip_limit(st, cfg.cutting, s) for s in args.speeds}
     print(f"Example 4, {teeth} teeth, down-milling 160-180 deg; {FS:g} Hz, {CHUNK}-sample chunks; "
           f"half-tooth rise {settings.flip_rise_db:g} dB, release {settings.flip_release_db:g} dB"
-          + (f"; speed ripple {100 * ripple[0]:g} % at {ripple[1]:g} Hz" if ripple[0] else ""))
+          + (f"; speed ripple {100 * ripple[0]:g} % at {ripple[1]:g} Hz" if ripple[0] else "")
+          + (f"; uneven teeth {100 * args.tooth_runout:g} % (std)" if args.tooth_runout else ""))
+
+    def offsets(seed: int) -> tuple[float, ...]:
+        if not args.tooth_runout:
+            return ()
+        return tuple(args.tooth_runout * np.random.default_rng(seed).standard_normal(teeth))
     print("flip limits (sd): " + ", ".join(f"{s:.0f} rad/s {1e3 * b:.2f} mm" for s, b in limits.items()))
     print()
     print(f"{'speed':>7} {'factor':>6} {'SNR':>4} {'sigma':>7} {'f_c':>6} {'f_T/2':>6} "
           f"{'latency':>8} {'revs':>6} {'target':>7} {'met':>4}  {'line only':>9}  heard")
     t0 = time.perf_counter()
     rows = []
-    for speed in args.speeds:
+    for speed in ([] if args.skip_latency else args.speeds):
         lim = limits[speed]
         f_spin = speed / (2 * math.pi)
         target = max(10.0 / f_spin, 0.1)
@@ -89,7 +106,7 @@ def main() -> int:
                                    [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
                                    snr_db=snr, runout=0.1, simulation_s=0.5,
                                    seed=int(speed) * 3 + int(snr) + int(10 * factor),
-                                   speed_ripple=ripple)
+                                   speed_ripple=ripple, tooth_offsets=offsets(int(speed)))
                 sig = synthesise(cut, st, cfg.cutting, cache)
                 p = max(sig.points, key=lambda q: q.growth_rate_per_s)
                 if not sig.chatters:
@@ -127,23 +144,34 @@ def main() -> int:
     piece = 30.0
     pieces = max(1, int(round(args.stable_minutes * 60 / piece)))
     print(f"false alarms: stable cuts, runout 10 %, SNR 40 dB, {pieces} x {piece:g} s "
-          f"(half the limit / 10 % <-> 90 % depth steps every 0.5 s, alternating)")
-    alarms, analyses, top = 0, 0, -math.inf
+          f"(in turn: half the limit / 10 % <-> 90 % depth steps every 0.5 s / the arc "
+          f"stepping every 0.5 s, or ramping over 1 s and held 1 s, at half the limit)")
+    alarms, analyses, top, anchors = 0, 0, -math.inf, 0
     t0 = time.perf_counter()
     for i in range(pieces):
         speed = args.speeds[i % len(args.speeds)]
         lim = limits[speed]
-        if i % 2 == 0:
-            depth = [(0.0, 0.5 * lim)]
-            what = "steady"
-        else:
+        kind = KINDS[i % len(KINDS)]
+        depth, engagement, what = [(0.0, 0.5 * lim)], [], kind
+        if kind == "steps":
             depth = []
             for j in range(int(piece / 0.5)):
                 d = (0.1 if j % 2 == 0 else 0.9) * lim
                 depth += [(0.5 * j, d), (0.5 * j + 0.4995, d)]
-            what = "steps"
+        elif kind[0] == "engage":
+            _, a, b = kind
+            for j in range(int(piece / 0.5)):
+                e = a if j % 2 == 0 else b
+                engagement += [(0.5 * j, e, 180.0), (0.5 * j + 0.4995, e, 180.0)]
+            what = f"arc {180 - a:.0f}<->{180 - b:.0f} deg steps"
+        elif kind[0] == "ramp":
+            _, a, b = kind
+            engagement = [(float(t), a if ((t + 1) // 2) % 2 == 0 else b, 180.0)
+                          for t in range(int(piece) + 1)]
+            what = f"arc {180 - a:.0f}<->{180 - b:.0f} deg ramps"
         cut = SyntheticCut(FS, piece, [(0.0, speed)], depth, snr_db=40.0, runout=0.1,
-                           simulation_s=0.5, seed=1000 + i, speed_ripple=ripple)
+                           simulation_s=0.5, seed=1000 + i, speed_ripple=ripple,
+                           tooth_offsets=offsets(2000 + i), engagement_knots=tuple(engagement))
         sig = synthesise(cut, st, cfg.cutting, cache)
         if sig.chatters:
             print(f"  piece {i}: the time-domain model grows: not a stable cut, skipped")
@@ -164,14 +192,17 @@ def main() -> int:
         d2._flip_rise = watch
         feed_signal(d2, sig.x, sig.speed_readings, CHUNK, sig.speed_times_s)
         n_on = sum(e.kind == "onset" for e in det.events)
+        anchors += det.flip_reanchors
         alarms += n_on
         analyses += det.analyses
-        m = max(rises) if rises else math.nan
-        top = max(top, m) if rises else top
-        print(f"  {speed:5.0f} rad/s {what:>6}: {n_on} onsets, {det.analyses} analyses, largest "
-              f"half-tooth rise {m:.1f} dB")
+        m = float(np.nanmax(rises)) if rises and not np.all(np.isnan(rises)) else math.nan
+        unmeasured = sum(1 for r in rises if not math.isfinite(r))
+        top = max(top, m) if math.isfinite(m) else top
+        print(f"  {speed:5.0f} rad/s {what:>24}: {n_on} onsets, {det.analyses} analyses, largest "
+              f"half-tooth rise {m:.1f} dB" + (f" ({unmeasured} looks unmeasurable)" if unmeasured else ""))
     print(f"  {pieces * piece / 60:.1f} min, {analyses} analyses: {alarms} false alarms (target 0); "
-          f"largest rise {top:.1f} dB against {settings.flip_rise_db:g} dB "
+          f"largest rise {top:.1f} dB against {settings.flip_rise_db:g} dB; baselines restarted "
+          f"on a new engagement {anchors} times "
           f"({time.perf_counter() - t0:.0f} s)")
     return 0
 
