@@ -714,3 +714,55 @@ def test_a_step_that_rings_a_stable_mode_is_not_chatter(model):
     assert rings, reasons[-1]
     rate = float(rings[-1].split("decays at ")[1].split(" 1/s")[0])
     assert rate == pytest.approx(-sigma, rel=0.3)
+
+
+# ----------------------------------------------------------------- engagement steps
+def test_a_line_whose_phase_steps_holds_a_step_a_drifting_or_growing_one_not():
+    """forced_step_db's leakage term on one line 90 dB over the noise per bin: a 30 deg
+    phase step mid-window (no level change: the median-level measure stays under the
+    0.5 dB of ``transient_db``)
+    predicts leakage over LEAK_DB; the same line 0.3 bin off its nominal frequency (a speed
+    reading's error) predicts none, nor does a line growing at 40 1/s inside its lobe
+    (chatter beside a harmonic: its evolution changes for good, a step's comes back)."""
+    from chatter_monitor.detection.spectrum import LEAK_DB, forced_step_db
+    fs, seg = 20000.0, 800
+    n = window_samples(seg, 2)
+    t = np.arange(n) / fs
+    f = 1000.0
+    rng = np.random.default_rng(3)
+    noise = 1e-3 * rng.standard_normal(n)
+    floor = (np.array([0.0, fs / 2]), np.full(2, 2 * 1e-6 / fs))       # white: 2 sigma^2 / fs
+    lo, hi = np.array([f]), np.array([f])
+    phase = np.where(t > t[n // 2], math.radians(30.0), 0.0)
+    stepped = forced_step_db(np.cos(2 * np.pi * f * t + phase) + noise, fs, seg, 2, lo, hi, floor)
+    assert stepped[0] < 0.5 and stepped[2] > LEAK_DB
+    drift = forced_step_db(np.cos(2 * np.pi * (f + 0.3 * fs / seg) * t) + noise, fs, seg, 2,
+                           lo, hi, floor)
+    assert drift[2] < LEAK_DB - 10
+    grow = np.cos(2 * np.pi * f * t) + 0.05 * np.exp(40 * t) * np.cos(2 * np.pi * (f + 12.5) * t)
+    assert forced_step_db(grow + noise, fs, seg, 2, lo, hi, floor)[2] < LEAK_DB
+
+
+def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeypatch):
+    """The map's cutter at 1112 rad/s, where tooth passing (1416 Hz) meets a mode and
+    stands 40 dB over every other line; uneven teeth 5 %; the arc steps 90 <-> 60 deg
+    every 0.5 s at half the limit.  That line changes by 0.6 dB in level (no median moves)
+    but its phase jumps: without the leakage term its leakage 65 Hz beside it was
+    decided as chatter (1481 Hz, 28 dB); with it, the steps are seen and wait."""
+    import chatter_monitor.detection.detector as detector_module
+    m, cfg, st, freqs, cache = model
+    speed = 1112.0
+    lim = _limit(m, speed)
+    knots = []
+    for j in range(4):
+        e = 90.0 if j % 2 == 0 else 60.0
+        knots += [(0.5 * j, 0.0, e), (0.5 * j + 0.4995, 0.0, e)]
+    offsets = tuple(0.05 * np.random.default_rng(5000).standard_normal(8))
+    sig = synthesise(SyntheticCut(FS, 2.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0,
+                                  runout=0.1, seed=5000, tooth_offsets=offsets,
+                                  engagement_knots=tuple(knots)), st, cfg.cutting, cache)
+    assert not sig.chatters
+    assert _detect(sig, freqs).events == []
+    monkeypatch.setattr(detector_module, "LEAK_DB", math.inf)
+    onsets = [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    assert onsets and abs(onsets[0].t_s - 1.5) < 0.1 and onsets[0].heard == "line"

@@ -184,6 +184,23 @@ def test_detect_cli_wav_and_csv(tmp_path):
     assert r.returncode == 0 and r.stdout.startswith("no chatter")
 
 
+def test_detect_cli_text_says_why_the_final_indicator_is_missing(tmp_path):
+    """Chatter, then the forced lines step up 4x in the last 40 ms: the last analysis
+    waits for steady cutting (no indicator), and the text line says so instead of
+    ending in a dangling separator."""
+    x = _tone_signal()
+    forced = x - _tone_signal(onset=None)            # the chatter tone alone
+    base = _tone_signal(onset=None)
+    tail = int(0.04 * 20000)
+    base[-tail:] *= 4.0
+    wav = write_wav(tmp_path / "step.wav", base + forced, 20000.0)
+    r = _cli("detect", str(wav), "--sample-rate-hz", "20000", "--speed", "3000", "--teeth", "4")
+    assert r.returncode == 0, r.stderr
+    first = r.stdout.splitlines()[0]
+    assert first.startswith("CHATTER from")
+    assert "final: forced vibration stepped" in first and not first.rstrip().endswith(";")
+
+
 @pytest.mark.parametrize("args, key", [
     (["missing.wav"], "SIGNAL"),
     (["WAV", "--sample-rate-hz", "44100"], "--sample-rate-hz"),

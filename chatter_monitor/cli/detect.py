@@ -108,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"CHATTER from {first.t_s:.3f} s at {first.chatter_frequency_hz:.0f} Hz "
               f"(indicator {first.indicator_db:.1f} dB, threshold {settings.threshold_db:g} dB); "
-              + ("" if st.indicator_db is None else f"final indicator {st.indicator_db:.1f} dB"))
+              + (f"final: {st.reason}" if st.indicator_db is None
+                 else f"final indicator {st.indicator_db:.1f} dB"))
     for e in det.events[1:]:
         print(f"  {e.kind} at {e.t_s:.3f} s", file=sys.stdout)
     return 0

@@ -70,6 +70,23 @@ segment (16 revolutions, at least 40 ms) plus the minimum duration.  Lines
 under 40 dB over the floor (low SNR) are not checked: their leakage stays
 under the threshold.
 
+An **engagement** step (the arc widening at a corner) reshapes the lines instead of
+scaling them -- one tooth's force pulse changes, in level and in phase -- and a
+tooth-passing line on a mode can stand 40 dB over every other: at 1112 rad/s an arc
+of 90 -> 60 deg changed that line by 0.6 dB, no median moved, and its leakage was
+decided as chatter 65 Hz beside it (1481 Hz, 26-30 dB).  So the window's check also
+follows each strong line's complex amplitude per block (``forced_step_db`` with the
+floor): a change of its evolution that comes back a hop or two later (a step; chatter
+growing in the lobe changes it for good), whose leakage ``LEAK_BINS`` away
+(d^2 / (pi x)^2 of the line's power for an amplitude change by the fraction d)
+would reach ``LEAK_DB`` (10 dB) over the floor, is a step too; and a change in the
+newest hop that may be one holds the decision (hysteresis band, timers restarted) until
+the next hops tell.  A window whose floor the leakage lifted so far that no line stands
+40 dB over it checks the lines of the window before; the half-segment look also counts
+the median size of the tooth-passing lines' changes.  Cost: one latency case later
+(800 rad/s 3x 30 dB: 253 -> 316 ms, chatter growing inside a strong lobe); one earlier
+(1935 rad/s 3x 20 dB: 97 -> 71 ms).
+
 A step also **rings** the least-damped mode (its static share of the force step,
 dF / k for one mode), and near the limit that ringing decays slowly: 2-10 1/s at
 90 % of the limit in the benchmark (``SyntheticCut.step_ringing``), a line up to
@@ -179,7 +196,7 @@ from chatter_monitor.detection.spectrum import (forced_shape, forced_step_db, ha
                                                 harmonic_comb, lobe_sums, modulation_mask,
                                                 modulation_offset, noise_floor, peak_frequency,
                                                 segment_length, segment_psds, shape_change_db, shape_moves,
-                                                strong_harmonics, window_samples)
+                                                strong_harmonics, window_samples, LEAK_DB)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 #: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
@@ -410,6 +427,7 @@ class ChatterDetector:
         self._flip_prev_shape = None             # ... of the latest look
         self.flip_reanchors = 0                  # baselines started anew on a new engagement
         self._short_floor = None                 # (Hz, floor) of the latest short window
+        self._strong_orders = None               # its strong harmonics' orders (step check)
         self._episode_kind = LINE
         self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
@@ -598,6 +616,11 @@ class ChatterDetector:
         ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db else None
         # a step's ringing over the release neither starts nor ends an episode
         indicator_used = min(indicator, s.threshold_db - 1e-9) if ringing else indicator
+        if short is not None and short[3] is not None and len(short[3]) > 3 \
+                and short[3][3] >= LEAK_DB:
+            # a strong line changed in the newest hop as a step would: until the next
+            # hops tell, nothing starts or ends (the hysteresis band: timers restart)
+            indicator_used = max(min(indicator_used, s.threshold_db - 1e-9), s.release_db)
         # what is heard: the line when the indicator reaches its threshold, else a period
         # doubling when its harmonic has risen enough, else what the episode was decided on
         if indicator_used >= s.threshold_db:
@@ -751,13 +774,17 @@ class ChatterDetector:
         ks = [k for k in got[0] if k in got[1] and k in got[2]]
         if not ks:
             return None
-        new = float(np.median([got[0][k] - got[1][k] for k in ks]))
-        old = float(np.median([got[1][k] - got[2][k] for k in ks]))
+        # the median change, and (an engagement step reshapes the lines: some rise, some
+        # fall, and the median may not move) the median of the changes' sizes
+        d_new = np.array([got[0][k] - got[1][k] for k in ks])
+        d_old = np.array([got[1][k] - got[2][k] for k in ks])
+        new = max(abs(float(np.median(d_new))), float(np.median(np.abs(d_new))))
+        old = max(abs(float(np.median(d_old))), float(np.median(np.abs(d_old))))
         # (only while the jump is in the newest half segment and the two before agree:
         # noted once, not again as the step passes through the older ones)
-        if abs(old) > 0.5 * ABRUPT_STEP_DB:
+        if old > 0.5 * ABRUPT_STEP_DB:
             return None
-        return abs(new)
+        return new
     def _flip_rise(self, t: float, speed: float, need: int, half, block: int = 0):
         """(rise dB, Hz, order) of the half-tooth harmonic that stands most over what the
         stable cut gives there (period doubling with an even S; module docstring), or
@@ -882,13 +909,17 @@ class ChatterDetector:
         return abs(sum(first) / len(first) - sum(second) / len(second)) <= tol * hi
 
     def _transient(self, step) -> bool:
+        """A forced-level step in the window: the lines' median level jumped over
+        ``transient_db``, or one line's own step predicts leakage of ``LEAK_DB`` over the
+        floor beside it (:func:`.spectrum.forced_step_db`)."""
         lim = self.settings.transient_db
-        return lim > 0 and step is not None and step[0] > lim
+        return lim > 0 and step is not None and (step[0] > lim or
+                                                 (len(step) > 2 and step[2] >= LEAK_DB))
 
     def _note_step(self, t: float, line) -> None:
         """A forced-level step found in the window ending at t: no decision from a
         window that holds it (``_step_at``: the latest time it can have happened)."""
-        step_db, ago_samples = line[3]
+        step_db, ago_samples = line[3][:2]
         self._step_at = max(self._step_at, t - ago_samples / self.settings.sample_rate_hz)
         self._step_db = step_db
         self._above_since = self._below_since = None
@@ -924,7 +955,14 @@ class ChatterDetector:
                 # (not the half-tooth harmonics: a period doubling grows there, which is
                 # chatter for the half-tooth watch, not a depth step)
                 k = k[k % s.teeth != s.teeth // 2]
-            step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi)
+            if k.size:
+                self._strong_orders = k
+            elif self._strong_orders is not None:
+                # a step's leakage can lift the floor of the window that holds it so far
+                # that no harmonic stands 40 dB over it: those of the window before
+                # (an engagement step of 1.5 dB was decided as chatter so)
+                k = self._strong_orders[self._strong_orders <= comb.orders.max(initial=0)]
+            step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi, floor=(freqs, floor))
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
         if not cand.any():

@@ -201,8 +201,17 @@ def strong_harmonics(psd: np.ndarray, lobes: np.ndarray, floor: np.ndarray,
     return psd[harmonic_peaks(psd, lobes)] >= 10 ** (strong_db / 10) * floor[centre]
 
 
+#: a step of a line's amplitude by the fraction d leaks about d^2 / (pi x)^2 of its power
+#: into the bin x bins away; LEAK_BINS: where the comb ends beside a strong line
+LEAK_BINS = 5.0
+#: a window whose lines' own steps predict this much leakage (dB over the floor) holds a step
+LEAK_DB = 10.0
+
+
 def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
-                   lo_hz: np.ndarray, hi_hz: np.ndarray) -> tuple[float, int] | None:
+                   lo_hz: np.ndarray, hi_hz: np.ndarray,
+                   floor: tuple[np.ndarray, np.ndarray] | None = None
+                   ) -> tuple[float, int] | tuple[float, int, float, float] | None:
     """How abruptly the forced (synchronous) vibration changed inside the analysis
     window: (dB, samples before the window's end by which the largest jump had
     happened at the latest); None without a strong harmonic.
@@ -212,8 +221,8 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     ``lo_hz`` and ``hi_hz``: k f_spin at the window's lowest and highest speed) inside
     the block's main lobe, in dB; the median over the harmonics of each block's
     level gives the window's forced-level history L_j, and the result is the largest
-    |L_(j+1) - 2 L_j + L_(j-1)|: a step in the depth or the engagement jumps it, a
-    ramp (a straight or gently bent history) does not.
+    |L_(j+1) - 2 L_j + L_(j-1)|: a step in the depth jumps it, a ramp (a straight or
+    gently bent history) does not.
 
     Why it matters: a step scales every forced line at once, and the step's spectrum
     falls off only as 1/frequency, so inside one window it spreads a strong line's
@@ -221,6 +230,17 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     lines 75 dB over the noise raised the indicator to 16-20 dB at four of the eight
     benchmark speeds, a 100 ms ramp of 9x nowhere over 11 dB.  A chatter line growing
     next to one harmonic moves that harmonic's level only, which the median ignores.
+
+    With ``floor`` ((Hz, noise floor density) of the window) a third and a fourth value:
+    the largest leakage (dB over the floor) that one line's own step predicts
+    ``LEAK_BINS`` from it, and the same for a change in the newest hop that may be a
+    step under way (whether the line's evolution comes back is seen a hop later),
+    10 log10(P / floor) + 20 log10(d) - 20 log10(pi LEAK_BINS) for a line of power
+    density P at its nominal frequency whose complex amplitude changed by the fraction d.  An
+    engagement step changes the lines by different amounts, and a tooth-passing line on
+    a mode can stand 40 dB over all the others: a 0.6 dB change of that one line (an arc
+    of 90 -> 60 deg at 1112 rad/s) moves no median, yet its leakage was decided as
+    chatter 65 Hz beside it, 26-30 dB over the noise.
     """
     if lo_hz.size == 0:
         return None
@@ -236,15 +256,57 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     b = np.clip(np.ceil(hi_hz / df + MAIN_LOBE_BINS - 0.5), 0, n - 1).astype(int) + 1
     cum = np.concatenate([np.zeros((blocks, 1)), np.cumsum(psds, axis=1)], axis=1)
     power = cum[:, b] - cum[:, a]                                   # (blocks, harmonics)
-    level = np.median(10 * np.log10(np.maximum(power, 1e-300) / np.maximum(power[:1], 1e-300)),
-                      axis=1)
+    lines = 10 * np.log10(np.maximum(power, 1e-300) / np.maximum(power[:1], 1e-300))
+    level = np.median(lines, axis=1)
     # the largest jump, between blocks i and i + 1 (half-blocks of ``hop`` samples: block
     # i spans [i, i + 2) hop), is largest for a step between their centres, (i + 1) and
     # (i + 2) hop; bound it late by one hop more (the windows' tails)
-    i = int(np.argmax(np.abs(np.diff(level))))
+    jump = np.abs(np.diff(level))
+    step = float(np.max(np.abs(np.diff(level, 2))))
+    leak = None
+    if floor is not None:
+        # each line's complex amplitude per block at its nominal frequency: the change of
+        # its evolution from one hop to the next, |(z3 / z2) / (z2 / z1) - 1|, is the
+        # fraction by which a step changed it -- in level or in phase (an engagement step
+        # moves one tooth's force pulse: the lines' phases jump) -- while a constant
+        # frequency error (the speed reading's) rotates every hop alike
+        hop = block // 2
+        xs = np.asarray(x, dtype=float)[-window_samples(block, blocks):]
+        frames = np.stack([xs[i * hop:i * hop + block] for i in range(blocks)])
+        frames = (frames - frames.mean(axis=1, keepdims=True)) * _window(block)
+        mid = 0.5 * (lo_hz + hi_hz)
+        z = frames @ np.exp(-2j * np.pi * np.outer(np.arange(block), mid) / sample_rate_hz)
+        z = np.where(np.abs(z) > 0, z, 1e-300)
+        r = z[1:] / z[:-1]                                          # (blocks - 1, harmonics)
+        # a step changes the evolution over one or two hops and leaves it as it was
+        # (r after ~ r before); a chatter line growing in the lobe changes it for good
+        nr = r.shape[0]
+        frac = np.zeros((max(nr - 2, 1), r.shape[1]))
+        for i in range(1, nr - 1):
+            size = np.abs(r[i] / r[i - 1] - 1.0)
+            back = np.abs(r[i + 1] / r[i - 1] - 1.0)
+            if i + 2 < nr:
+                back = np.minimum(back, np.abs(r[i + 2] / r[i - 1] - 1.0))
+            frac[i - 1] = np.where(back <= 0.5 * size, size, 0.0)
+        # each line's power density at its nominal frequency over the floor's (the
+        # same normalisation as segment_psds: a line off its nominal frequency -- not a
+        # harmonic -- counts only with what reaches the nominal one)
+        dens = np.maximum(np.interp(mid, floor[0], floor[1]), 1e-300)
+        over = 2 * np.abs(z) ** 2 / (sample_rate_hz * np.sum(_window(block) ** 2)) / dens
+        pred = 10 * np.log10(over[1:1 + frac.shape[0]] * np.maximum(frac, 1e-30) ** 2
+                             / (math.pi * LEAK_BINS) ** 2)
+        leak = float(pred.max())
+        # the newest hop cannot show yet whether the evolution comes back: its change
+        # alone, as a step that may be under way
+        newest = np.abs(r[-1] / r[-2] - 1.0) if nr >= 2 else np.zeros(r.shape[1])
+        pending = float(np.max(10 * np.log10(over[-1] * np.maximum(newest, 1e-30) ** 2
+                                             / (math.pi * LEAK_BINS) ** 2)))
+        if leak >= LEAK_DB:              # timed by the line that leaks most
+            jump = np.abs(np.diff(np.log(np.abs(z[:, int(np.argmax(pred.max(axis=0)))]))))
+    i = int(np.argmax(jump))
     hop = block // 2
     ago = max(0, window_samples(block, blocks) - (i + 3) * hop)
-    return float(np.max(np.abs(np.diff(level, 2)))), ago
+    return (step, ago) if leak is None else (step, ago, leak, pending)
 
 
 #: a line at least this far under its nearest harmonic may be that harmonic's modulation
@@ -519,7 +581,7 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 
 
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
-           "strong_harmonics", "forced_step_db", "noise_floor", "peak_frequency",
+           "strong_harmonics", "forced_step_db", "LEAK_DB", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
            "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums",
            "forced_shape", "shape_moves", "shape_change_db"]

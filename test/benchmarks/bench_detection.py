@@ -2,7 +2,7 @@
 
     python test/benchmarks/bench_detection.py [--map bags/stability_map.json.gz]
         [--speeds 8] [--snr 10 20 30] [--factors 2 3] [--false-alarm-minutes 10]
-        [--step-minutes 2] [--speed-ripple FRACTION HZ]
+        [--step-minutes 2] [--engagement-minutes 2] [--speed-ripple FRACTION HZ]
 
 Signals from ``chatter_monitor/detection/synthetic.py`` (time-domain simulation of the
 map's cutter for the regenerative part, receptance forced response with runout, white
@@ -28,8 +28,10 @@ mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minut
 target 0 (``--speed-ripple a f``: the spindle's true speed ripples (1 + a sin 2 pi f t),
 the readings following it).  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
 and 90 % of the limit every 0.5 s, with and without the detector's step guard
-(``--step-ringing``: each step also rings the least-damped mode, ``SyntheticCut.step_ringing``).  Also
-printed: the detector's cost per 1024-sample chunk.
+(``--step-ringing``: each step also rings the least-damped mode, ``SyntheticCut.step_ringing``).
+Then ``--engagement-minutes`` of stable cuts with uneven teeth whose radial engagement
+steps and ramps at constant depth (``engagement_false_alarms``).  Also printed: the
+detector's cost per 1024-sample chunk.
 """
 
 from __future__ import annotations
@@ -101,6 +103,8 @@ def main() -> int:
                     metavar=("FRACTION", "HZ"),
                     help="true spindle-speed ripple (1 + a sin 2 pi f t) in the latency and "
                          "false-alarm cuts (the readings follow it)")
+    ap.add_argument("--engagement-minutes", type=float, default=2.0,
+                    help="stable cuts whose radial engagement steps and ramps at constant depth")
     ap.add_argument("--step-ringing", action="store_true",
                     help="the depth steps ring the least-damped mode (SyntheticCut.step_ringing)")
     args = ap.parse_args()
@@ -246,7 +250,64 @@ def main() -> int:
     if args.step_minutes > 0:
         step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
                           ringing=args.step_ringing)
+    if args.engagement_minutes > 0:
+        engagement_false_alarms(args.engagement_minutes, fa_speeds, m, st, cfg, settings, freqs,
+                                cache, ringing=args.step_ringing)
     return 0
+
+
+def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
+                            ringing=False) -> None:
+    """Stable cuts at half the map's limit whose radial engagement changes at constant
+    depth (``SyntheticCut.engagement_knots``: the arc's far edge stepping every 0.5 s
+    between the configuration's and two thirds of its arc, or ramping between it and
+    half of it over 1 s and held 1 s, in turn), runout 10 %, uneven teeth 5 %, SNR 40 dB,
+    30 s pieces: false alarms (the forced response follows the engagement; the
+    regenerative part keeps the configuration's)."""
+    c = cfg.cutting
+    a0, b0 = float(c.entry_angle_deg), float(c.exit_angle_deg)
+    print()
+    print(f"engagement changes: stable cuts at half the limit, the arc {a0:g}-{b0:g} deg stepping "
+          f"to {a0:g}-{a0 + 2 * (b0 - a0) / 3:g} deg every 0.5 s or ramping to {a0:g}-"
+          f"{a0 + (b0 - a0) / 2:g} deg over 1 s, runout 10 %, uneven teeth 5 %, SNR 40 dB, "
+          f"{minutes:g} min in 30 s pieces" + ("; each change rings the least-damped mode"
+                                                if ringing else ""))
+    alarms = steps = 0
+    total = 0.0
+    for k in range(int(math.ceil(minutes * 2))):
+        speed = fa_speeds[k % len(fa_speeds)]
+        lim = limit(m, speed)
+        if k % 2 == 0:
+            narrow = a0 + 2 * (b0 - a0) / 3
+            knots = []
+            for j in range(60):                  # held 0.4995 s, stepped in 0.5 ms
+                e = b0 if j % 2 == 0 else narrow
+                knots += [(0.5 * j, a0, e), (0.5 * j + 0.4995, a0, e)]
+            what = "steps"
+        else:
+            half = a0 + (b0 - a0) / 2
+            knots = [(float(t), a0, b0 if ((t + 1) // 2) % 2 == 0 else half) for t in range(31)]
+            what = "ramps"
+        offsets = tuple(0.05 * np.random.default_rng(5000 + k).standard_normal(c.teeth))
+        cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                           seed=5000 + k, tooth_offsets=offsets, engagement_knots=tuple(knots),
+                           step_ringing=ringing)
+        sig = synthesise(cut, st, cfg.cutting, cache)
+        if sig.chatters:
+            print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
+            continue
+        det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                            speed_times_s=sig.speed_times_s, chunk=CHUNK)
+        n_on = sum(e.kind == "onset" for e in det.events)
+        alarms += n_on
+        steps += 59 if what == "steps" else 0
+        total += cut.duration_s
+        if n_on:
+            e = next(e for e in det.events if e.kind == "onset")
+            print(f"  FALSE ALARM at {speed:.0f} rad/s ({what}), t = {e.t_s:.3f} s, "
+                  f"{e.chatter_frequency_hz:.0f} Hz, {e.indicator_db}, heard {e.heard}")
+    print(f"  {total / 60:.1f} min, {steps} engagement steps and {int(total / 60 * 15)} ramps: "
+          f"{alarms} false alarms (target 0)")
 
 
 def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ringing=False) -> None:
