@@ -762,7 +762,19 @@ def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeyp
                                   runout=0.1, seed=5000, tooth_offsets=offsets,
                                   engagement_knots=tuple(knots)), st, cfg.cutting, cache)
     assert not sig.chatters
-    assert _detect(sig, freqs).events == []
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    reasons = []
+    orig = det._analyse
+
+    def spy(t):
+        out = orig(t)
+        reasons.append(out.reason)
+        return out
+    det._analyse = spy
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    assert det.events == []
+    assert any(r.startswith("a strong forced line stepped inside the window (its leakage")
+               for r in reasons)
     monkeypatch.setattr(detector_module, "LEAK_DB", math.inf)
     onsets = [e for e in _detect(sig, freqs).events if e.kind == "onset"]
     assert onsets and abs(onsets[0].t_s - 1.5) < 0.1 and onsets[0].heard == "line"

@@ -417,6 +417,7 @@ class ChatterDetector:
         self._below_since: float | None = None
         self._step_at = -math.inf             # the latest forced-level step (signal s)
         self._step_db = 0.0
+        self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
         self._flip_bound: dict[int, float] = {}  # -> the most it can have been while unmeasured
         self._flip_speed: float | None = None    # the steady speed of that baseline
@@ -561,6 +562,7 @@ class ChatterDetector:
             # an abrupt change of the forced level in the newest half segment: a step
             self._step_at = t - 0.5 * half / fs
             self._step_db = jump
+            self._step_leak = None
             self._above_since = self._below_since = None
             self._fine = None
         flip = self._flip_rise(t, speed, need, looks, half)
@@ -675,9 +677,13 @@ class ChatterDetector:
                 f"depth step: a stable mode ringing, not chatter")
 
     def _step_text(self, seg: int) -> str:
+        wait = f"waiting for {seg / self.settings.sample_rate_hz * 1e3:.0f} ms of steady cutting after it"
+        if self._step_leak is not None:
+            return (f"a strong forced line stepped inside the window (its leakage "
+                    f"{self._step_leak:.0f} dB over the noise beside it: a depth or engagement "
+                    f"step): {wait}")
         return (f"forced vibration stepped ({self._step_db:.1f} dB inside the window: a depth "
-                f"or engagement step): waiting for {seg / self.settings.sample_rate_hz * 1e3:.0f} "
-                f"ms of steady cutting after it")
+                f"or engagement step): {wait}")
 
     def _publish(self, t: float, speed: float, indicator: float | None, peak: float | None,
                  from_model: bool, modulation_hz: float | None, flip, kind: str,
@@ -922,6 +928,10 @@ class ChatterDetector:
         step_db, ago_samples = line[3][:2]
         self._step_at = max(self._step_at, t - ago_samples / self.settings.sample_rate_hz)
         self._step_db = step_db
+        leak = line[3][2] if len(line[3]) > 2 else None
+        # (noted for one line's leakage rather than for the lines' median level)
+        self._step_leak = leak if leak is not None and leak >= LEAK_DB \
+            and not step_db > self.settings.transient_db else None
         self._above_since = self._below_since = None
         self._fine = None
 

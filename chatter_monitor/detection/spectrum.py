@@ -50,6 +50,12 @@ def segment_psds(x: np.ndarray, sample_rate_hz: float, segment: int, segments: i
     :data:`KAISER_BETA`, 50 % overlap, mean removed per segment) of the last
     :func:`window_samples` samples of ``x``, oldest first; returns (freqs Hz,
     psds (segments, bins), unit^2/Hz)."""
+    freqs, psds, _ = _segment_spectra(x, sample_rate_hz, segment, segments)
+    return freqs, psds
+
+
+def _segment_spectra(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int):
+    """:func:`segment_psds` and the segments' complex spectra (windowed rfft)."""
     n = window_samples(segment, segments)
     x = np.asarray(x, dtype=float)[-n:]
     hop = segment // 2
@@ -63,7 +69,7 @@ def segment_psds(x: np.ndarray, sample_rate_hz: float, segment: int, segments: i
     if segment % 2 == 0:
         psds[:, -1] /= 2.0
     freqs = np.fft.rfftfreq(segment, 1.0 / sample_rate_hz)
-    return freqs, psds
+    return freqs, psds, spec
 
 
 _WINDOWS: dict[int, np.ndarray] = {}
@@ -249,7 +255,7 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     blocks = max(3, 1 + (span - block) // (block // 2))
     if window_samples(block, blocks) > np.asarray(x).size:
         return None
-    freqs, psds = segment_psds(x, sample_rate_hz, block, blocks)
+    freqs, psds, spec = _segment_spectra(x, sample_rate_hz, block, blocks)
     df = float(freqs[1] - freqs[0])
     n = freqs.size
     a = np.clip(np.floor(lo_hz / df - MAIN_LOBE_BINS + 0.5), 0, n - 1).astype(int)
@@ -270,12 +276,10 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # fraction by which a step changed it -- in level or in phase (an engagement step
         # moves one tooth's force pulse: the lines' phases jump) -- while a constant
         # frequency error (the speed reading's) rotates every hop alike
-        hop = block // 2
-        xs = np.asarray(x, dtype=float)[-window_samples(block, blocks):]
-        frames = np.stack([xs[i * hop:i * hop + block] for i in range(blocks)])
-        frames = (frames - frames.mean(axis=1, keepdims=True)) * _window(block)
+        # (at the bin nearest each line: an offset of up to half a bin rotates every
+        # hop alike, as a speed error does)
         mid = 0.5 * (lo_hz + hi_hz)
-        z = frames @ np.exp(-2j * np.pi * np.outer(np.arange(block), mid) / sample_rate_hz)
+        z = spec[:, np.clip(np.rint(mid / df).astype(int), 0, n - 1)]
         z = np.where(np.abs(z) > 0, z, 1e-300)
         r = z[1:] / z[:-1]                                          # (blocks - 1, harmonics)
         # a step changes the evolution over one or two hops and leaves it as it was
