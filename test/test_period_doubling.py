@@ -52,6 +52,22 @@ def _detect(sig, **kw):
                          speed_times_s=sig.speed_times_s)
 
 
+def _rises(sig):
+    """The default detector over ``sig`` and every half-tooth rise it published."""
+    det = ChatterDetector(DetectorSettings(FS, 8), keep_spectrum=False)
+    rises = []
+    orig = det._analyse
+
+    def watch(t):
+        out = orig(t)
+        if out.flip_rise_db is not None:
+            rises.append(out.flip_rise_db)
+        return out
+    det._analyse = watch
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    return det, rises
+
+
 # ----------------------------------------------------------------- the measure
 def test_half_tooth_levels_are_power_ratios_of_their_neighbours():
     """Pure harmonics of a 100 Hz spindle, 8 teeth: orders 4 and 12 are the half-tooth
@@ -117,17 +133,7 @@ def test_stable_cut_with_hard_depth_steps_is_not_a_period_doubling(flip_model):
     for depth in (knots, [(0.0, 0.5 * FLIP_LIMIT)]):
         sig = _cut(flip_model, depth, duration=6.0, snr_db=40.0, seed=11)
         assert not sig.chatters
-        det = ChatterDetector(DetectorSettings(FS, 8), keep_spectrum=False)
-        rises = []
-        orig = det._analyse
-
-        def watch(t, _orig=orig):
-            out = _orig(t)
-            if out.flip_rise_db is not None:
-                rises.append(out.flip_rise_db)
-            return out
-        det._analyse = watch
-        feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+        det, rises = _rises(sig)
         assert det.events == []
         assert len(rises) > 50 and max(rises) < 10.0 - 4.0      # bench_flip: at most 3.6 dB
 
@@ -168,17 +174,7 @@ def test_uneven_teeth_and_engagement_steps_are_not_a_period_doubling(flip_model)
         locals_.append(10 * math.log10(h.power[0] / h.reference(h.neighbours(4, 20.0))))
     assert shares[1] - shares[0] > 6.0
     assert abs(locals_[1] - locals_[0]) < 2.0
-    det = ChatterDetector(DetectorSettings(FS, 8), keep_spectrum=False)
-    rises = []
-    orig = det._analyse
-
-    def watch(t):
-        out = orig(t)
-        if out.flip_rise_db is not None:
-            rises.append(out.flip_rise_db)
-        return out
-    det._analyse = watch
-    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    det, rises = _rises(sig)
     assert det.events == []
     assert len(rises) > 40 and max(rises) < 10.0 - 4.0      # bench_flip --tooth-runout: <= 3.3 dB
 

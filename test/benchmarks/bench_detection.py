@@ -230,17 +230,11 @@ def main() -> int:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
             continue
         t0 = time.perf_counter()
-        det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
-                            speed_times_s=sig.speed_times_s, chunk=CHUNK)
+        det, n_on = false_alarms_in(sig, settings, freqs, f"{speed:.0f} rad/s")
         cost.append((time.perf_counter() - t0) / (sig.x.size / CHUNK))
-        n_on = sum(e.kind == "onset" for e in det.events)
         alarms += n_on
         total_s += cut.duration_s
         analyses += det.analyses
-        if n_on:
-            e = next(e for e in det.events if e.kind == "onset")
-            print(f"  FALSE ALARM at {speed:.0f} rad/s, t = {e.t_s:.2f} s, {e.chatter_frequency_hz:.0f} Hz, "
-                  f"{e.indicator_db:.1f} dB")
     print(f"  {total_s / 60:.1f} min of stable signal at {len(set(fa_speeds))} speeds "
           f"({', '.join(f'{s:.0f}' for s in fa_speeds[:3])} rad/s resonant), {analyses} analyses: "
           f"{alarms} false alarms (target 0)")
@@ -254,6 +248,19 @@ def main() -> int:
         engagement_false_alarms(args.engagement_minutes, fa_speeds, m, st, cfg, settings, freqs,
                                 cache, ringing=args.step_ringing)
     return 0
+
+
+def false_alarms_in(sig, settings, freqs, where: str):
+    """The detector over a stable cut: (detector, number of onsets), the first printed."""
+    det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                        speed_times_s=sig.speed_times_s, chunk=CHUNK)
+    onsets = [e for e in det.events if e.kind == "onset"]
+    if onsets:
+        e = onsets[0]
+        level = "" if e.indicator_db is None else f", {e.indicator_db:.1f} dB"
+        print(f"  FALSE ALARM at {where}, t = {e.t_s:.3f} s, {e.chatter_frequency_hz:.0f} Hz"
+              f"{level}, heard {e.heard}")
+    return det, len(onsets)
 
 
 def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
@@ -296,16 +303,10 @@ def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cac
         if sig.chatters:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
             continue
-        det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
-                            speed_times_s=sig.speed_times_s, chunk=CHUNK)
-        n_on = sum(e.kind == "onset" for e in det.events)
+        _, n_on = false_alarms_in(sig, settings, freqs, f"{speed:.0f} rad/s ({what})")
         alarms += n_on
         steps += 59 if what == "steps" else 0
         total += cut.duration_s
-        if n_on:
-            e = next(e for e in det.events if e.kind == "onset")
-            print(f"  FALSE ALARM at {speed:.0f} rad/s ({what}), t = {e.t_s:.3f} s, "
-                  f"{e.chatter_frequency_hz:.0f} Hz, {e.indicator_db}, heard {e.heard}")
     print(f"  {total / 60:.1f} min, {steps} engagement steps and {int(total / 60 * 15)} ramps: "
           f"{alarms} false alarms (target 0)")
 
