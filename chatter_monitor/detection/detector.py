@@ -642,7 +642,8 @@ class ChatterDetector:
         """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``
         decays -- its power at ``peak`` in blocks after the step (Kaiser, long enough to
         hold the nearest spindle harmonic off its main lobe, at least half a segment;
-        ending every quarter segment back from t; three or more) falls faster than
+        ending every quarter segment back from t, or 12 spread over the time since the
+        step; three or more) falls faster than
         ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
         ringing, not chatter; else None."""
         s = self.settings
@@ -653,18 +654,23 @@ class ChatterDetector:
         off = abs(peak - round(peak / f_spin) * f_spin)
         block = int(max(seg // 2, 256, math.ceil(3.5 * fs / max(off, 1e-3))))
         hop = max(64, seg // 4)
-        count = int((t - self._step_at) * fs - block) // hop + 1
-        if count < 3 or len(self.ring) < block + (count - 1) * hop:
+        span = min(int((t - self._step_at) * fs), len(self.ring))   # samples since the step
+        count = (span - block) // hop + 1
+        if count < 3:
             return None
+        # (at most 12 blocks, spread over the whole time since the step: a ringing that has
+        # died into the noise in the newest blocks still shows its decay -- the 4x longer
+        # window can hold it after the newest quarter segments have lost it)
+        stride = hop if count <= 12 else (span - block) // 11
         count = min(count, 12)
-        x = self.ring.last(block + (count - 1) * hop)
+        x = self.ring.last(block + (count - 1) * stride)
         w = np.kaiser(block, 10.0)
         e = np.exp(-2j * math.pi * peak / fs * np.arange(block))
         lv = []
         for j in range(count):
-            b = x[j * hop:j * hop + block]
+            b = x[j * stride:j * stride + block]
             lv.append(10 * math.log10(max(abs(np.dot(w * (b - b.mean()), e)) ** 2, 1e-300)))
-        ts = t - (count - 1 - np.arange(count)) * hop / fs
+        ts = t - (count - 1 - np.arange(count)) * stride / fs
         vs = np.array(lv)
         coef = np.polyfit(ts, vs, 1)
         resid = vs - np.polyval(coef, ts)
