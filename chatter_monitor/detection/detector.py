@@ -426,6 +426,7 @@ class ChatterDetector:
         self._flip_rise_was: dict[int, float] = {}   # -> its rise at the latest settled look
         self._flip_shape = None                  # forced_shape of the baselines' engagement
         self._flip_prev_shape = None             # ... of the latest look
+        self._flip_shapes_seen = False           # a look at this speed had a shape
         self.flip_reanchors = 0                  # baselines started anew on a new engagement
         self._short_floor = None                 # (Hz, floor) of the latest short window
         self._strong_orders = None               # its strong harmonics' orders (step check)
@@ -565,7 +566,10 @@ class ChatterDetector:
             self._step_leak = None
             self._above_since = self._below_since = None
             self._fine = None
-        flip = self._flip_rise(t, speed, need, looks, half)
+        # (a strong line changed in the newest hop as a step would: no settled half-tooth look)
+        pending = short is not None and short[3] is not None and len(short[3]) > 3 \
+            and short[3][3] >= LEAK_DB
+        flip = self._flip_rise(t, speed, need, looks, half, pending)
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
@@ -618,8 +622,7 @@ class ChatterDetector:
         ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db else None
         # a step's ringing over the release neither starts nor ends an episode
         indicator_used = min(indicator, s.threshold_db - 1e-9) if ringing else indicator
-        if short is not None and short[3] is not None and len(short[3]) > 3 \
-                and short[3][3] >= LEAK_DB:
+        if pending:
             # a strong line changed in the newest hop as a step would: until the next
             # hops tell, nothing starts or ends (the hysteresis band: timers restart)
             indicator_used = max(min(indicator_used, s.threshold_db - 1e-9), s.release_db)
@@ -797,7 +800,8 @@ class ChatterDetector:
         if old > 0.5 * ABRUPT_STEP_DB:
             return None
         return new
-    def _flip_rise(self, t: float, speed: float, need: int, half, block: int = 0):
+    def _flip_rise(self, t: float, speed: float, need: int, half, block: int = 0,
+                   pending: bool = False):
         """(rise dB, Hz, order) of the half-tooth harmonic that stands most over what the
         stable cut gives there (period doubling with an even S; module docstring), or
         None (odd S, off, speed not steady).
@@ -819,6 +823,7 @@ class ChatterDetector:
             self._flip_base, self._flip_bound, self._flip_ref, self._flip_last = {}, {}, {}, {}
             self._flip_rise_was = {}
             self._flip_speed = self._flip_shape = self._flip_prev_shape = None
+            self._flip_shapes_seen = False
         if not usable:
             return None
         if self._flip_speed is None:
@@ -834,10 +839,21 @@ class ChatterDetector:
         # to tell) and no step noted in this half segment; an unsettled look (a step, an
         # engagement change under way) enters no baseline and raises no rise over the
         # latest settled look's
-        settled = (step is None or step <= FLIP_SETTLED_DB) \
-            and t - block / s.sample_rate_hz > self._step_at
+        # (where the shape cannot be compared within a segment of a noted step although
+        # looks at this speed have had lines enough -- the step's leakage lifting the
+        # floor over them -- it has not settled)
+        self._flip_shapes_seen |= len(shape) >= 3
+        alike = step <= FLIP_SETTLED_DB if step is not None else \
+            not (self._flip_shapes_seen and t - self._step_at <= 2 * block / s.sample_rate_hz)
+        settled = alike and not pending and t - block / s.sample_rate_hz > self._step_at
         moved = None if self._flip_shape is None else shape_change_db(shape, self._flip_shape)
-        anchor = settled and moved is not None and moved > FLIP_RESHAPE_DB
+        # (or one of the references moved in it: the few lines an engagement change moves
+        # most can leave the RMS small -- an arc of 10 -> 60 deg moved harmonic 4's ratio to
+        # harmonic 8 by 13 dB under an RMS of 1 dB)
+        since = {} if self._flip_shape is None else shape_moves(shape, self._flip_shape)
+        refs = {j for orders in self._flip_ref.values() for j in orders}
+        anchor = settled and ((moved is not None and moved > FLIP_RESHAPE_DB)
+                              or any(abs(since.get(j, 0.0)) > FLIP_RESHAPE_DB for j in refs))
         if anchor:
             self._flip_base, self._flip_bound, self._flip_ref, self._flip_last = {}, {}, {}, {}
             self._flip_shape = shape
