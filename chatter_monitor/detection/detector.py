@@ -149,9 +149,18 @@ since the speed settled, times today's reference and (b) ``FLIP_NOISE_DB`` over 
 noise in its lobe; at or over ``flip_rise_db`` (10 dB) it counts like the indicator
 over its threshold, under ``flip_release_db`` (5 dB) as below the release (same minimum
 duration).  A ratio enters the baseline only as the geometric mean of two consecutive
-measurable looks that agree within ``FLIP_AGREE_DB`` (3 dB): a half segment holding a
-depth or engagement step mixes the two cuts' lines with the step's leakage and its ratio
-dips by up to 10 dB, which as a baseline read as a 10 dB rise afterwards.  A look whose
+measurable looks that agree within ``FLIP_AGREE_DB`` (3 dB), both **settled**: a half
+segment holding a depth or engagement step mixes the two cuts' lines with the step's
+leakage and its ratio dips by up to 10 dB, which as a baseline read as a 10 dB rise
+afterwards.  A look is settled when the forced spectrum's shape (the other harmonics
+standing ``FLIP_SHAPE_LINE_DB`` over the noise, ``spectrum.forced_shape``) has moved at
+most ``FLIP_SETTLED_DB`` (RMS) since the look before -- or cannot be compared, unless
+looks at this speed could and a step is within a segment (its leakage lifts the floor
+over the lines) --, its own reference lines at most twice that, no step is noted in
+its half segment and no strong line changed in the newest hop as a step would; an
+unsettled look raises no rise over the latest settled one's.  When a settled shape is
+``FLIP_RESHAPE_DB`` (1 dB RMS) from the baseline's, or a reference line moved that
+much in it, the baselines start again at that look (a new engagement).  A look whose
 reference harmonics stand under ``FLIP_REF_DB`` (10 dB) over the noise (drowned by a
 step's leakage) does not count; a harmonic's first measurable look claims no rise (no
 baseline yet), unless it grew out of the noise: a harmonic first measured (over the
@@ -165,8 +174,10 @@ step and held the decision).  The baseline restarts when the speed moves; a flip
 already at its limit cycle when the speed settles is not seen, nor one whose harmonic
 never rises 10 dB over a strong forced response.  Example 4, 8 teeth, down-milling
 160-180 deg (``test/benchmarks/bench_flip.py``): 27/27 flip cuts heard (the line
-indicator alone: 0), median 253 ms, with even teeth and with uneven ones
-(``--tooth-runout 0.05``); false alarms in the module's README section.
+indicator alone: 0), median 260 ms with the cosine runout and 253 ms with 5 % uneven
+teeth (``--tooth-runout 0.05``), 0 false alarms over stable, depth-stepped and
+engagement-stepped or ramped cuts (README); the old all-harmonics reference gave 26 false
+period doublings in 60 s of 10 <-> 60 and 10 <-> 90 deg arc steps with uneven teeth.
 
 Minimum data
 ------------
