@@ -325,6 +325,61 @@ def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
     assert unguarded >= 2
 
 
+def test_lines_that_stay_weak_after_a_depth_step_down_do_not_keep_the_detector_waiting(model):
+    """A stable cut at 20 dB SNR stepped down from 90 % to 10 % of the limit at 0.4 s:
+    the forced lines were strong (40 dB over the noise) before, and are near the noise
+    after.  The step guard waits while a window holds the step (the lines' orders of the
+    window before stand in when leakage hides them), then listens again.  It used to
+    keep those orders for ever and read the weak lines' scatter (0.5-3 dB) as steps:
+    the detector waited, deaf, for the rest of the cut (28-30 of 31 analyses), as in the
+    bundled chatter bag after its depth ramped down."""
+    m, cfg, st, freqs, cache = model
+    for speed in (1935.0, 2427.0, 3487.0):
+        lim = _limit(m, speed)
+        depth = [(0.0, 0.9 * lim), (0.4, 0.9 * lim), (0.4005, 0.1 * lim)]
+        sig = synthesise(SyntheticCut(FS, 2.0, [(0.0, speed)], depth, snr_db=20.0, runout=0.1,
+                                      seed=7), st, cfg.cutting, cache)
+        assert not sig.chatters
+        det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+        det.set_speed(speed, 0.0)
+        states = []
+        for i in range(0, sig.x.size, 1024):
+            state = det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS)
+            states.append((state.t_s, state.status, state.reason))
+        stepped = [t for t, status, why in states if status == WAITING and "stepped" in why]
+        assert stepped and 0.4 < min(stepped) and max(stepped) < 0.4 + 0.25, (speed, stepped)
+        late = [status for t, status, _ in states if t > 0.7]
+        assert late and all(status == CLEAN for status in late), (speed, late)
+        assert det.events == []
+
+
+def test_a_chatter_line_beside_a_half_tooth_harmonic_is_not_called_a_period_doubling(model):
+    """The bundled chatter bag's cut: 2427 rad/s (f_spin 386 Hz, 8 teeth), the depth
+    stepped from half to 3x the limit; the chatter line at 1416 Hz is 129 Hz (2.7 bins
+    of the half-segment look) from the half-tooth harmonic 4 (1545 Hz), inside that
+    harmonic's lobe there.  The watch read that leakage as a 23 dB rise and, while the
+    line waited on a noted step, decided and reported "period doubling: spindle
+    harmonic 4 (1416 Hz ...)".  A doubling vibrates on the harmonic itself: a lobe whose
+    peak is more than a bin off it is not one, and the line is decided as the line."""
+    m, cfg, st, freqs, cache = model
+    speed = 2427.0
+    lim = _limit(m, speed)
+    sig = synthesise(SyntheticCut(FS, 1.2, [(0.0, speed)],
+                                  [(0.0, 0.5 * lim), (0.3, 0.5 * lim), (0.3005, 3.0 * lim)],
+                                  snr_db=20.0, runout=0.1, seed=11), st, cfg.cutting, cache)
+    assert sig.chatters
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    det.set_speed(speed, 0.0)
+    states = []
+    for i in range(0, sig.x.size, 1024):
+        states.append(det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS))
+    loud = [st_ for st_ in states if st_.chatter]
+    assert loud and all(st_.kind == "line" for st_ in loud)
+    assert abs(loud[-1].chatter_frequency_hz - sig.chatter_frequency_hz[-1]) < 10.0
+    assert all(st_.flip_rise_db is None or st_.flip_rise_db < 5.0 for st_ in states)
+    assert not any("period doubling" in st_.reason for st_ in loud), loud[-1].reason
+
+
 def test_forced_step_db_sees_a_step_not_a_ramp_nor_a_line_next_to_a_harmonic():
     """forced_step_db on spindle-harmonic lines (8 teeth, runout) with white noise 80 dB
     under them: steady, a straight ramp of +50 % over the window and a growing line 0.6

@@ -440,7 +440,7 @@ class ChatterDetector:
         self._flip_shapes_seen = False           # a look at this speed had a shape
         self.flip_reanchors = 0                  # baselines started anew on a new engagement
         self._short_floor = None                 # (Hz, floor) of the latest short window
-        self._strong_orders = None               # its strong harmonics' orders (step check)
+        self._strong_orders = None               # (orders, s) its strong harmonics, seen when
         self._episode_kind = LINE
         self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
@@ -841,6 +841,8 @@ class ChatterDetector:
             self._flip_speed = speed
         h, freqs = half
         clamp = 10 ** (FLIP_NOISE_DB / 10)
+        f_spin = speed / (2 * math.pi)
+        bin_hz = s.sample_rate_hz / max(block, 1)
         # a new engagement (the forced spectrum reshaped and settled): baselines anew
         shape = forced_shape(h, FLIP_SHAPE_LINE_DB)
         prev, self._flip_prev_shape = self._flip_prev_shape, shape
@@ -917,6 +919,11 @@ class ChatterDetector:
             elif k in self._flip_bound:     # grown out of the noise: from the clamp
                 expected = max(n * clamp, self._flip_bound[k] * ref)
             else:                # measurable from its first look, no baseline yet: no rise
+                continue
+            if abs(f - k * f_spin) > bin_hz + k * f_spin * s.speed_tolerance:
+                # the lobe's peak off the harmonic: a line beside it leaking into its lobe
+                # (chatter 2.7 bins from harmonic 4 read as a 23 dB rise), not a doubling,
+                # which vibrates on the harmonic itself
                 continue
             rise = 10 * math.log10(max(p, 1e-300) / max(expected, 1e-300))
             if calm:
@@ -999,12 +1006,17 @@ class ChatterDetector:
                 # chatter for the half-tooth watch, not a depth step)
                 k = k[k % s.teeth != s.teeth // 2]
             if k.size:
-                self._strong_orders = k
-            elif self._strong_orders is not None:
+                self._strong_orders = (k, t)
+            elif self._strong_orders is not None \
+                    and t - self._strong_orders[1] <= (need + seg) / fs:
                 # a step's leakage can lift the floor of the window that holds it so far
                 # that no harmonic stands 40 dB over it: those of the window before
-                # (an engagement step of 1.5 dB was decided as chatter so)
-                k = self._strong_orders[self._strong_orders <= comb.orders.max(initial=0)]
+                # (an engagement step of 1.5 dB was decided as chatter so) -- only while
+                # a window can still hold that step: lines that stay weak after it (the
+                # depth went down) are noise-level, and their median level's scatter
+                # (0.5-3 dB) would read as steps for ever after
+                k = self._strong_orders[0]
+                k = k[k <= comb.orders.max(initial=0)]
             step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi, floor=(freqs, floor))
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
