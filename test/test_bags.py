@@ -99,6 +99,22 @@ def test_bundled_bags_are_small_and_documented():
         assert all(v in lines[0] for v in expected)
 
 
+def test_make_bags_only_some_keeps_the_readme_lines_of_the_others(tmp_path, bag_map):
+    """``make-bags --only NAME``: the README keeps the other bags' lines (it used to be
+    rewritten with NAME's line alone, and with none for the vibration bags alone)."""
+    out = tmp_path / "bags"
+    scenarios.make_bags(bag_map, out, names=scenarios.SCENARIOS, map_label="m.json.gz")
+    full = (out / "README.md").read_text()
+    scenarios.make_bags(bag_map, out, names=("depth_step",), map_label="m.json.gz")
+    assert (out / "README.md").read_text() == full
+    assert all(f"- `{name}/`" in full for name in scenarios.SCENARIOS)
+    (out / "README.md").write_text(full.replace("then chatter at 6.0 s", "then chatter at 6.6 s"))
+    scenarios.make_bags(bag_map, out, names=("depth_step",), map_label="m.json.gz")
+    assert (out / "README.md").read_text() == full          # its own line is rewritten
+    scenarios.make_bags(bag_map, tmp_path / "empty", names=(), map_label="m.json.gz")
+    assert not (tmp_path / "empty" / "README.md").exists()
+
+
 def test_bundled_bags_are_what_the_generator_makes(tmp_path, bag_map):
     """Deterministic generation, and the committed bags are current (else: regenerate)."""
     first = scenarios.make_bags(bag_map, tmp_path / "a", map_label="bags/stability_map.json.gz")

@@ -7,7 +7,7 @@ rosbag2_bagfile_information:
     chatter_monitor.expected_chatter_frequency_hz: '1412.4572203515927'
     chatter_monitor.expected_detection_onset_s: '3.499026083'
     chatter_monitor.expected_verdicts: stable chatter chatter_detected stable
-    chatter_monitor.ground_truth_onset_s: '3.251089898345267'
+    chatter_monitor.ground_truth_onset_s: '3.2510898983452465'
     chatter_monitor.map_config_hash: 
       dd0241e8f1b30d57d3d8769acfb89a3ee1f775c8c7d71e31bb0aba3a1ae9f68b
     chatter_monitor.plan: speed 2427 rad/s, tooth passing 3090 Hz; depth 0.0188 

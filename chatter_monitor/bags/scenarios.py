@@ -434,7 +434,8 @@ def make_bags(stability_map: StabilityMap, out_dir: str | Path, *, seed: int = S
                         "bytes": size, "expected": describe(plan, trans),
                         "verdicts": verdicts})
         log(f"{path}: {plan.title}; {size / 1024:.0f} KiB; expects {' -> '.join(verdicts)}")
-    write_readme(out, results, stability_map, map_label, seed)
+    if results:
+        write_readme(out, results, stability_map, map_label, seed)
     vib = tuple(n for n in names if n in VIBRATION_SCENARIOS)
     if vib:   # issue 9: generated from the map's configuration (time-domain simulation)
         from chatter_monitor.bags import vibration
@@ -472,12 +473,18 @@ def write_readme(out: Path, results: list[dict], stability_map: StabilityMap, ma
         "into a running node with `chatter-monitor replay bags/NAME`:",
         "",
     ]
-    for r in results:
-        lines.append(f"- `{r['name']}/` ({r['duration_s']:.0f} s, {r['title']}; {r['notes']}): "
-                     f"the monitor reports {r['expected']}.")
+    entries = {r["name"]: f"- `{r['name']}/` ({r['duration_s']:.0f} s, {r['title']}; {r['notes']}): "
+                          f"the monitor reports {r['expected']}." for r in results}
+    path = out / "README.md"
+    if path.exists() and set(entries) != set(SCENARIOS):
+        # (make-bags --only: the other bags' lines stay as they were)
+        for line in path.read_text(encoding="utf-8").splitlines():
+            for name in SCENARIOS:
+                if name not in entries and line.startswith(f"- `{name}/`"):
+                    entries[name] = line
+    lines += [entries[n] for n in SCENARIOS if n in entries]
     lines += ["", "Bags with a `/vibration` topic (accelerometer chunks, chatter detection: "
               "`vibration_chatter/`, `vibration_forced/`) are described in `VIBRATION.md`.", ""]
-    path = out / "README.md"
     path.write_text("\n".join(lines), encoding="utf-8")
     return path
 
