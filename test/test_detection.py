@@ -798,6 +798,62 @@ def test_a_line_whose_phase_steps_holds_a_step_a_drifting_or_growing_one_not():
     assert forced_step_db(grow + noise, fs, seg, 2, lo, hi, floor)[2] < LEAK_DB
 
 
+def test_a_lone_line_near_the_noise_scatters_under_the_noise_margin_a_step_over_it():
+    """One line 35-40 dB over the floor density (23-28 dB over its lobe's noise in a
+    half-segment block): its level history scatters by 0.6-1 dB in second differences,
+    over ``transient_db`` (0.5 dB) in many windows -- read as a step, the detector
+    waited, again and again, through a whole chatter.  With the floor, forced_step_db counts a median-level step
+    only beyond STEP_NOISE_SIGMAS of that scatter (from the closed form
+    10 log10(e) sqrt(2 c N / P), checked here against the measured scatter); a hard
+    +6 dB step is still seen."""
+    from chatter_monitor.detection.spectrum import STEP_NOISE_SIGMAS, forced_step_db
+    fs, seg = 20000.0, 800
+    n = window_samples(seg, 2)
+    t = np.arange(n) / fs
+    f = 1000.0
+    sigma_n = 1e-3
+    floor = (np.array([0.0, fs / 2]), np.full(2, 2 * sigma_n ** 2 / fs))   # white: 2 s^2 / fs
+    # the line's amplitude for a power density 40 dB over the floor's, from the measured
+    # density of a unit line (segment_psds' normalisation)
+    from chatter_monitor.detection.spectrum import segment_psds
+    freqs, psds = segment_psds(np.cos(2 * np.pi * f * t), fs, seg, 2)
+    peak = psds.mean(axis=0)[int(round(f / (fs / seg)))]
+    a = math.sqrt(1e4 * floor[1][0] / peak)
+    lo, hi = np.array([f]), np.array([f])
+    raw, kept, stepped = [], [], []
+    for seed in range(40):
+        noise = sigma_n * np.random.default_rng(seed).standard_normal(n)
+        x = a * (0.56 if seed % 2 else 1.0) * np.cos(2 * np.pi * f * t) + noise   # 35 / 40 dB
+        raw.append(forced_step_db(x, fs, seg, 2, lo, hi)[0])
+        kept.append(forced_step_db(x, fs, seg, 2, lo, hi, floor)[0])
+        y = a * np.where(t > t[n // 2], 2.0, 1.0) * np.cos(2 * np.pi * f * t) + noise
+        stepped.append(forced_step_db(y, fs, seg, 2, lo, hi, floor)[0])
+    assert sum(r > DetectorSettings.transient_db for r in raw) >= 6, sorted(raw)
+    # the closed form against the measured scatter of the level's second differences
+    # (same blocks as forced_step_db: half segments at 50 % overlap, Kaiser, main lobe)
+    from chatter_monitor.detection.spectrum import KAISER_BETA, MAIN_LOBE_BINS, _segment_spectra
+    block, blocks = seg // 2, 1 + (n - seg // 2) // (seg // 4)
+    w = np.kaiser(block, KAISER_BETA)
+    c = np.sum(w ** 4) * block / np.sum(w ** 2) ** 2
+    for level in (1.0, 0.56, 0.3):
+        dd, ratio = [], []
+        for seed in range(100, 300):
+            x = a * level * np.cos(2 * np.pi * f * t) + \
+                sigma_n * np.random.default_rng(seed).standard_normal(n)
+            fb, pb, _ = _segment_spectra(x, fs, block, blocks)
+            df = fb[1] - fb[0]
+            i = int(np.floor(f / df - MAIN_LOBE_BINS + 0.5))
+            j = int(np.ceil(f / df + MAIN_LOBE_BINS - 0.5)) + 1
+            p = pb[:, i:j].sum(axis=1)
+            dd += list(np.diff(10 * np.log10(p), 2))
+            ratio.append((p.mean() - (j - i) * floor[1][0]) / floor[1][0])
+        closed = 10 * math.log10(math.e) * math.sqrt(2 * c / np.mean(ratio)) * math.sqrt(6)
+        assert np.std(dd) == pytest.approx(closed, rel=0.15), (level, np.std(dd), closed)
+    assert max(kept) == 0.0
+    assert min(stepped) > 3.0
+    assert STEP_NOISE_SIGMAS >= 3.0
+
+
 def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeypatch):
     """The map's cutter at 1112 rad/s, where tooth passing (1416 Hz) meets a mode and
     stands 40 dB over every other line; uneven teeth 5 %; the arc steps 90 <-> 60 deg

@@ -212,6 +212,9 @@ def strong_harmonics(psd: np.ndarray, lobes: np.ndarray, floor: np.ndarray,
 LEAK_BINS = 5.0
 #: a window whose lines' own steps predict this much leakage (dB over the floor) holds a step
 LEAK_DB = 10.0
+#: a median-level step within this many standard deviations of what the noise moves it
+#: by is not one (forced_step_db with a floor)
+STEP_NOISE_SIGMAS = 4.0
 
 
 def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
@@ -271,6 +274,22 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     step = float(np.max(np.abs(np.diff(level, 2))))
     leak = None
     if floor is not None:
+        # what the noise alone moves that history by: a line of power P in its lobe with
+        # noise N per bin scatters by 10 log10(e) sqrt(2 c N / P) dB per block (c: the
+        # window's sum(w^4) n / sum(w^2)^2, 2.54 for this Kaiser), the lines' median by
+        # 1.25 / sqrt(M) of that, a second difference by up to sqrt(6) more -- a lone line
+        # 35 dB over the floor density scatters by 0.4 dB there, and 0.5 dB read as a step
+        # in one window of three while it was the only strong one (a whole chatter)
+        w = _window(block)
+        c = float(np.sum(w ** 4) * block / np.sum(w ** 2) ** 2)
+        nbins = np.maximum(b - a, 1)
+        noise = np.array([np.sum(np.interp(freqs[i:j], floor[0], floor[1]))
+                          for i, j in zip(a, b)])
+        line = np.maximum(np.mean(power, axis=0) - noise, 1e-300)
+        sigma = 10 * math.log10(math.e) * math.sqrt(float(np.mean(2 * c * noise / nbins / line)))
+        sigma *= (1.2533 / math.sqrt(line.size)) if line.size >= 3 else 1.0
+        if step <= STEP_NOISE_SIGMAS * math.sqrt(6.0) * min(sigma, 1e3):
+            step = 0.0
         # each line's complex amplitude per block at its nominal frequency: the change of
         # its evolution from one hop to the next, |(z3 / z2) / (z2 / z1) - 1|, is the
         # fraction by which a step changed it -- in level or in phase (an engagement step
