@@ -61,7 +61,9 @@ every analysis also measures how abruptly the forced lines changed inside its
 window (:func:`.spectrum.forced_step_db`: the levels of the harmonics that
 stand 40 dB or more over the floor in half-segment blocks, their median per
 block, the largest second difference -- a ramp does not count, chatter next to
-one harmonic neither); over ``transient_db`` (0.5 dB) the window holds a step.
+one harmonic neither); over ``transient_db`` (0.5 dB), and over
+``STEP_NOISE_SIGMAS`` (4) times what the noise alone moves that history by (a lone
+line 35-40 dB over the floor scatters by 0.5-1.1 dB), the window holds a step.
 No decision either way (status 'waiting', timers restarted) while a window
 holds a step; once a whole segment lies after it the newest segment alone
 decides, after 1.5 segments the usual window again (and the fine analysis
@@ -82,7 +84,8 @@ growing in the lobe changes it for good), whose leakage ``LEAK_BINS`` away
 would reach ``LEAK_DB`` (10 dB) over the floor, is a step too; and a change in the
 newest hop that may be one holds the decision (hysteresis band, timers restarted) until
 the next hops tell.  A window whose floor the leakage lifted so far that no line stands
-40 dB over it checks the lines of the window before; the half-segment look also counts
+40 dB over it checks the lines of the window before (only while a window can still
+hold that step: a step down can leave every line weak for good); the half-segment look also counts
 the median size of the tooth-passing lines' changes.  Cost: one latency case later
 (800 rad/s 3x 30 dB: 253 -> 316 ms, chatter growing inside a strong lobe); one earlier
 (1935 rad/s 3x 20 dB: 97 -> 71 ms).
