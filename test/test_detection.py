@@ -287,8 +287,22 @@ def test_comb_follows_speed_change(model):
                        [(0.0, 0.4 * lim)], snr_db=40.0, runout=0.1, seed=7)
     sig = synthesise(cut, st, cfg.cutting, cache)
     assert not sig.chatters
-    det = _detect(sig, freqs)
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    reasons = []
+    orig = det._analyse
+
+    def spy(t):
+        out = orig(t)
+        reasons.append((t, out.reason))
+        return out
+    det._analyse = spy
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
     assert det.events == [], [(e.kind, e.t_s, e.chatter_frequency_hz) for e in det.events]
+    # the harmonics sweeping through the modes change the forced levels: the status
+    # names the speed change, not only a depth or engagement step
+    waits = [(t, why) for t, why in reasons if "stepped" in why]
+    assert waits and all("spindle speed changing" in why for t, why in waits if 1.05 < t < 1.5)
+    assert any("spindle speed changing" in why for t, why in waits)
     stuck = detect_signal(sig.x, DetectorSettings(FS, 8), 1450.0, freqs)
     assert stuck.first_onset() is not None and stuck.first_onset().t_s > 1.0
 
@@ -319,6 +333,7 @@ def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
         assert det.events == [], (speed, [(e.kind, e.t_s, e.indicator_db) for e in det.events])
         stepped = [t for t, status, why in reasons if status == WAITING and "stepped" in why]
         assert stepped and min(stepped) > 0.4 and max(stepped) < 0.9 + 0.2, (speed, stepped)
+        assert not any("speed changing" in why for _, _, why in reasons)   # a constant speed
         assert any(0.4 < t < 0.9 for t, status, _ in reasons if status == CLEAN)
         off = _detect(sig, freqs, transient_db=0.0)
         unguarded += bool(off.events)

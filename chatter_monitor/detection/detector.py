@@ -444,6 +444,7 @@ class ChatterDetector:
         self.flip_reanchors = 0                  # baselines started anew on a new engagement
         self._short_floor = None                 # (Hz, floor) of the latest short window
         self._strong_orders = None               # (orders, s) its strong harmonics, seen when
+        self._step_while_ramp = False            # the latest step noted while the speed changed
         self._episode_kind = LINE
         self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
@@ -578,6 +579,7 @@ class ChatterDetector:
             self._step_at = t - 0.5 * half / fs
             self._step_db = jump
             self._step_leak = None
+            self._step_while_ramp = not self._steady(t - need / fs, t)
             self._above_since = self._below_since = None
             self._fine = None
         # (a strong line changed in the newest hop as a step would: no settled half-tooth look)
@@ -701,12 +703,13 @@ class ChatterDetector:
 
     def _step_text(self, seg: int) -> str:
         wait = f"waiting for {seg / self.settings.sample_rate_hz * 1e3:.0f} ms of steady cutting after it"
+        cause = ("the spindle speed changing (its harmonics sweep through the modes) or a "
+                 "depth or engagement step") if self._step_while_ramp else \
+            "a depth or engagement step"
         if self._step_leak is not None:
             return (f"a strong forced line stepped inside the window (its leakage "
-                    f"{self._step_leak:.0f} dB over the noise beside it: a depth or engagement "
-                    f"step): {wait}")
-        return (f"forced vibration stepped ({self._step_db:.1f} dB inside the window: a depth "
-                f"or engagement step): {wait}")
+                    f"{self._step_leak:.0f} dB over the noise beside it: {cause}): {wait}")
+        return f"forced vibration stepped ({self._step_db:.1f} dB inside the window: {cause}): {wait}"
 
     def _publish(self, t: float, speed: float, indicator: float | None, peak: float | None,
                  from_model: bool, modulation_hz: float | None, flip, kind: str,
@@ -975,6 +978,11 @@ class ChatterDetector:
         # (noted for one line's leakage rather than for the lines' median level)
         self._step_leak = leak if leak is not None and leak >= LEAK_DB \
             and not step_db > self.settings.transient_db else None
+        # (while the speed changes, the harmonics sweep through the modes: their levels
+        # change without any depth or engagement step, and the status says so)
+        speed = self.latest_speed()
+        span = self.settings.needed_s(speed) if speed else 0.0
+        self._step_while_ramp = span > 0 and not self._steady(t - span, t)
         self._above_since = self._below_since = None
         self._fine = None
 
