@@ -87,7 +87,7 @@ the next hops tell.  A window whose floor the leakage lifted so far that no line
 40 dB over it checks the lines of the window before (only while a window can still
 hold that step: a step down can leave every line weak for good); the half-segment look also counts
 the median size of the tooth-passing lines' changes.  Cost: one latency case later
-(800 rad/s 3x 30 dB: 253 -> 316 ms, chatter growing inside a strong lobe); one earlier
+(800 rad/s 3x 30 dB: 253 -> 285 ms, chatter growing inside a strong lobe); one earlier
 (1935 rad/s 3x 20 dB: 97 -> 71 ms).
 
 A step also **rings** the least-damped mode (its static share of the force step,
