@@ -71,6 +71,22 @@ def _chatter_cut(model, speeds=(2600.0, 3900.0, 1450.0, 5700.0), snr_db=20.0, se
     pytest.fail("no speed where the time-domain model chatters clear of the harmonics")
 
 
+def _reasons(sig, freqs):
+    """The default detector fed ``sig`` in 1024-sample chunks, and the (time s, reason)
+    of every analysis it made."""
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    reasons = []
+    orig = det._analyse
+
+    def spy(t):
+        out = orig(t)
+        reasons.append((t, out.reason))
+        return out
+    det._analyse = spy
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    return det, reasons
+
+
 def _detect(sig, freqs, **kw):
     settings = DetectorSettings(FS, 8, **kw)
     return detect_signal(sig.x, settings, sig.speed_readings, freqs,
@@ -287,16 +303,7 @@ def test_comb_follows_speed_change(model):
                        [(0.0, 0.4 * lim)], snr_db=40.0, runout=0.1, seed=7)
     sig = synthesise(cut, st, cfg.cutting, cache)
     assert not sig.chatters
-    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-    reasons = []
-    orig = det._analyse
-
-    def spy(t):
-        out = orig(t)
-        reasons.append((t, out.reason))
-        return out
-    det._analyse = spy
-    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    det, reasons = _reasons(sig, freqs)
     assert det.events == [], [(e.kind, e.t_s, e.chatter_frequency_hz) for e in det.events]
     # the harmonics sweeping through the modes change the forced levels: the status
     # names the speed change, not only a depth or engagement step
@@ -769,16 +776,7 @@ def test_a_step_that_rings_a_stable_mode_is_not_chatter(model):
     assert -10.0 < sigma < 0.0
     assert sig.chatter_amplitude[i] > 100 * sig.noise_rms          # the ringing: strong
     assert _detect(sig, freqs, transient_db=0.0).first_onset() is not None   # unguarded: "chatter"
-    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-    reasons = []
-    orig = det._analyse
-
-    def watch(t, _orig=orig):
-        out = _orig(t)
-        reasons.append((t, out.reason))
-        return out
-    det._analyse = watch
-    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    det, reasons = _reasons(sig, freqs)
     assert det.events == []
     rings = [r for t, r in reasons if "a stable mode ringing, not chatter" in r]
     assert rings, reasons[-1]
@@ -888,19 +886,10 @@ def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeyp
                                   runout=0.1, seed=5000, tooth_offsets=offsets,
                                   engagement_knots=tuple(knots)), st, cfg.cutting, cache)
     assert not sig.chatters
-    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-    reasons = []
-    orig = det._analyse
-
-    def spy(t):
-        out = orig(t)
-        reasons.append(out.reason)
-        return out
-    det._analyse = spy
-    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    det, reasons = _reasons(sig, freqs)
     assert det.events == []
     assert any(r.startswith("a strong forced line stepped inside the window (its leakage")
-               for r in reasons)
+               for _, r in reasons)
     monkeypatch.setattr(detector_module, "LEAK_DB", math.inf)
     onsets = [e for e in _detect(sig, freqs).events if e.kind == "onset"]
     assert onsets and abs(onsets[0].t_s - 1.5) < 0.1 and onsets[0].heard == "line"

@@ -315,7 +315,7 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # same normalisation as segment_psds: a line off its nominal frequency -- not a
         # harmonic -- counts only with what reaches the nominal one)
         dens = np.maximum(np.interp(mid, floor[0], floor[1]), 1e-300)
-        over = 2 * np.abs(z) ** 2 / (sample_rate_hz * np.sum(_window(block) ** 2)) / dens
+        over = 2 * np.abs(z) ** 2 / (sample_rate_hz * np.sum(w ** 2)) / dens
         pred = 10 * np.log10(over[1:1 + frac.shape[0]] * np.maximum(frac, 1e-30) ** 2
                              / (math.pi * LEAK_BINS) ** 2)
         leak = float(pred.max())
