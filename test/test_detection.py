@@ -362,18 +362,63 @@ def test_lines_that_stay_weak_after_a_depth_step_down_do_not_keep_the_detector_w
         sig = synthesise(SyntheticCut(FS, 2.0, [(0.0, speed)], depth, snr_db=20.0, runout=0.1,
                                       seed=7), st, cfg.cutting, cache)
         assert not sig.chatters
-        det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-        det.set_speed(speed, 0.0)
-        states = []
-        for i in range(0, sig.x.size, 1024):
-            state = det.add_chunk(sig.x[i:i + 1024], t_end_s=min(i + 1024, sig.x.size) / FS)
-            states.append((state.t_s, state.status, state.reason))
-        stepped = [t for t, status, why in states if status == WAITING and "stepped" in why]
+        # (every analysis: at 3487 rad/s the wait, 50 ms, can fall between two chunks' ends)
+        det, reasons = _reasons(sig, freqs)
+        stepped = [t for t, why in reasons if "stepped" in why]
         assert stepped and 0.4 < min(stepped) and max(stepped) < 0.4 + 0.25, (speed, stepped)
-        late = [status for t, status, _ in states if t > 0.7]
-        assert late and all(status == CLEAN for status in late), (speed, late)
-        assert det.events == []
+        late = [why for t, why in reasons if t > 0.7]
+        assert late and all(why.startswith("line at") for why in late), (speed, late)
+        assert det.events == [] and det.state.status == CLEAN
 
+
+
+def test_chatter_growing_beside_a_residue_class_of_harmonics_is_decided_after_one_segment(model):
+    """800 rad/s, 8 teeth, the depth stepped to 3x the limit: the chatter (338 Hz, 44 Hz
+    from harmonic 3) and its family f_c + j f_T grow beside harmonics 3, 11, 27, half of
+    the strong lines.  The step guard read that growth as a step again and again (and
+    re-timed the first step a hop later from the window that saw it at its start), and
+    a line's change that never came back held the decision as a step under way: the
+    chatter stood 35-45 dB over the noise for 60-190 ms before it was decided (at
+    296-391 ms).  Once a segment lies after the step it is decided within four hops and
+    the minimum duration."""
+    m, cfg, st, freqs, cache = model
+    speed = 800.0
+    lim = _limit(m, speed)
+    settings = DetectorSettings(FS, 8)
+    seg, hop = settings.segment(speed), settings.segment(speed) // 4
+    for snr in (20.0, 30.0):
+        sig = synthesise(SyntheticCut(FS, 0.9, [(0.0, speed)],
+                                      [(0.0, 0.5 * lim), (0.3, 0.5 * lim), (0.3005, 3.0 * lim)],
+                                      snr_db=snr, seed=1), st, cfg.cutting, cache)
+        assert sig.chatters
+        det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
+                            speed_times_s=sig.speed_times_s)
+        on = det.first_onset()
+        assert on is not None and abs(on.chatter_frequency_hz - sig.points[-1].frequency_hz) < 15
+        late = on.t_s - sig.onset_s
+        assert 0 < late <= (seg + 4 * hop) / FS + settings.min_duration(speed), (snr, late)
+
+
+def test_a_step_seen_again_at_a_later_windows_start_keeps_its_tighter_time_bound():
+    """forced_step_db bounds a step late by a hop; the step lies within three hops (a
+    quarter segment each) before the bound.  A later window that sees the same step at
+    its start bounds it later: overlapping spans are one step and the tighter bound
+    holds.  A jump in a window's newest blocks is a step of its own, even when its span
+    overlaps (a change that goes on moves the bound on)."""
+    det = ChatterDetector(DetectorSettings(FS, 8))
+    seg, hop = 2514, 628                      # 800 rad/s: 16 revolutions, a quarter of it
+    win = window_samples(seg, 2)
+
+    def note(t, ago):
+        det._note_step(t, (None, None, None, (2.0, ago)), seg, 2)
+        return det._step_at
+
+    first = note(0.128, win - 3 * hop)        # the largest jump between the first blocks
+    assert first == pytest.approx(0.128 - (win - 3 * hop) / FS)
+    assert note(0.159, win - 3 * hop) == first              # the same step, later window
+    assert note(0.5, 0) == pytest.approx(0.5)               # a new step, newest blocks
+    assert note(0.53, 0) == pytest.approx(0.53)             # going on: the bound moves on
+    assert note(0.55, 2 * hop) == pytest.approx(0.53)       # older, inside: kept
 
 def test_a_chatter_line_beside_a_half_tooth_harmonic_is_not_called_a_period_doubling(model):
     """The bundled chatter bag's cut: 2427 rad/s (f_spin 386 Hz, 8 teeth), the depth
@@ -434,6 +479,48 @@ def test_forced_step_db_sees_a_step_not_a_ramp_nor_a_line_next_to_a_harmonic():
         assert db > DetectorSettings.transient_db, (frac, db)
         assert t0 <= latest <= t0 + 0.5 * seg / FS, (frac, t0, latest)
 
+
+
+def test_a_chatter_familys_harmonics_stay_out_of_the_forced_level_median():
+    """Chatter at f_c brings lines f_c + j f_T, each as far from a spindle harmonic as f_c
+    (or mirrored): at 800 rad/s, 338 Hz sits 44 Hz from harmonics 3, 5, 11, 13, ... (the
+    residue class +-3 mod 8).  Growing into those harmonics' lobes while they are half
+    of the strong lines, it moved the median level as a step would (the detector waited
+    150 ms with chatter 35-40 dB over the noise).  With the family avoided the chatter
+    is no step; a hard 20 % depth step still is, with the same lines avoided."""
+    from chatter_monitor.detection.spectrum import chatter_family_hz, forced_step_db
+    f_spin = 800.0 / (2 * math.pi)
+    f_t = 8 * f_spin
+    seg = segment_length(FS, f_spin, 16)
+    n = window_samples(seg, 2)
+    t = np.arange(n) / FS
+    ks = np.arange(1, 41)
+    amps = np.where(ks % 8 == 0, 1.0, np.where(np.isin(ks % 8, (3, 5)), 0.5, 0.01))
+
+    def lines(a_t):
+        return sum(a_t * a * np.cos(2 * np.pi * k * f_spin * t + 0.3 * k) for k, a in zip(ks, amps))
+
+    f_c = 3 * f_spin - 44.0
+    family = chatter_family_hz(f_c, f_t, 0.45 * FS)
+    assert np.allclose(family[:4], [f_c, f_t - f_c, f_t + f_c, 2 * f_t - f_c])
+    # growing 40 dB over the window, to 10 x the harmonics beside it
+    grow = sum(5.0 * np.exp(46.0 * (t - t[-1])) * np.cos(2 * np.pi * f * t + f)
+               for f in family[:10])
+    noise = 1e-5 * np.random.default_rng(4).standard_normal(n)
+    strong = ks[amps > 0.1]
+    lo, hi = strong * f_spin * (1 - 2e-3), strong * f_spin * (1 + 2e-3)
+    floor = (np.array([0.0, FS / 2]), np.full(2, 2 * 1e-10 / FS))
+    seen = forced_step_db(lines(1.0) + grow + noise, FS, seg, 2, lo, hi, floor)[0]
+    avoided = forced_step_db(lines(1.0) + grow + noise, FS, seg, 2, lo, hi, floor,
+                             avoid_hz=family)[0]
+    assert seen > 1.0 and avoided < 0.3, (seen, avoided)
+    stepped = forced_step_db(lines(np.where(t < 0.5 * t[-1], 1.0, 1.2)) + noise, FS, seg, 2,
+                             lo, hi, floor, avoid_hz=family)[0]
+    assert stepped > DetectorSettings.transient_db, stepped
+    # (avoiding every strong line would leave no median: then all of them count)
+    every = forced_step_db(lines(1.0) + grow + noise, FS, seg, 2, lo[:1], hi[:1], floor,
+                           avoid_hz=np.array([lo[0]]))[0]
+    assert every == forced_step_db(lines(1.0) + grow + noise, FS, seg, 2, lo[:1], hi[:1], floor)[0]
 
 def _harmonics_signal(f_spin=250.0, ripple=(0.0, 70.0), extra=(), seed=2):
     """Spindle harmonics 1..35 (every 8th: tooth passing, amplitude 1; the others 0.05,

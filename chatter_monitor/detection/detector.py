@@ -206,7 +206,7 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (forced_shape, forced_step_db, half_tooth_levels,
+from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db, half_tooth_levels,
                                                 harmonic_comb, lobe_sums, modulation_mask,
                                                 modulation_offset, noise_floor, peak_frequency,
                                                 segment_length, segment_psds, shape_change_db, shape_moves,
@@ -225,6 +225,9 @@ RING_WATCH_S = 1.0
 #: their changes) from the one before, that one agreeing with its own predecessor, is a
 #: step noted at once (``ChatterDetector._abrupt_step``)
 ABRUPT_STEP_DB = 3.0
+#: a strong line's change in the newest hop that may be a step under way holds the
+#: decision for at most this many consecutive analyses (a step's change comes back)
+PENDING_HOLDS = 2
 #: (only tooth-passing harmonics this far over the noise in their lobe, dB, are watched)
 ABRUPT_LINE_DB = 20.0
 #: two consecutive half-tooth looks whose ratios agree this closely (dB) enter the baseline
@@ -430,6 +433,8 @@ class ChatterDetector:
         self._fine = None
         self._below_since: float | None = None
         self._step_at = -math.inf             # the latest forced-level step (signal s)
+        self._step_from = -math.inf           # ... the earliest it can have happened
+        self._pending_run = 0                 # consecutive analyses with a step under way
         self._step_db = 0.0
         self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
@@ -568,7 +573,7 @@ class ChatterDetector:
         self.analyses += 1
         short = self._line(t, speed, seg, predicted, s.segments, keep=self.keep_spectrum)
         if short is not None and self._transient(short[3]):
-            self._note_step(t, short)
+            self._note_step(t, short, seg, s.segments)
         # (the half-tooth baselines follow every window, a step's too: power / reference
         # is the same on both sides of a depth step while the cut is stable)
         half = max(256, seg // 2)          # samples of the newest half segment's looks
@@ -577,6 +582,7 @@ class ChatterDetector:
         if jump is not None and jump > ABRUPT_STEP_DB and t - self._step_at > 0.5 * seg / fs:
             # an abrupt change of the forced level in the newest half segment: a step
             self._step_at = t - 0.5 * half / fs
+            self._step_from = t - 1.5 * half / fs
             self._step_db = jump
             self._step_leak = None
             self._step_while_ramp = not self._steady(t - need / fs, t)
@@ -586,13 +592,14 @@ class ChatterDetector:
         pending = short is not None and short[3] is not None and len(short[3]) > 3 \
             and short[3][3] >= LEAK_DB
         flip = self._flip_rise(t, speed, need, looks, half, pending)
+        self._pending_run = self._pending_run + 1 if pending else 0
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
             if t - seg / fs >= self._step_at:
                 short = self._line(t, speed, seg, predicted, 1, keep=self.keep_spectrum)
                 if short is not None and self._transient(short[3]):
-                    self._note_step(t, short)
+                    self._note_step(t, short, seg, 1)
             if t - seg / fs < self._step_at:
                 self._fine = None
                 # the half-tooth ratio does not move with a depth step: its newest half
@@ -638,9 +645,13 @@ class ChatterDetector:
         ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db else None
         # a step's ringing over the release neither starts nor ends an episode
         indicator_used = min(indicator, s.threshold_db - 1e-9) if ringing else indicator
-        if pending:
+        if pending and self._pending_run <= PENDING_HOLDS:
             # a strong line changed in the newest hop as a step would: until the next
-            # hops tell, nothing starts or ends (the hysteresis band: timers restart)
+            # hops tell, nothing starts or ends (the hysteresis band: timers restart).
+            # A step's change comes back within a hop or two (the leakage check then
+            # notes it); one that goes on, analysis after analysis, is a line growing in
+            # the lobe -- chatter 44 Hz from harmonic 3 at 800 rad/s, 45 dB over the
+            # noise, was held so for three analyses (94 ms)
             indicator_used = max(min(indicator_used, s.threshold_db - 1e-9), s.release_db)
         # what is heard: the line when the indicator reaches its threshold, else a period
         # doubling when its harmonic has risen enough, else what the episode was decided on
@@ -968,11 +979,32 @@ class ChatterDetector:
         return lim > 0 and step is not None and (step[0] > lim or
                                                  (len(step) > 2 and step[2] >= LEAK_DB))
 
-    def _note_step(self, t: float, line) -> None:
-        """A forced-level step found in the window ending at t: no decision from a
-        window that holds it (``_step_at``: the latest time it can have happened)."""
+    def _note_step(self, t: float, line, seg: int, segments: int) -> None:
+        """A forced-level step found in the window of ``segments`` ``seg``-sample segments
+        ending at t: no decision from a window that holds it (``_step_at``: the latest
+        time it can have happened, ``_step_from`` the earliest).
+
+        :func:`.spectrum.forced_step_db` times the largest jump between two of its
+        half-segment blocks (50 % overlap, hop h = a quarter segment) late by a hop: the
+        step lies within three hops before that bound.  A later window sees the same
+        step again at its start, where that bound is later (800 rad/s: 34 ms after a
+        step at 0 from the window ending at 128 ms, 65 ms from the one ending at 159 ms --
+        a hop's more wait, with chatter 35 dB over the noise).  A jump at the window's
+        start whose span overlaps the noted one is that step: the tighter bound holds.
+        Any other is a step of its own (a change that goes on -- a ramp, harmonics
+        sweeping through a mode -- shows in a window's newest blocks and moves the bound
+        on)."""
+        fs = self.settings.sample_rate_hz
         step_db, ago_samples = line[3][:2]
-        self._step_at = max(self._step_at, t - ago_samples / self.settings.sample_rate_hz)
+        hop = max(16, seg // 2) // 2
+        latest = t - ago_samples / fs
+        earliest = latest - 3 * hop / fs
+        at_start = earliest <= t - (window_samples(seg, segments) - 0.5 * hop) / fs
+        if at_start and earliest <= self._step_at and latest >= self._step_from:
+            self._step_at = min(self._step_at, latest)
+            self._step_from = max(self._step_from, earliest)
+        elif latest > self._step_at:
+            self._step_at, self._step_from = latest, earliest
         self._step_db = step_db
         leak = line[3][2] if len(line[3]) > 2 else None
         # (noted for one line's leakage rather than for the lines' median level)
@@ -1009,26 +1041,6 @@ class ChatterDetector:
         floor = noise_floor(psd, free)
         if step_check:                 # (the short window's: the half-tooth looks' fallback)
             self._short_floor = (freqs, floor)
-        step = None
-        if step_check and s.transient_db > 0:
-            k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
-            if s.teeth % 2 == 0 and s.flip_rise_db > 0:
-                # (not the half-tooth harmonics: a period doubling grows there, which is
-                # chatter for the half-tooth watch, not a depth step)
-                k = k[k % s.teeth != s.teeth // 2]
-            if k.size:
-                self._strong_orders = (k, t)
-            elif self._strong_orders is not None \
-                    and t - self._strong_orders[1] <= (need + seg) / fs:
-                # a step's leakage can lift the floor of the window that holds it so far
-                # that no harmonic stands 40 dB over it: those of the window before
-                # (an engagement step of 1.5 dB was decided as chatter so) -- only while
-                # a window can still hold that step: lines that stay weak after it (the
-                # depth went down) are noise-level, and their median level's scatter
-                # (0.5-3 dB) would read as steps for ever after
-                k = self._strong_orders[0]
-                k = k[k <= comb.orders.max(initial=0)]
-            step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi, floor=(freqs, floor))
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
         if not cand.any():
@@ -1051,6 +1063,31 @@ class ChatterDetector:
                 i = int(np.argmax(ratio))
         indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
         peak = peak_frequency(freqs, psd, i)
+        step = None
+        if step_check and s.transient_db > 0:
+            k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
+            if s.teeth % 2 == 0 and s.flip_rise_db > 0:
+                # (not the half-tooth harmonics: a period doubling grows there, which is
+                # chatter for the half-tooth watch, not a depth step)
+                k = k[k % s.teeth != s.teeth // 2]
+            if k.size:
+                self._strong_orders = (k, t)
+            elif self._strong_orders is not None \
+                    and t - self._strong_orders[1] <= (need + seg) / fs:
+                # a step's leakage can lift the floor of the window that holds it so far
+                # that no harmonic stands 40 dB over it: those of the window before
+                # (an engagement step of 1.5 dB was decided as chatter so) -- only while
+                # a window can still hold that step: lines that stay weak after it (the
+                # depth went down) are noise-level, and their median level's scatter
+                # (0.5-3 dB) would read as steps for ever after
+                k = self._strong_orders[0]
+                k = k[k <= comb.orders.max(initial=0)]
+            # (a candidate that could count brings its family of lines beside whole
+            # residue classes of harmonics: they stay out of the median level)
+            avoid = chatter_family_hz(peak, s.teeth * 0.5 * (f_lo + f_hi), f_max) \
+                if indicator >= s.release_db else None
+            step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi, floor=(freqs, floor),
+                                  avoid_hz=avoid)
         if keep:
             f_nom = speed / (2 * math.pi)
             harm = f_nom * np.arange(1, int(f_max // f_nom) + 1)

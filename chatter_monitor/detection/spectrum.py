@@ -217,9 +217,22 @@ LEAK_DB = 10.0
 STEP_NOISE_SIGMAS = 4.0
 
 
+def chatter_family_hz(chatter_hz: float, tooth_hz: float, f_max_hz: float) -> np.ndarray:
+    """The lines regenerative chatter at ``chatter_hz`` brings (Hz, up to ``f_max_hz``):
+    f_c + j f_T for every integer j, folded to positive frequencies -- the tooth passing
+    modulates the chatter vibration, so every line of the family lies as far from a
+    spindle harmonic as f_c does (or mirrored)."""
+    if not (chatter_hz > 0 and tooth_hz > 0):
+        return np.zeros(0)
+    j = np.arange(-math.ceil(f_max_hz / tooth_hz) - 1, math.ceil(f_max_hz / tooth_hz) + 2)
+    f = np.abs(chatter_hz + j * tooth_hz)
+    return np.unique(f[(f > 0) & (f <= f_max_hz)])
+
+
 def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
                    lo_hz: np.ndarray, hi_hz: np.ndarray,
-                   floor: tuple[np.ndarray, np.ndarray] | None = None
+                   floor: tuple[np.ndarray, np.ndarray] | None = None,
+                   avoid_hz: np.ndarray | None = None
                    ) -> tuple[float, int] | tuple[float, int, float, float] | None:
     """How abruptly the forced (synchronous) vibration changed inside the analysis
     window: (dB, samples before the window's end by which the largest jump had
@@ -250,6 +263,16 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     a mode can stand 40 dB over all the others: a 0.6 dB change of that one line (an arc
     of 90 -> 60 deg at 1112 rad/s) moves no median, yet its leakage was decided as
     chatter 65 Hz beside it, 26-30 dB over the noise.
+
+    ``avoid_hz`` (a candidate chatter line's family, :func:`chatter_family_hz`): harmonics
+    whose lobe (widened by a main lobe) holds one of these lines do not enter the median
+    level, unless that would leave none.  A chatter line grows into its neighbours'
+    lobes, and its family sits beside a whole residue class of harmonics at once
+    (k = +-3 mod 8 for 338 Hz at 800 rad/s, 44 Hz from harmonics 3, 11, 27): with 3 of
+    6 strong lines growing by 7-37 dB, the median moved 2.3 dB and the chatter itself
+    read as a step, holding a 40 dB line at 'waiting' for 150 ms.  The leakage check
+    keeps every line (a step's leakage can pose as a candidate beside the one line that
+    stepped).
     """
     if lo_hz.size == 0:
         return None
@@ -266,7 +289,15 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     cum = np.concatenate([np.zeros((blocks, 1)), np.cumsum(psds, axis=1)], axis=1)
     power = cum[:, b] - cum[:, a]                                   # (blocks, harmonics)
     lines = 10 * np.log10(np.maximum(power, 1e-300) / np.maximum(power[:1], 1e-300))
-    level = np.median(lines, axis=1)
+    use = np.ones(lo_hz.size, dtype=bool)
+    if avoid_hz is not None and np.size(avoid_hz):
+        v = np.sort(np.asarray(avoid_hz, dtype=float)) / df
+        # (the first family line at or beyond each widened lobe's start lies inside it)
+        m = np.searchsorted(v, a - MAIN_LOBE_BINS)
+        inside = (m < v.size) & (v[np.minimum(m, v.size - 1)] <= b - 1 + MAIN_LOBE_BINS)
+        if not inside.all():
+            use = ~inside
+    level = np.median(lines[:, use], axis=1)
     # the largest jump, between blocks i and i + 1 (half-blocks of ``hop`` samples: block
     # i spans [i, i + 2) hop), is largest for a step between their centres, (i + 1) and
     # (i + 2) hop; bound it late by one hop more (the windows' tails)
@@ -284,9 +315,10 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         c = float(np.sum(w ** 4) * block / np.sum(w ** 2) ** 2)
         nbins = np.maximum(b - a, 1)
         noise = np.array([np.sum(np.interp(freqs[i:j], floor[0], floor[1]))
-                          for i, j in zip(a, b)])
-        line = np.maximum(np.mean(power, axis=0) - noise, 1e-300)
-        sigma = 10 * math.log10(math.e) * math.sqrt(float(np.mean(2 * c * noise / nbins / line)))
+                          for i, j in zip(a[use], b[use])])
+        line = np.maximum(np.mean(power[:, use], axis=0) - noise, 1e-300)
+        sigma = 10 * math.log10(math.e) * math.sqrt(float(np.mean(2 * c * noise / nbins[use]
+                                                                  / line)))
         sigma *= (1.2533 / math.sqrt(line.size)) if line.size >= 3 else 1.0
         if step <= STEP_NOISE_SIGMAS * math.sqrt(6.0) * min(sigma, 1e3):
             step = 0.0
