@@ -647,6 +647,35 @@ def test_minimum_duration_and_hysteresis():
     assert fresh.events == [] and not fresh.chatter
 
 
+
+def test_a_line_over_the_threshold_for_the_minimum_duration_is_decided_then():
+    """Above 2513 rad/s the hop and the minimum duration are both 10 ms: a line over
+    the threshold in two consecutive analyses has stayed over it for the minimum
+    duration, and the second decides.  The analysis times, sample-exact but computed
+    in floating point, differed by a few 1e-17 s less than 10 ms in some places, and
+    the decision came a hop later there (6283 rad/s in the latency table: 80 ms, not
+    70)."""
+    settings = DetectorSettings(FS, 8, long_factor=0)
+    speed = 6283.0
+    hold = settings.min_duration(speed)
+    assert settings.segment(speed) // 4 / FS == pytest.approx(hold)       # hop = hold
+    late = []
+    for start in np.arange(1.0, 1.2, 0.0137):
+        det = ChatterDetector(settings)
+        times = []
+        orig = det._analyse
+
+        def spy(t, orig=orig, times=times):
+            out = orig(t)
+            times.append((t, out.indicator_db))
+            return out
+        det._analyse = spy
+        feed_signal(det, _line_signal([(start, 1.6)], amp=2.0, duration=1.7),
+                    speed)
+        first = next(t for t, ind in times if ind is not None and ind >= settings.threshold_db)
+        late.append(det.first_onset().t_s - first)
+    assert late == pytest.approx([hold] * len(late), abs=1e-6), late
+
 def test_minimum_data_rule():
     settings = DetectorSettings(FS, 8)
     speed = 2000.0

@@ -61,16 +61,22 @@ every analysis also measures how abruptly the forced lines changed inside its
 window (:func:`.spectrum.forced_step_db`: the levels of the harmonics that
 stand 40 dB or more over the floor in half-segment blocks, their median per
 block, the largest second difference -- a ramp does not count, chatter next to
-one harmonic neither); over ``transient_db`` (0.5 dB), and over
+one harmonic neither, nor next to many: a candidate line over the release brings
+its family f_c + j f_T, as far from a whole residue class of harmonics as f_c is, and
+those harmonics stay out of the median); over ``transient_db`` (0.5 dB), and over
 ``STEP_NOISE_SIGMAS`` (4) times what the noise alone moves that history by (a lone
 line 35-40 dB over the floor scatters by 0.5-1.1 dB), the window holds a step.
 No decision either way (status 'waiting', timers restarted) while a window
 holds a step; once a whole segment lies after it the newest segment alone
 decides, after 1.5 segments the usual window again (and the fine analysis
 likewise with its own segments).  So the minimum data after a step is one
-segment (16 revolutions, at least 40 ms) plus the minimum duration.  Lines
-under 40 dB over the floor (low SNR) are not checked: their leakage stays
-under the threshold.
+segment (16 revolutions, at least 40 ms) plus the minimum duration.  A later
+window that sees the same step at its start keeps the tighter time bound
+(``ChatterDetector._note_step``).  Lines under 40 dB over the floor (low SNR) are
+not checked: their leakage stays under the threshold.  (Chatter at 800 rad/s, 44 Hz
+from harmonics 3, 11 and 27 -- half the strong lines -- moved their median by 2.3 dB
+and was read as a step, and that step was re-timed a hop later: 35-45 dB of chatter
+waited 60-190 ms.  Since: latency median 144 -> 126 ms, the same 16/45 in target.)
 
 An **engagement** step (the arc widening at a corner) reshapes the lines instead of
 scaling them -- one tooth's force pulse changes, in level and in phase -- and a
@@ -83,7 +89,8 @@ growing in the lobe changes it for good), whose leakage ``LEAK_BINS`` away
 (d^2 / (pi x)^2 of the line's power for an amplitude change by the fraction d)
 would reach ``LEAK_DB`` (10 dB) over the floor, is a step too; and a change in the
 newest hop that may be one holds the decision (hysteresis band, timers restarted) until
-the next hops tell.  A window whose floor the leakage lifted so far that no line stands
+the next hops tell -- for at most ``PENDING_HOLDS`` (2) analyses in a row: a step's
+change comes back by then, growth goes on.  A window whose floor the leakage lifted so far that no line stands
 40 dB over it checks the lines of the window before (only while a window can still
 hold that step: a step down can leave every line weak for good); the half-segment look also counts
 the median size of the tooth-passing lines' changes.  Cost: one latency case later
@@ -1120,6 +1127,12 @@ class ChatterDetector:
                 self._below_since = None
             else:
                 self._above_since = None
+        # (analysis times are sample-exact but computed in floating point: an indicator
+        # over the threshold at t and at t + hold has stayed there for hold, though the
+        # difference may come out a few 1e-17 s short -- which cost a whole hop, 10 ms,
+        # wherever the hop equals the minimum duration: above 2513 rad/s, where both are
+        # 10 ms)
+        hold -= 0.5 / s.sample_rate_hz
         if not self.chatter and self._above_since is not None and t - self._above_since >= hold:
             self.chatter = True
             self.onset_s = t
