@@ -57,10 +57,14 @@ def solid_point(smap, frame, view, want_unstable: bool, px_margin: int = 6, away
     dy = view.depth_max_m / rerun_map.HEIGHT * px_margin
     # (not too shallow: a cut below 1/1000 of the map's depth range is refused as implausible)
     depths = np.linspace(0.3, 0.9, 25) * view.depth_max_m
+    grid = [float(frame.y(frame.units.depth_si(t)))
+            for t in rerun_map.nice_ticks(0.0, frame.units.depth(view.depth_max_m), 5)]
     for s in speeds[::3]:
         for d in depths:
             if away and _distance_to_segment(frame.xy(s, d, clamp=False), *(frame.xy(*p) for p in away)) < 60:
                 continue
+            if any(abs(float(frame.y(d)) - g) < 3 * px_margin for g in grid):
+                continue       # (not on a depth gridline)
             stencil = [(s + a * dx, d + b * dy) for a in (-1, 0, 1) for b in (-1, 0, 1)]
             th = smap.system_threshold or math.inf
             if all(view.speed_low_rad_s < x < view.speed_high_rad_s and
@@ -144,6 +148,33 @@ def colour_share(img, x, y, color, r=3, tol=12):
     return float(np.mean(np.all(np.abs(patch - np.asarray(color[:3])) <= tol, axis=2)))
 
 
+def hanging_labels(img, x_from: int, x_to: int, rows) -> list[float | None]:
+    """For each tick row: how far under it (px) the top of the nearest dark text in the
+    label column [x_from, x_to) starts, or None when no text starts 0-14 px under it
+    (8-9 px at 1600 x 1000: the label's box starts 2 px under its anchor).
+    Rerun draws a label below its anchor; a value label must hang under its own tick."""
+    col = img[:, max(x_from, 0):max(x_to, 1), :3].astype(int)
+    dark = (col.max(axis=2) < 50).any(axis=1)      # the labels' (20, 20, 20), not a tick's
+    out = []
+    for r in rows:
+        r = int(round(r))
+        below = [i for i in range(r - 2, r + 15) if 0 < i < dark.size and dark[i] and not dark[i - 1]]
+        out.append(float(below[0] - r) if below else None)
+    return out
+
+
+def grid_share(img, row: float, x0: int, x1: int) -> float:
+    """Share of the columns [x0, x1) whose pixel within +-1 px of ``row`` is a faint grey
+    (the gridline over white or over a fill): r, g, b within 12 of each other, darker
+    than the paper; over a coloured fill the line only darkens it, so any darker pixel
+    than its neighbours 4 px above and below counts too."""
+    r = int(round(row))
+    band = img[r - 1:r + 2, x0:x1, :3].astype(int)
+    ref = 0.5 * (img[r - 4, x0:x1, :3].astype(int) + img[r + 4, x0:x1, :3].astype(int))
+    darker = (band.sum(axis=2) < ref.sum(axis=1)[None, :] - 12).any(axis=0)
+    return float(darker.mean())
+
+
 def count_in_range(region, ranges):
     m = np.ones(region.shape[:2], dtype=bool)
     for ch, (lo, hi) in enumerate(ranges):
@@ -180,7 +211,16 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
         paper_xy = to_screen(box, *frame.xy(*paper_point, clamp=False))
         point_xy = to_screen(box, *frame.xy(last.spindle_speed_rad_s, last.depth_of_cut_m))
         right = img[:, box[2] + 20:, :]
+        u = frame.units
+        ticks = rerun_map.nice_ticks(0.0, u.depth(view.depth_max_m), 5)
+        rows = [to_screen(box, 0, float(frame.y(u.depth_si(t))))[1] for t in ticks]
+        lx0 = to_screen(box, -rerun_map.GRID_LABEL_REACH, 0)[0]
+        lx1 = to_screen(box, -15, 0)[0]
+        inner = [r for r, t in zip(rows, ticks) if 0 < t < u.depth(view.depth_max_m)]
         return {
+            "depth labels under their ticks, px": hanging_labels(img, lx0, lx1, rows),
+            "depth gridlines, share of the frame": [round(grid_share(img, r, box[0] + 4, box[2] - 4), 2)
+                                                    for r in inner],
             "frame aspect": (box[2] - box[0]) / max(1, box[3] - box[1]),
             "unstable fill": colour_share(img, *fill_xy, palette.UNSTABLE_FILL, r=2),
             "stable paper": colour_share(img, *paper_xy, (255, 255, 255), r=2),
@@ -209,6 +249,12 @@ def test_map_view_and_warnings_in_the_web_viewer(tmp_path):
     assert checks["observed onset"] > 0.5, (checks, shot)
     assert checks["corrected band"] > 0.9, (checks, shot)
     assert checks["ERROR rows"] > 15 and checks["WARN rows"] > 15, (checks, shot)
+    # each depth label hangs just under its own tick, which runs on across the frame as a
+    # gridline (Rerun draws labels below their anchors: centred on the tick they sat 13
+    # px low, between two values)
+    under = checks["depth labels under their ticks, px"]
+    assert under and all(v is not None and 0 <= v <= 12 for v in under), (checks, shot)
+    assert all(g > 0.8 for g in checks["depth gridlines, share of the frame"]), (checks, shot)
 
 
 def test_the_web_server_leaves_no_process_behind(tmp_path):
@@ -290,7 +336,17 @@ def test_vibration_spectrum_is_readable_in_the_web_viewer(tmp_path):
         f_top = float(det.spectrum.freqs_hz[-1])
         thr_row = float(red_rows.mean()) if red_rows.size else -1.0
         above = blue[:max(int(thr_row) - 3, 0), :]
+        from chatter_monitor.recording.rerun_map import GRID_LABEL_REACH, nice_ticks
+        db_ticks = nice_ticks(rv.Y_MIN_DB, rv.Y_MAX_DB, 8)
+        rows = [y0 + float(rv.y_of_db(t)) * scale for t in db_ticks]
+        lx0, lx1 = int(x0 - GRID_LABEL_REACH * scale), int(x0 - 15 * scale)
         return {
+            # (the interior ticks: the bottom one's label meets the frequency axis's "0")
+            "dB labels under their ticks, px": hanging_labels(
+                img, lx0, lx1, [r for r, t in zip(rows, db_ticks) if rv.Y_MIN_DB < t < rv.Y_MAX_DB]),
+            "dB gridlines, share of the frame": [round(grid_share(img, r, x0 + 4, x1 - 4), 2)
+                                                 for r, t in zip(rows, db_ticks)
+                                                 if rv.Y_MIN_DB < t < rv.Y_MAX_DB],
             "frame aspect": (x1 - x0) / max(1, y1 - y0),
             "threshold row": thr_row,
             "expected threshold row": float(rv.y_of_db(det.settings.threshold_db) * scale - 3),
@@ -309,3 +365,6 @@ def test_vibration_spectrum_is_readable_in_the_web_viewer(tmp_path):
     cols = checks["blue above threshold, columns"]
     assert cols and all(abs(c - checks["chatter column"]) <= 8 for c in cols), checks
     assert checks["blue below threshold"] > 500, checks
+    under = checks["dB labels under their ticks, px"]
+    assert under and all(v is not None and 0 <= v <= 12 for v in under), (checks, shot)
+    assert all(g > 0.6 for g in checks["dB gridlines, share of the frame"]), (checks, shot)

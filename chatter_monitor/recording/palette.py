@@ -23,6 +23,7 @@ OBSERVED_MARK = (230, 0, 120, 255)       # measured chatter onsets (observed bou
 CORRECTED_FILL = (255, 140, 0, 150)      # unstable only in the map corrected by them (RGBA)
 AXIS = (90, 90, 90, 255)
 FRAME = (0, 0, 255, 255)                 # the map view's frame in Rerun (found by the browser test)
+GRID = (200, 200, 200, 255)              # value gridlines across a Rerun plot frame (lines are not blended)
 
 
 def rgb01(color) -> tuple[float, ...]:
@@ -32,4 +33,4 @@ def rgb01(color) -> tuple[float, ...]:
 
 __all__ = ["VERDICT_COLORS", "UNSTABLE_FILL", "LOBE_LINE", "HIGH_SPEED_LINE", "HIGH_SPEED_FILL",
            "THRESHOLD_LINE", "SPINDLE_SHADE", "POCKET_MARK", "OBSERVED_MARK", "CORRECTED_FILL",
-           "AXIS", "FRAME", "rgb01"]
+           "AXIS", "FRAME", "GRID", "rgb01"]

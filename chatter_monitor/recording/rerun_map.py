@@ -18,7 +18,9 @@ Static entities under ``map/``:
 - ``map/lobes``: the edges of the unstable intervals (map_view.boundary_segments), inside the frame;
 - ``map/threshold``, ``map/spindle``: vertical lines;
 - ``map/frame`` (blue rectangle), ``map/ticks`` (tick marks), ``map/tick_labels``
-  and ``map/axis_titles``: all *outside* the frame, so no label sits on a line.
+  and ``map/axis_titles``: all *outside* the frame, so no label sits on a line;
+  ``map/grid``: faint depth gridlines across the frame (each depth label hangs under
+  its tick's line: Rerun draws labels below their anchors, ``GRID_LABEL_REACH``).
 
 Temporal, from a vibration input: ``map/observed`` (every measured chatter onset at
 its speed and depth, labelled with its frequency) and ``map/corrected`` (an RGBA image
@@ -51,6 +53,13 @@ MARGIN_LEFT, MARGIN_RIGHT, MARGIN_TOP, MARGIN_BOTTOM = 120, 40, 110, 150
 ROW_TICKS, ROW_SPEED_TITLE, ROW_READOUT = HEIGHT + 24, HEIGHT + 62, HEIGHT + 112
 ROW_DEPTH_TITLE, ROW_THRESHOLD = -28.0, -78.0
 LABEL_COLOR = (20, 20, 20, 255)
+#: Rerun draws every label *below* its anchor (the label's box from 2 px under it, its
+#: centre 13 px under it, whatever the zoom), so a value label cannot be centred on its
+#: tick at every window size: the vertical axis's ticks run out under their labels
+#: (from the frame to ``GRID_LABEL_REACH`` plot units left of it) and on across the
+#: frame as faint gridlines -- each number hangs under its own line, and the lines carry
+#: the values to the data (a label centred 13 px low read as 20 dB at the 15 dB line)
+GRID_LABEL_REACH = 95.0
 
 
 @dataclass(frozen=True)
@@ -169,12 +178,18 @@ def log_static_map(rec, rr, smap, frame: MapFrame) -> None:
         marks.append([[x, HEIGHT], [x, HEIGHT + 10]])
         pos.append([x, ROW_TICKS])
         labels.append(f"{t:g}")
+    grid = []
     for t in yt:
         y = float(frame.y(u.depth_si(t)))
-        marks.append([[0, y], [-10, y]])
+        marks.append([[0, y], [-GRID_LABEL_REACH, y]])
         pos.append([-55, y])
         labels.append(f"{t:g}")
+        if 0 < y < HEIGHT:
+            grid.append([[0, y], [WIDTH, y]])
     rec.log("map/ticks", rr.LineStrips2D(marks, colors=[palette.AXIS], radii=[-1.0]), static=True)
+    if grid:   # over the fill, under the lobes
+        rec.log("map/grid", rr.LineStrips2D(grid, colors=[palette.GRID], radii=[-1.0], draw_order=-4.0),
+                static=True)
     rec.log("map/tick_labels", rr.Points2D(pos, labels=labels, show_labels=True, radii=[0.0],
                                            colors=[LABEL_COLOR]), static=True)
     titles = [f"{u.speed_label('spindle speed')}", f"{u.depth_label('depth of cut')} (up)"]

@@ -144,7 +144,8 @@ class VibrationRerun:
 
     def _log_axes(self, rr, rec, f_top_hz: float) -> None:
         """Frame, ticks, tick labels and axis titles (static; again if the band changes)."""
-        from chatter_monitor.recording.rerun_map import LABEL_COLOR, nice_ticks
+        from chatter_monitor.recording import palette
+        from chatter_monitor.recording.rerun_map import GRID_LABEL_REACH, LABEL_COLOR, nice_ticks
         w, h = SPECTRUM_WIDTH, SPECTRUM_HEIGHT
         rec.log(f"{SPECTRUM}/frame", rr.LineStrips2D([[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]],
                                                      colors=[FRAME_COLOR], radii=[-1.5], draw_order=4.0),
@@ -155,12 +156,20 @@ class VibrationRerun:
             marks.append([[x, h], [x, h + 10]])
             pos.append([x, h + 26])
             labels.append(f"{t:g}")
+        grid = []
         for t in nice_ticks(Y_MIN_DB, Y_MAX_DB, 8):
             y = float(y_of_db(t))
-            marks.append([[0, y], [-10, y]])
+            # (the tick runs out under its label, and on across the frame as a gridline:
+            # Rerun draws the label below its anchor, rerun_map.GRID_LABEL_REACH)
+            marks.append([[0, y], [-GRID_LABEL_REACH, y]])
             pos.append([-50, y])
             labels.append(f"{t:g}")
+            if 0 < y < h:
+                grid.append([[0, y], [w, y]])
         rec.log(f"{SPECTRUM}/ticks", rr.LineStrips2D(marks, colors=[FRAME_COLOR], radii=[-1.0]), static=True)
+        if grid:   # under the tooth-passing lines and the spectrum
+            rec.log(f"{SPECTRUM}/grid", rr.LineStrips2D(grid, colors=[palette.GRID], radii=[-1.0],
+                                                        draw_order=-2.0), static=True)
         rec.log(f"{SPECTRUM}/tick_labels", rr.Points2D(pos, labels=labels, show_labels=True, radii=[0.0],
                                                        colors=[LABEL_COLOR]), static=True)
         rec.log(f"{SPECTRUM}/axis_titles", rr.Points2D(
