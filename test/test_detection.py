@@ -503,6 +503,11 @@ def test_a_chatter_familys_harmonics_stay_out_of_the_forced_level_median():
     f_c = 3 * f_spin - 44.0
     family = chatter_family_hz(f_c, f_t, 0.45 * FS)
     assert np.allclose(family[:4], [f_c, f_t - f_c, f_t + f_c, 2 * f_t - f_c])
+    # every member up to f_max, the mirrors j f_T - f_c too (a chatter line above f_T)
+    for fc, ft in ((f_c, f_t), (9000.0, f_t), (5000.0, 255.0)):
+        brute = sorted({round(abs(fc + j * ft), 6) for j in range(-400, 400)
+                        if 0 < abs(fc + j * ft) <= 0.45 * FS})
+        assert [round(v, 6) for v in chatter_family_hz(fc, ft, 0.45 * FS)] == brute, fc
     # growing 40 dB over the window, to 10 x the harmonics beside it
     grow = sum(5.0 * np.exp(46.0 * (t - t[-1])) * np.cos(2 * np.pi * f * t + f)
                for f in family[:10])
@@ -597,6 +602,44 @@ def test_speed_ripple_is_not_chatter_and_chatter_with_ripple_is_heard(model):
     assert sig.chatters and _harmonic_offset_hz(sig.points[-1].frequency_hz, speed) < 2 * short_bin_hz
     on = _detect(sig, freqs).first_onset()
     assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.6
+    # and at high speed: 4681 rad/s, where the ripple wobbles the 5960 Hz tooth-passing
+    # line's phase by 0.15 rad -- read as an engagement step at every analysis, it kept
+    # the detector waiting through the whole chatter (missed; 200 ms without the ripple)
+    speed = 4681.0
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.5 * lim), (0.4, 0.5 * lim), (0.4005, 3 * lim)],
+                       snr_db=20.0, seed=4, speed_ripple=(1e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert sig.chatters
+    det, reasons = _reasons(sig, freqs)
+    on = det.first_onset()
+    assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.4, (on, reasons[-3:])
+
+
+def test_a_speed_ripples_phase_wobble_is_no_step_a_phase_step_is():
+    """forced_step_db's complex-amplitude check on one line 90 dB over the noise per bin:
+    a phase modulation at 40 Hz (a 0.1 % speed ripple on a 5960 Hz line, 0.15 rad) changes
+    the line's evolution at every hop -- with the history before the window that is a
+    modulation, no step; without it (the window alone) it read as one.  A single 0.3 rad
+    phase step in the window is still a step (or one under way in the newest hop)."""
+    from chatter_monitor.detection.spectrum import LEAK_DB, forced_step_db
+    fs, seg = 20000.0, 800                      # 4681 rad/s: 40 ms segments, 10 ms hops
+    n = 4 * window_samples(seg, 2)
+    t = np.arange(n) / fs
+    f = 5960.0
+    noise = 1e-4 * np.random.default_rng(2).standard_normal(n)
+    floor = (np.array([0.0, fs / 2]), np.full(2, 2 * 1e-8 / fs))
+    lo, hi = np.array([f]), np.array([f])
+    wobble = np.cos(2 * np.pi * f * t + 0.15 * np.sin(2 * np.pi * 40.0 * t)) + noise
+    win = window_samples(seg, 2)
+    alone = forced_step_db(wobble[-win:], fs, seg, 2, lo, hi, floor)
+    known = forced_step_db(wobble[-win:], fs, seg, 2, lo, hi, floor, history=wobble)
+    assert max(alone[2], alone[3]) >= LEAK_DB, alone
+    assert known[2] < LEAK_DB and known[3] < LEAK_DB, known
+    for ago_s, part in ((0.035, 2), (0.012, 3)):     # mid-window: a step; newest hop: under way
+        stepped = np.cos(2 * np.pi * f * t + np.where(t > t[-1] - ago_s, 0.3, 0.0)) + noise
+        got = forced_step_db(stepped[-win:], fs, seg, 2, lo, hi, floor, history=stepped)
+        assert got[part] >= LEAK_DB, (ago_s, got)
 
 
 # ----------------------------------------------------------------- decision mechanics

@@ -507,6 +507,7 @@ class ChatterDetector:
         if gap is not None:
             self.gap_log.append(gap)
             self.ring.clear()
+            self._pending_run = 0
             self._since_analysis = 0
             self._fine = None
             self._forced_looks = []
@@ -515,6 +516,7 @@ class ChatterDetector:
             self.gap_log.append(Gap(at_s=t_end_s, missing_s=x.size / fs, sample_rate_hz=fs))
             self.clock.gaps += 1
             self.ring.clear()
+            self._pending_run = 0
             self._since_analysis = 0
             self.state = replace(self.state, t_s=t_end_s, status=WAITING, indicator_db=None,
                                  reason="non-finite samples in the chunk (treated as a gap)",
@@ -573,6 +575,7 @@ class ChatterDetector:
         seg = s.segment(speed)
         need = window_samples(seg, s.segments)
         if len(self.ring) < need:
+            self._pending_run = 0
             return self._wait(t, speed, f"collecting {need / fs * 1e3:.0f} ms of signal "
                                         f"({s.window_revolutions():g} revolutions at "
                                         f"{speed:.0f} rad/s): {len(self.ring) / fs * 1e3:.0f} ms so far")
@@ -1048,6 +1051,25 @@ class ChatterDetector:
         floor = noise_floor(psd, free)
         if step_check:                 # (the short window's: the half-tooth looks' fallback)
             self._short_floor = (freqs, floor)
+        k = None                     # the strong harmonics' orders the step check follows
+        if step_check and s.transient_db > 0:
+            k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
+            if s.teeth % 2 == 0 and s.flip_rise_db > 0:
+                # (not the half-tooth harmonics: a period doubling grows there, which is
+                # chatter for the half-tooth watch, not a depth step)
+                k = k[k % s.teeth != s.teeth // 2]
+            if k.size:
+                self._strong_orders = (k, t)
+            elif self._strong_orders is not None \
+                    and t - self._strong_orders[1] <= (need + seg) / fs:
+                # a step's leakage can lift the floor of the window that holds it so far
+                # that no harmonic stands 40 dB over it: those of the window before
+                # (an engagement step of 1.5 dB was decided as chatter so) -- only while
+                # a window can still hold that step: lines that stay weak after it (the
+                # depth went down) are noise-level, and their median level's scatter
+                # (0.5-3 dB) would read as steps for ever after
+                k = self._strong_orders[0]
+                k = k[k <= comb.orders.max(initial=0)]
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
         cand = listen & free
         if not cand.any():
@@ -1071,30 +1093,16 @@ class ChatterDetector:
         indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
         peak = peak_frequency(freqs, psd, i)
         step = None
-        if step_check and s.transient_db > 0:
-            k = comb.orders[strong_harmonics(psd, comb.lobes, floor)]
-            if s.teeth % 2 == 0 and s.flip_rise_db > 0:
-                # (not the half-tooth harmonics: a period doubling grows there, which is
-                # chatter for the half-tooth watch, not a depth step)
-                k = k[k % s.teeth != s.teeth // 2]
-            if k.size:
-                self._strong_orders = (k, t)
-            elif self._strong_orders is not None \
-                    and t - self._strong_orders[1] <= (need + seg) / fs:
-                # a step's leakage can lift the floor of the window that holds it so far
-                # that no harmonic stands 40 dB over it: those of the window before
-                # (an engagement step of 1.5 dB was decided as chatter so) -- only while
-                # a window can still hold that step: lines that stay weak after it (the
-                # depth went down) are noise-level, and their median level's scatter
-                # (0.5-3 dB) would read as steps for ever after
-                k = self._strong_orders[0]
-                k = k[k <= comb.orders.max(initial=0)]
+        if k is not None:
             # (a candidate that could count brings its family of lines beside whole
             # residue classes of harmonics: they stay out of the median level)
+            # -- only while no noted step lies in the window: a step's own leakage (its
+            # spectrum falls as 1/f) can be the candidate, and its family then sits beside
+            # the tooth-passing lines, which show the step best
             avoid = chatter_family_hz(peak, s.teeth * 0.5 * (f_lo + f_hi), f_max) \
-                if indicator >= s.release_db else None
+                if indicator >= s.release_db and self._step_at < t - need / fs else None
             step = forced_step_db(x, fs, seg, segments, k * f_lo, k * f_hi, floor=(freqs, floor),
-                                  avoid_hz=avoid)
+                                  avoid_hz=avoid, history=self.ring.last(min(len(self.ring), 2 * need)))
         if keep:
             f_nom = speed / (2 * math.pi)
             harm = f_nom * np.arange(1, int(f_max // f_nom) + 1)
@@ -1131,15 +1139,19 @@ class ChatterDetector:
         # over the threshold at t and at t + hold has stayed there for hold, though the
         # difference may come out a few 1e-17 s short -- which cost a whole hop, 10 ms,
         # wherever the hop equals the minimum duration: above 2513 rad/s, where both are
-        # 10 ms)
-        hold -= 0.5 / s.sample_rate_hz
-        if not self.chatter and self._above_since is not None and t - self._above_since >= hold:
+        # 10 ms; so whole samples are compared)
+        fs = s.sample_rate_hz
+        need = math.ceil(hold * fs - 1e-6)          # (samples)
+
+        def held(since: float | None) -> bool:
+            return since is not None and round((t - since) * fs) >= need
+        if not self.chatter and held(self._above_since):
             self.chatter = True
             self.onset_s = t
             self._episode_kind = heard
             self.events.append(Event("onset", t, peak,
                                      indicator if math.isfinite(indicator) else None, speed, heard))
-        elif self.chatter and self._below_since is not None and t - self._below_since >= hold:
+        elif self.chatter and held(self._below_since):
             self.chatter = False
             self.onset_s = None
             self.events.append(Event("cleared", t, None,

@@ -215,6 +215,9 @@ LEAK_DB = 10.0
 #: a median-level step within this many standard deviations of what the noise moves it
 #: by is not one (forced_step_db with a floor)
 STEP_NOISE_SIGMAS = 4.0
+#: forced_step_db follows the lines' complex amplitudes over up to this many blocks
+#: before the window (with ``history``): a change that recurs is a modulation, not a step
+HISTORY_BLOCKS = 6
 
 
 def chatter_family_hz(chatter_hz: float, tooth_hz: float, f_max_hz: float) -> np.ndarray:
@@ -222,17 +225,20 @@ def chatter_family_hz(chatter_hz: float, tooth_hz: float, f_max_hz: float) -> np
     f_c + j f_T for every integer j, folded to positive frequencies -- the tooth passing
     modulates the chatter vibration, so every line of the family lies as far from a
     spindle harmonic as f_c does (or mirrored)."""
-    if not (chatter_hz > 0 and tooth_hz > 0):
+    if not (chatter_hz > 0 and tooth_hz > 0 and f_max_hz > 0):
         return np.zeros(0)
-    j = np.arange(-math.ceil(f_max_hz / tooth_hz) - 1, math.ceil(f_max_hz / tooth_hz) + 2)
-    f = np.abs(chatter_hz + j * tooth_hz)
+    # the two ladders: r + n f_T (the lines f_c + j f_T) and (f_T - r) + n f_T (their
+    # mirrors j f_T - f_c), r = f_c mod f_T
+    r = math.fmod(chatter_hz, tooth_hz)
+    n = np.arange(int(f_max_hz // tooth_hz) + 2) * tooth_hz
+    f = np.concatenate([r + n, (tooth_hz - r) + n])
     return np.unique(f[(f > 0) & (f <= f_max_hz)])
 
 
 def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments: int,
                    lo_hz: np.ndarray, hi_hz: np.ndarray,
                    floor: tuple[np.ndarray, np.ndarray] | None = None,
-                   avoid_hz: np.ndarray | None = None
+                   avoid_hz: np.ndarray | None = None, history: np.ndarray | None = None
                    ) -> tuple[float, int] | tuple[float, int, float, float] | None:
     """How abruptly the forced (synchronous) vibration changed inside the analysis
     window: (dB, samples before the window's end by which the largest jump had
@@ -272,7 +278,18 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     6 strong lines growing by 7-37 dB, the median moved 2.3 dB and the chatter itself
     read as a step, holding a 40 dB line at 'waiting' for 150 ms.  The leakage check
     keeps every line (a step's leakage can pose as a candidate beside the one line that
-    stepped).
+    stepped).  With three teeth or fewer a family line lies beside almost every
+    harmonic (each excludes both neighbours), so the median falls back to all lines.
+
+    ``history`` (the signal before and through the window, ending where ``x`` ends):
+    the complex amplitudes also over up to ``HISTORY_BLOCKS`` blocks before the
+    window.  A step changes a line's evolution once; a change that recurs three or
+    more hops away, half as large or more, is a modulation (a speed ripple's phase
+    wobble: 0.1 % at 40 Hz changes the evolution of the 5960 Hz tooth-passing line at
+    4681 rad/s by ~10 % at every hop, whose "leakage" read as a step at every analysis
+    and kept the detector waiting, deaf, through the whole chatter), and neither it
+    nor a newest-hop change like it is a step.  The modulation's real sidebands are
+    :func:`modulation_offset`'s.
     """
     if lo_hz.size == 0:
         return None
@@ -330,11 +347,26 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # (at the bin nearest each line: an offset of up to half a bin rotates every
         # hop alike, as a speed error does)
         mid = 0.5 * (lo_hz + hi_hz)
-        z = spec[:, np.clip(np.rint(mid / df).astype(int), 0, n - 1)]
+        bins = np.clip(np.rint(mid / df).astype(int), 0, n - 1)
+        z = spec[:, bins]
         z = np.where(np.abs(z) > 0, z, 1e-300)
-        r = z[1:] / z[:-1]                                          # (blocks - 1, harmonics)
+        # the same blocks further back, where the history holds them
+        ze = z
+        hop_b = block // 2
+        if history is not None and np.asarray(history).size > window_samples(block, blocks):
+            hx = np.asarray(history, dtype=float)
+            nb = min(1 + (hx.size - block) // hop_b, blocks + HISTORY_BLOCKS)
+            if nb > blocks:
+                ze = _segment_spectra(hx, sample_rate_hz, block, nb)[2][:, bins]
+                ze = np.where(np.abs(ze) > 0, ze, 1e-300)
+        off = ze.shape[0] - z.shape[0]
+        re = ze[1:] / ze[:-1]
+        change = np.zeros(re.shape)                 # the evolution's change at each hop
+        change[1:] = np.abs(re[1:] / re[:-1] - 1.0)
+        r = re[off:]                                                # (blocks - 1, harmonics)
         # a step changes the evolution over one or two hops and leaves it as it was
-        # (r after ~ r before); a chatter line growing in the lobe changes it for good
+        # (r after ~ r before); a chatter line growing in the lobe changes it for good; a
+        # modulation changes it again and again
         nr = r.shape[0]
         frac = np.zeros((max(nr - 2, 1), r.shape[1]))
         for i in range(1, nr - 1):
@@ -342,7 +374,10 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
             back = np.abs(r[i + 1] / r[i - 1] - 1.0)
             if i + 2 < nr:
                 back = np.minimum(back, np.abs(r[i + 2] / r[i - 1] - 1.0))
-            frac[i - 1] = np.where(back <= 0.5 * size, size, 0.0)
+            j = i + off
+            far = np.concatenate([change[1:max(j - 1, 1)], change[j + 3:]])
+            again = far.max(axis=0) if far.shape[0] else np.zeros(r.shape[1])
+            frac[i - 1] = np.where((back <= 0.5 * size) & (again < 0.5 * size), size, 0.0)
         # each line's power density at its nominal frequency over the floor's (the
         # same normalisation as segment_psds: a line off its nominal frequency -- not a
         # harmonic -- counts only with what reaches the nominal one)
@@ -354,6 +389,9 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # the newest hop cannot show yet whether the evolution comes back: its change
         # alone, as a step that may be under way
         newest = np.abs(r[-1] / r[-2] - 1.0) if nr >= 2 else np.zeros(r.shape[1])
+        earlier = change[1:max(change.shape[0] - 3, 1)]
+        if earlier.shape[0]:            # (a change like it three or more hops back: a wobble)
+            newest = np.where(earlier.max(axis=0) < 0.5 * newest, newest, 0.0)
         pending = float(np.max(10 * np.log10(over[-1] * np.maximum(newest, 1e-30) ** 2
                                              / (math.pi * LEAK_BINS) ** 2)))
         if leak >= LEAK_DB:              # timed by the line that leaks most
