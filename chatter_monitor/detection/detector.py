@@ -131,7 +131,15 @@ other strong harmonics present); if it is one, the whole family is taken out
 families (``modulation_check``; the status says "sidebands +-N Hz ... ignored").
 Chatter is not a sideband family: its lines f_c + j f_T are one-sided about most
 harmonics, and its one symmetric pair (about f_T / 2) has nothing at the same
-offset about the tooth-passing harmonics.  It does not cope with a strong ripple
+offset about the tooth-passing harmonics.  The ripple also wobbles every strong line's
+phase (0.15 rad on the 5960 Hz tooth-passing line at 4681 rad/s for 0.1 % at 40 Hz),
+which the step guard's complex-amplitude check read as an engagement step at every
+analysis: the detector waited through whole chatters (missed at 4681 and 6283 rad/s
+with 0.1 %, at 7 of 8 speeds with 0.3 %).  So that check also follows the lines over up
+to ``spectrum.HISTORY_BLOCKS`` blocks before the window: a change that recurs three or
+more hops away, half as large or more, is a modulation, not a step (8/8 and 5/8 heard;
+the three still missed at 0.3 % lie within two bins of a harmonic, where the fine
+analysis needs a steadier speed).  It does not cope with a strong ripple
 whose first sidebands hide in the comb (0.3 % at 40 Hz: second sidebands 30 dB
 under the line, overlapping the runout harmonics' own).
 
