@@ -221,8 +221,9 @@ import numpy as np
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
-from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db, half_tooth_levels,
-                                                harmonic_comb, lobe_sums, modulation_mask,
+from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db,
+                                                half_tooth_levels, harmonic_comb, lobe_sums,
+                                                modulation_mask,
                                                 modulation_offset, noise_floor, peak_frequency,
                                                 segment_length, segment_psds, shape_change_db, shape_moves,
                                                 strong_harmonics, window_samples, LEAK_DB)
@@ -1149,10 +1150,10 @@ class ChatterDetector:
         # wherever the hop equals the minimum duration: above 2513 rad/s, where both are
         # 10 ms; so whole samples are compared)
         fs = s.sample_rate_hz
-        need = math.ceil(hold * fs - 1e-6)          # (samples)
+        hold_samples = math.ceil(hold * fs - 1e-6)
 
         def held(since: float | None) -> bool:
-            return since is not None and round((t - since) * fs) >= need
+            return since is not None and round((t - since) * fs) >= hold_samples
         if not self.chatter and held(self._above_since):
             self.chatter = True
             self.onset_s = t

@@ -298,7 +298,17 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
     blocks = max(3, 1 + (span - block) // (block // 2))
     if window_samples(block, blocks) > np.asarray(x).size:
         return None
-    freqs, psds, spec = _segment_spectra(x, sample_rate_hz, block, blocks)
+    # (with a floor and a longer ``history``: the same blocks and up to HISTORY_BLOCKS
+    # before them in one pass -- the window's are the last ``blocks``, as from x alone)
+    hop_b = block // 2
+    src, nb = x, blocks
+    if floor is not None and history is not None \
+            and np.asarray(history).size > window_samples(block, blocks):
+        src = np.asarray(history, dtype=float)
+        nb = max(blocks, min(1 + (src.size - block) // hop_b, blocks + HISTORY_BLOCKS))
+    freqs, psds, spec_all = _segment_spectra(src, sample_rate_hz, block, nb)
+    off = nb - blocks                           # blocks before the window's
+    psds, spec = psds[off:], spec_all[off:]
     df = float(freqs[1] - freqs[0])
     n = freqs.size
     a = np.clip(np.floor(lo_hz / df - MAIN_LOBE_BINS + 0.5), 0, n - 1).astype(int)
@@ -348,18 +358,9 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # hop alike, as a speed error does)
         mid = 0.5 * (lo_hz + hi_hz)
         bins = np.clip(np.rint(mid / df).astype(int), 0, n - 1)
-        z = spec[:, bins]
-        z = np.where(np.abs(z) > 0, z, 1e-300)
-        # the same blocks further back, where the history holds them
-        ze = z
-        hop_b = block // 2
-        if history is not None and np.asarray(history).size > window_samples(block, blocks):
-            hx = np.asarray(history, dtype=float)
-            nb = min(1 + (hx.size - block) // hop_b, blocks + HISTORY_BLOCKS)
-            if nb > blocks:
-                ze = _segment_spectra(hx, sample_rate_hz, block, nb)[2][:, bins]
-                ze = np.where(np.abs(ze) > 0, ze, 1e-300)
-        off = ze.shape[0] - z.shape[0]
+        ze = spec_all[:, bins]                      # the history's blocks, then the window's
+        ze = np.where(np.abs(ze) > 0, ze, 1e-300)
+        z = ze[off:]
         re = ze[1:] / ze[:-1]
         change = np.zeros(re.shape)                 # the evolution's change at each hop
         change[1:] = np.abs(re[1:] / re[:-1] - 1.0)
@@ -370,11 +371,11 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         nr = r.shape[0]
         frac = np.zeros((max(nr - 2, 1), r.shape[1]))
         for i in range(1, nr - 1):
-            size = np.abs(r[i] / r[i - 1] - 1.0)
+            j = i + off
+            size = change[j]
             back = np.abs(r[i + 1] / r[i - 1] - 1.0)
             if i + 2 < nr:
                 back = np.minimum(back, np.abs(r[i + 2] / r[i - 1] - 1.0))
-            j = i + off
             far = np.concatenate([change[1:max(j - 1, 1)], change[j + 3:]])
             again = far.max(axis=0) if far.shape[0] else np.zeros(r.shape[1])
             frac[i - 1] = np.where((back <= 0.5 * size) & (again < 0.5 * size), size, 0.0)
@@ -388,7 +389,7 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         leak = float(pred.max())
         # the newest hop cannot show yet whether the evolution comes back: its change
         # alone, as a step that may be under way
-        newest = np.abs(r[-1] / r[-2] - 1.0) if nr >= 2 else np.zeros(r.shape[1])
+        newest = change[-1] if nr >= 2 else np.zeros(r.shape[1])
         earlier = change[1:max(change.shape[0] - 3, 1)]
         if earlier.shape[0]:            # (a change like it three or more hops back: a wobble)
             newest = np.where(earlier.max(axis=0) < 0.5 * newest, newest, 0.0)

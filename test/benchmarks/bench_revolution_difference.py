@@ -88,16 +88,19 @@ def indicators(y: np.ndarray, f_spin: float, predicted: np.ndarray, seg: int,
     return np.array(ts), np.array(vals)
 
 
-def first_decision(ts: np.ndarray, vals: np.ndarray, hold: float) -> float | None:
-    above = None
+def decisions(ts: np.ndarray, vals: np.ndarray, hold: float) -> list[float]:
+    """Times the indicator has stayed at or over THRESHOLD_DB for ``hold`` s (one per
+    episode: an episode ends when it falls under the threshold)."""
+    out, above, decided = [], None, False
     for t, v in zip(ts, vals):
-        if v >= THRESHOLD_DB:
-            above = t if above is None else above
-            if t - above >= hold - 1e-9:
-                return float(t)
-        else:
-            above = None
-    return None
+        if v < THRESHOLD_DB:
+            above, decided = None, False
+            continue
+        above = t if above is None else above
+        if not decided and t - above >= hold - 1e-9:
+            out.append(float(t))
+            decided = True
+    return out
 
 
 def main() -> int:
@@ -146,8 +149,8 @@ def main() -> int:
                     t0 = sig.onset_s + 1.0 / f_spin + window_samples(seg, 2) / FS
                     ts, vals = indicators(y, f_spin, freqs.at(float(speed)), seg, t0,
                                           sig.onset_s + 1.0)
-                    d = first_decision(ts, vals, hold)
-                    late = None if d is None else d - sig.onset_s
+                    d = decisions(ts, vals, hold)
+                    late = d[0] - sig.onset_s if d else None
                     met[r] += late is not None and late <= target
                     cells.append("missed" if late is None else f"{late * 1e3:4.0f}")
                 print(f"  {speed:6.0f} rad/s {factor:g}x {snr:3.0f} dB (target {target * 1e3:3.0f}): "
@@ -173,16 +176,7 @@ def main() -> int:
             if not vals.size:          # the +-2-bin exclusions cover every listening band
                 continue
             worst = max(worst, float(vals.max()))
-            hold = max(0.01, 3.0 * 2 * math.pi / float(speed))
-            above = None
-            for t, v in zip(ts, vals):      # every decision, not only the first
-                if v >= THRESHOLD_DB:
-                    above = t if above is None else above
-                    if above is not None and t - above >= hold - 1e-9:
-                        alarms += 1
-                        above = math.inf     # one per episode
-                else:
-                    above = None
+            alarms += len(decisions(ts, vals, max(0.01, 3.0 * 2 * math.pi / float(speed))))
         print(f"  {r:g}-rev segments: largest indicator {worst:.1f} dB (threshold {THRESHOLD_DB:g}), "
               f"{alarms} false decisions" if math.isfinite(worst) else
               f"  {r:g}-rev segments: nothing to listen to (the harmonics' exclusions cover the bands)")
