@@ -461,13 +461,19 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
             break
         i = step
     # the carrier: either harmonic beside the line (a ripple faster than half the
-    # spindle frequency puts a sideband nearer to the next harmonic than to its own)
-    right = int(np.searchsorted(peaks, i))
-    for j in (right - 1, right):
-        if 0 <= j < peaks.size:
-            mod = _sideband_of(psd, floor, comb, peaks, i, j)
-            if mod is not None:
-                return mod
+    # spindle frequency puts a sideband nearer to the next harmonic than to its own).
+    # Not a harmonic whose "peak" is the line itself: a weak harmonic's lobe, widened
+    # for the speed's spread, can reach a strong neighbour's sideband, which is then
+    # the maximum inside it (0.3 % at 80 Hz, 800 rad/s: the -80 Hz sideband of h24 at
+    # 2976 Hz was h23's peak, h24 went untested and the sideband was decided as chatter)
+    below = np.nonzero(peaks < i)[0]
+    above = np.nonzero(peaks > i)[0]
+    nearest = ([int(below[np.argmax(peaks[below])])] if below.size else []) \
+        + ([int(above[np.argmin(peaks[above])])] if above.size else [])
+    for j in nearest:
+        mod = _sideband_of(psd, floor, comb, peaks, i, j)
+        if mod is not None:
+            return mod
     return None
 
 
