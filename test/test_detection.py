@@ -22,9 +22,9 @@ from chatter_monitor.detection.buffer import ChunkClock
 from chatter_monitor.detection.detector import (CHATTER, CLEAN, WAITING, ChatterDetector,
                                                 DetectorSettings, detect_signal, feed_signal)
 from chatter_monitor.detection.listening import ChatterFrequencies
-from chatter_monitor.detection.spectrum import (harmonic_comb, harmonic_peaks, modulation_mask,
-                                                modulation_offset, noise_floor, segment_length,
-                                                segment_psds, window_samples)
+from chatter_monitor.detection.spectrum import (harmonic_comb, modulation_mask, modulation_offset,
+                                                noise_floor, segment_length, segment_psds,
+                                                window_samples)
 from chatter_monitor.detection.synthetic import (SyntheticCut, static_force_harmonics,
                                                  synthesise)
 from chatter_monitor.model.config import reconstruct
@@ -616,21 +616,29 @@ def test_speed_ripple_is_not_chatter_and_chatter_with_ripple_is_heard(model):
     assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.4, (on, reasons[-3:])
 
 
-def test_a_ripple_sideband_inside_a_weak_harmonics_lobe_is_still_a_sideband(model, monkeypatch):
-    """A stable cut at 800 rad/s whose spindle ripples 0.3 % at 80 Hz: the -80 Hz sideband
-    of harmonic 24 (2976 Hz, ~30 dB over the floor) lies inside the lobe of the weak
-    harmonic 23 (2928 Hz, widened for the ripple's speed spread), where it is the maximum:
-    harmonic 23's "peak" was the line itself, harmonic 24 was never tried as its carrier,
-    and the sideband was decided as chatter at 0.597 s (9 false alarms in 2 min of the
-    benchmark's stable cuts with this ripple).  The carrier is now the nearest harmonic
-    on either side whose peak is not the line."""
+@pytest.mark.parametrize("speed, seed, line_hz, order", [
+    # the -80 Hz sideband of harmonic 24 (2976 Hz, ~30 dB over the floor) lies inside the
+    # lobe of the weak harmonic 23 (2928 Hz, widened for the ripple's speed spread), where
+    # it is the maximum: harmonic 23's "peak" was the line itself, harmonic 24 was never
+    # tried as its carrier, and the sideband was decided as chatter at 0.597 s
+    (800.0, 1003, 24 * 800.0 / (2 * math.pi) - 80.0, 24),
+    # the -160 Hz second sideband of the 4440 Hz tooth-passing line (6.4 bins under it,
+    # ~15 dB over the floor) is no peak of its own but a shoulder on the line's rising
+    # flank: the climb to "the line's own peak" reached the harmonic and no carrier was
+    # left (decided as chatter at 0.70 s; 69 false alarms in 10 min of the benchmark)
+    (3486.9032896769427, 1009, 8 * 3486.9032896769427 / (2 * math.pi) - 160.0, 8),
+])
+def test_a_ripple_sideband_beside_a_harmonics_lobe_is_still_a_sideband(
+        model, monkeypatch, speed, seed, line_hz, order):
+    """A stable cut whose spindle ripples 0.3 % at 80 Hz (the benchmark's 30 s pieces, of
+    which the first 0.8 s hold the old false alarm): the sideband the old code decided as
+    chatter is tested as one, recognised as the ripple's (carrier and offset) and taken out
+    -- not merely left under the threshold -- and no chatter is decided."""
     import chatter_monitor.detection.detector as detector_module
     m, cfg, st, freqs, cache = model
-    speed = 800.0
     lim = _limit(m, speed)
-    # (the benchmark's 30 s piece, of which the first 0.8 s hold the old false alarm)
     cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
-                       seed=1003, speed_ripple=(3e-3, 80.0))
+                       seed=seed, speed_ripple=(3e-3, 80.0))
     sig = synthesise(cut, st, cfg.cutting, cache)
     assert not sig.chatters
     sig = replace(sig, x=sig.x[:int(0.8 * FS)])
@@ -638,22 +646,20 @@ def test_a_ripple_sideband_inside_a_weak_harmonics_lobe_is_still_a_sideband(mode
 
     def spy(psd, floor, comb, i):
         mod = modulation_offset(psd, floor, comb, i)
-        calls.append((psd, comb, i, mod))
+        calls.append((psd, floor, comb, i, mod))
         return mod
     monkeypatch.setattr(detector_module, "modulation_offset", spy)
     det = _detect(sig, freqs)
     assert not [e for e in det.events if e.kind == "onset"], det.events
-    # the line the old code heard was tested, harmonic 23's "peak", and recognised
-    # as harmonic 24's -80 Hz sideband (taken out), not merely left under the threshold
-    f_spin = speed / (2 * math.pi)
     hits = []
-    for psd, comb, i, mod in calls:
+    for psd, floor, comb, i, mod in calls:
         df = FS / (2 * (psd.size - 1))
-        if abs(i * df - (24 * f_spin - 80.0)) <= 1.5 * df:
-            h23 = harmonic_peaks(psd, comb.lobes)[list(comb.orders).index(23)]
-            hits.append((abs(h23 - i) <= 1, mod and mod.order,
-                         mod and round(mod.offset_bins * df / 10) * 10))
-    assert hits and all(h == (True, 24, 80) for h in hits), hits
+        if abs(i * df - line_hz) <= 1.5 * df:
+            # (the ripple's: its frequency or the second sideband's offset, 80 or 160 Hz)
+            hits.append((mod and mod.order,
+                         mod and min(abs(mod.offset_bins * df - o) for o in (80.0, 160.0)) <= 2 * df,
+                         mod and bool(modulation_mask(psd, floor, comb, mod)[i])))
+    assert hits and all(h == (order, True, True) for h in hits), hits
 
 
 def test_a_speed_ripples_phase_wobble_is_no_step_a_phase_step_is():

@@ -453,6 +453,7 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
         return None
     n = psd.size
     # the line's own peak: the bin may be the skirt of a sideband half inside the comb
+    i0 = i
     for _ in range(8):
         up = i + 1 if i + 1 < n and psd[i + 1] > psd[i] else i
         down = i - 1 if i > 0 and psd[i - 1] > psd[i] else i
@@ -460,6 +461,16 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
         if step == i:
             break
         i = step
+    # the climb reached a harmonic itself (its peak near its own frequency, not a line
+    # that is merely the maximum of a weak harmonic's widened lobe): the line is no peak
+    # of its own but a shoulder of that harmonic's skirt -- a second sideband whose first
+    # lies inside the main lobe (0.3 % at 80 Hz, 3487 rad/s: 4280 Hz, 6.4 bins under the
+    # 4440 Hz tooth-passing line, 15 dB over the floor on its rising flank): the bin
+    # itself is tested
+    centre = 0.5 * (comb.lobes[:, 0] + comb.lobes[:, 1])
+    own = 0.5 * (comb.lobes[:, 1] - comb.lobes[:, 0]) - MAIN_LOBE_BINS + 1.5
+    if np.any((peaks == i) & (np.abs(peaks - centre) <= own)):
+        i = i0
     # the carrier: either harmonic beside the line (a ripple faster than half the
     # spindle frequency puts a sideband nearer to the next harmonic than to its own).
     # Not a harmonic whose "peak" is the line itself: a weak harmonic's lobe, widened
