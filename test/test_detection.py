@@ -319,8 +319,10 @@ def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
     at speeds where such a step leaked over the threshold, 40 dB SNR, 10 % runout: the
     time-domain model is stable throughout, the detector decides nothing and says it
     waits for steady cutting while a step is in its window.  Without the step guard
-    (``transient_db=0``) the same signals are taken for chatter -- the guard is what
-    holds."""
+    (``transient_db=0``) the masked spectrum takes the same signals for chatter -- the
+    guard is what holds.  (With the harmonics removed, the fit's leftover of a stepping
+    line claims its leakage near it, and these three cuts stay quiet unguarded too; the
+    benchmark's steps at other speeds do not: README.)"""
     m, cfg, st, freqs, cache = model
     unguarded = 0
     for speed in (1074.0, 1935.0, 3487.0):
@@ -342,9 +344,11 @@ def test_depth_steps_in_a_stable_cut_are_not_chatter(model):
         assert stepped and min(stepped) > 0.4 and max(stepped) < 0.9 + 0.2, (speed, stepped)
         assert not any("speed changing" in why for _, _, why in reasons)   # a constant speed
         assert any(0.4 < t < 0.9 for t, status, _ in reasons if status == CLEAN)
-        off = _detect(sig, freqs, transient_db=0.0)
+        off = _detect(sig, freqs, transient_db=0.0, harmonic_removal=False)
         unguarded += bool(off.events)
-    assert unguarded >= 2
+    # (two of the three before a step's leakage on a line's flank was tested as a ripple
+    # sideband -- spectrum.modulation_offset: it is taken for one at 1935 rad/s)
+    assert unguarded >= 1
 
 
 def test_lines_that_stay_weak_after_a_depth_step_down_do_not_keep_the_detector_waiting(model):
@@ -649,7 +653,11 @@ def test_a_ripple_sideband_beside_a_harmonics_lobe_is_still_a_sideband(
         calls.append((psd, floor, comb, i, mod))
         return mod
     monkeypatch.setattr(detector_module, "modulation_offset", spy)
-    det = _detect(sig, freqs)
+    assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    # (the mechanism in the masked spectrum, where the sideband stands beside its lobe;
+    # with the harmonics removed it is tested against the carriers put back as lines)
+    calls.clear()
+    det = _detect(sig, freqs, harmonic_removal=False)
     assert not [e for e in det.events if e.kind == "onset"], det.events
     hits = []
     for psd, floor, comb, i, mod in calls:
@@ -1095,6 +1103,11 @@ def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeyp
     assert det.events == []
     assert any(r.startswith("a strong forced line stepped inside the window (its leakage")
                for _, r in reasons)
+    # (the masked spectrum without the leakage term: the step's leakage is chatter -- and
+    # without the ripple check, which now takes a leakage shoulder on the line's flank,
+    # mirrored about it, for a sideband; with the harmonics removed the fit's leftover of
+    # the stepping line claims that leakage anyway)
     monkeypatch.setattr(detector_module, "LEAK_DB", math.inf)
-    onsets = [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    onsets = [e for e in _detect(sig, freqs, harmonic_removal=False,
+                                 modulation_check=False).events if e.kind == "onset"]
     assert onsets and abs(onsets[0].t_s - 1.5) < 0.1 and onsets[0].heard == "line"

@@ -2,13 +2,24 @@
 
 Indicator
 ---------
-Every half segment the detector estimates the spectrum of the latest
+Every quarter segment the detector estimates the spectrum of the latest
 window (Welch: ``segments`` Kaiser segments of ``segment_revolutions`` spindle
-revolutions each, 50 % overlap), removes the spindle-harmonic comb
+revolutions each, 50 % overlap), masks the spindle-harmonic comb
 (:mod:`.spectrum`: runout at every multiple of the spindle frequency, tooth
 passing at every S-th, widened for the speed's spread during the window and
 for leakage) and estimates the local noise floor from the median of the
-remaining bins.  The **indicator** is the strongest remaining line inside the
+free bins.  (A variant, ``harmonic_removal``, off by default: the line indicator
+reads a second spectrum of the window with the harmonics removed from each segment
+first -- :mod:`.harmonics`: the spindle frequency refined from the segment's strongest
+harmonics, every harmonic's least-squares fit subtracted, a comb that claims only what
+the fit left of each.  The masked comb claims 3-4 bins around every harmonic, present
+or absent, so chatter closer than that waits for the fine analysis; the variant hears
+it in the short window -- 21/45 latency cases in target instead of 16, the largest
+249 ms instead of 599, 0 false alarms in 10 min of stable cuts and in 10 min with a
+0.3 % ripple at 80 Hz -- but the fit fails on weak lines after a depth step (a
+spindle frequency refined 1e-4 off leaves the tooth-passing line's leftover standing
+beside it) and the depth-step benchmark gave false alarms with it: README.)
+The **indicator** is the strongest free line inside the
 listening bands (the map's predicted chatter frequencies +-``band_fraction``,
 :mod:`.listening`; the whole band without a map): its power over the noise
 in ``reference_bandwidth_hz`` (25 Hz), in dB -- the peak over the per-bin
@@ -220,6 +231,7 @@ import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
+from chatter_monitor.detection.harmonics import residual_spectrum
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
 from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db,
                                                 half_tooth_levels, harmonic_comb, lobe_sums,
@@ -280,6 +292,7 @@ class DetectorSettings:
     segments: int = 2
     transient_db: float = 0.5             # forced-level step in the window (forced_step_db): no decision
     modulation_check: bool = True         # speed-ripple sidebands are not chatter (modulation_offset)
+    harmonic_removal: bool = False        # listen with the harmonics removed (a variant: README)
     flip_rise_db: float = 10.0            # period doubling, even S: half-tooth harmonic risen by (0: off)
     flip_release_db: float = 5.0
     band_fraction: float = 0.15
@@ -316,6 +329,9 @@ class DetectorSettings:
         if isinstance(self.long_factor, bool) or not isinstance(self.long_factor, (int, np.integer)) \
                 or not (0 <= self.long_factor <= 16):
             raise ConfigError(f"long_factor: must be an integer in [0, 16], got {self.long_factor!r}")
+        for name in ("modulation_check", "harmonic_removal"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ConfigError(f"{name}: must be true or false, got {getattr(self, name)!r}")
         if isinstance(self.segments, bool) or not isinstance(self.segments, (int, np.integer)) \
                 or not (1 <= self.segments <= 32):
             raise ConfigError(f"segments: must be an integer in [1, 32], got {self.segments!r}")
@@ -397,7 +413,12 @@ class Spectrum:
     predicted_hz: np.ndarray   # the map's chatter frequencies at this speed
     peak_hz: float | None
     indicator_db: float | None
-    reference_db: float = 0.0  # 10 log10(T x reference bandwidth): indicator = psd/floor - this
+    reference_db: float = 0.0  # 10 log10(T x reference bandwidth): indicator = lines_psd/lines_floor - this
+    #: the spectrum the indicator is read from (the harmonics removed, harmonics.py), its
+    #: floor and its free bins; None: psd, floor and ~comb themselves
+    lines_psd: np.ndarray | None = None
+    lines_floor: np.ndarray | None = None
+    lines_free: np.ndarray | None = None
 
 
 @dataclass
@@ -451,6 +472,7 @@ class ChatterDetector:
         self._step_at = -math.inf             # the latest forced-level step (signal s)
         self._step_from = -math.inf           # ... the earliest it can have happened
         self._pending_run = 0                 # consecutive analyses with a step under way
+        self._residuals: dict = {}            # segments' harmonics-removed spectra (harmonics.py)
         self._step_db = 0.0
         self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
@@ -1080,10 +1102,33 @@ class ChatterDetector:
                 k = self._strong_orders[0]
                 k = k[k <= comb.orders.max(initial=0)]
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
-        cand = listen & free
+        # where to listen: the masked spectrum; with ``harmonic_removal`` (a variant) the
+        # spectrum with the harmonics removed (harmonics.py), whose comb claims only what
+        # the fit left of each -- chatter within a few bins of a harmonic stands clear there
+        lines_psd, lines_free, lines_floor = psd, free, floor
+        mod_psd, mod_floor = psd, floor      # where a candidate is tested as a ripple sideband
+        # (only while the speed holds still: a ramp sweeps every harmonic through bins
+        # within a segment, which no fixed-frequency fit takes -- the masked comb covers
+        # the sweep; a ramp of 2300 rad/s^2 left leftovers decided as chatter)
+        if s.harmonic_removal and self._steady(t - need / fs, t):
+            f_mid = 0.25 * (lo + hi) / math.pi
+            res = residual_spectrum(x, fs, seg, segments, f_mid,
+                                    max(f_hi / f_mid - 1.0, 1.0 - f_lo / f_mid), f_min, f_max,
+                                    cache=self._residuals, end=(self.clock.gaps, self.ring.total),
+                                    spread_hz=0.25 * (hi - lo) / math.pi)
+        else:
+            res = None
+        if res is not None and res.ok:
+            lines_psd, lines_free, lines_floor = res.psd, ~res.mask, res.floor
+            # (a ripple's sidebands a few bins from their carrier are free here, but sit
+            # in the carrier's main lobe as measured: they are tested in the residual with
+            # the carriers put back as one-bin lines -- 0.3 % at 80 Hz, 2744 rad/s: the
+            # -80 Hz sideband of the 6987 Hz tooth-passing line, 16 dB, was heard so)
+            mod_psd, mod_floor = res.with_lines(), res.floor
+        cand = listen & lines_free
         if not cand.any():
             return None
-        ratio = np.where(cand, psd / floor, 0.0)
+        ratio = np.where(cand, lines_psd / lines_floor, 0.0)
         i = int(np.argmax(ratio))
         reference_db = 10.0 * math.log10(seg / fs * s.reference_bandwidth_hz)
         modulation_hz = None
@@ -1093,14 +1138,14 @@ class ChatterDetector:
             for _ in range(6):
                 if 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db < s.release_db:
                     break
-                mod = modulation_offset(psd, floor, comb, i)
+                mod = modulation_offset(mod_psd, mod_floor, comb, i)
                 if mod is None:
                     break
                 modulation_hz = mod.offset_bins * float(freqs[1] - freqs[0])
-                ratio[modulation_mask(psd, floor, comb, mod)] = 0.0
+                ratio[modulation_mask(mod_psd, mod_floor, comb, mod)] = 0.0
                 i = int(np.argmax(ratio))
         indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
-        peak = peak_frequency(freqs, psd, i)
+        peak = peak_frequency(freqs, lines_psd, i)
         step = None
         if k is not None:
             # (a candidate that could count brings its family of lines beside whole
@@ -1119,7 +1164,8 @@ class ChatterDetector:
                 t_s=t, freqs_hz=freqs, psd=psd, floor=floor, comb=comb.mask, listen=listen,
                 harmonics_hz=harm, tooth_harmonics_hz=harm[s.teeth - 1::s.teeth],
                 predicted_hz=predicted, peak_hz=peak, indicator_db=indicator,
-                reference_db=reference_db)
+                reference_db=reference_db, lines_psd=lines_psd, lines_floor=lines_floor,
+                lines_free=lines_free)
         return indicator, peak, from_model, step, modulation_hz
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float,

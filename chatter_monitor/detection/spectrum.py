@@ -101,6 +101,10 @@ def _leakage_table(max_bins: int = MAX_LEAKAGE_BINS, pad: int = 64) -> tuple[np.
 
 _LEAKAGE, MAIN_LOBE_BINS = _leakage_table()
 MAIN_LOBE_BINS += 0.5          # plus half a bin: the harmonic sits anywhere inside a bin
+#: the window's power envelope relative to its peak, d = 0..MAX_LEAKAGE_BINS bins away
+LEAKAGE_ENVELOPE = _LEAKAGE
+#: the segments' Kaiser window (cached per length)
+kaiser_window = _window
 
 
 @dataclass
@@ -692,6 +696,7 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 
 
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
+           "LEAKAGE_ENVELOPE", "kaiser_window",
            "strong_harmonics", "forced_step_db", "LEAK_DB", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
            "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums",

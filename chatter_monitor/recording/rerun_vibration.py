@@ -9,7 +9,9 @@ Entities (timeline ``receipt_time``, integer ns, as :mod:`.rerun_log`):
   :mod:`.rerun_map`): x = frequency (kHz tick labels), y = power over the noise
   in the detector's reference bandwidth (25 Hz), dB, up -- the indicator's
   unit, so the threshold is a horizontal line at ``threshold_db``.  ``psd``
-  (comb-free bins, blue) and ``synchronous`` (the comb, grey), ``floor`` (the
+  (blue: what the indicator reads, the spectrum with the spindle harmonics removed,
+  where no harmonic's leftover claims the bin) and ``synchronous`` (grey: the
+  spectrum as measured in the comb's bins, the forced lines), ``floor`` (the
   noise per bin, at -10 log10(T x 25 Hz)), ``threshold`` (red),
   ``tooth_passing`` (grey verticals), ``predicted`` (the map's chatter
   frequencies, blue verticals, labelled), ``peak`` (the measured line, red when
@@ -183,15 +185,21 @@ class VibrationRerun:
         if self._axes_for != f_top:
             self._log_axes(rr, rec, f_top)
         x = x_of_hz(sp.freqs_hz, f_top)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            db = 10 * np.log10(np.maximum(sp.psd, 1e-300) / sp.floor) - sp.reference_db
-        db = np.where(np.isfinite(db), db, Y_MIN_DB)
-        y = y_of_db(db)
-        free = ~sp.comb
+        def db_of(psd, floor):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                db = 10 * np.log10(np.maximum(psd, 1e-300) / floor) - sp.reference_db
+            return np.where(np.isfinite(db), db, Y_MIN_DB)
+        y = y_of_db(db_of(sp.psd, sp.floor))
+        # what the indicator reads: the spectrum with the harmonics removed, where free
+        if sp.lines_psd is not None:
+            y_lines, free = y_of_db(db_of(sp.lines_psd, sp.lines_floor)), sp.lines_free
+        else:
+            y_lines, free = y, ~sp.comb
         w, h = SPECTRUM_WIDTH, SPECTRUM_HEIGHT
-        # the comb bins drawn faint (what the detector ignores), the free bins strong
+        # the forced lines (the comb's bins of the spectrum as measured) faint, what the
+        # detector listens to strong
         rec.log(f"{SPECTRUM}/psd", rr.LineStrips2D(
-            [np.column_stack([x, np.where(free, y, np.nan)])], colors=[PSD_COLOR], radii=[-1.2]))
+            [np.column_stack([x, np.where(free, y_lines, np.nan)])], colors=[PSD_COLOR], radii=[-1.2]))
         rec.log(f"{SPECTRUM}/synchronous", rr.LineStrips2D(
             [np.column_stack([x, np.where(sp.comb, y, np.nan)])], colors=[COMB_COLOR], radii=[-1.0]))
         floor_y = float(y_of_db(-sp.reference_db))
