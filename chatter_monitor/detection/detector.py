@@ -15,10 +15,12 @@ harmonics, every harmonic's least-squares fit subtracted, a comb that claims onl
 the fit left of each.  The masked comb claims 3-4 bins around every harmonic, present
 or absent, so chatter closer than that waits for the fine analysis; the variant hears
 it in the short window -- 21/45 latency cases in target instead of 16, the largest
-249 ms instead of 599, 0 false alarms in 10 min of stable cuts and in 10 min with a
-0.3 % ripple at 80 Hz -- but the fit fails on weak lines after a depth step (a
-spindle frequency refined 1e-4 off leaves the tooth-passing line's leftover standing
-beside it) and the depth-step benchmark gave false alarms with it: README.)
+365 ms instead of 599; an earlier version gave 0 false alarms in 10 min of stable cuts
+and in 10 min with a 0.3 % ripple at 80 Hz -- but the fit fails on weak lines after a
+depth step (a spindle frequency refined up to 5e-4 off leaves the tooth-passing line's
+leftover standing beside it), an engagement change reshapes the lines inside a segment,
+and the step benchmarks gave false alarms with it (3 in 236 depth steps, 41 in 148
+engagement changes; README).)
 The **indicator** is the strongest free line inside the
 listening bands (the map's predicted chatter frequencies +-``band_fraction``,
 :mod:`.listening`; the whole band without a map): its power over the noise
