@@ -18,9 +18,10 @@ it in the short window -- 21/45 latency cases in target instead of 16, the large
 365 ms instead of 599; an earlier version gave 0 false alarms in 10 min of stable cuts
 and in 10 min with a 0.3 % ripple at 80 Hz -- but the fit fails on weak lines after a
 depth step (a spindle frequency refined up to 5e-4 off leaves the tooth-passing line's
-leftover standing beside it), an engagement change reshapes the lines inside a segment,
-and the step benchmarks gave false alarms with it (3 in 236 depth steps, 41 in 148
-engagement changes; README).)
+leftover standing beside it; a window whose fit failed falls back to the masked
+spectrum, and the masked comb's claim stays around every strong line: 0 false alarms
+in 236 depth steps), but an engagement change reshapes the lines inside a segment, and
+the engagement benchmark gave 29 false alarms in 148 engagement changes (README).)
 The **indicator** is the strongest free line inside the
 listening bands (the map's predicted chatter frequencies +-``band_fraction``,
 :mod:`.listening`; the whole band without a map): its power over the noise
@@ -240,7 +241,8 @@ from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape,
                                                 modulation_mask,
                                                 modulation_offset, noise_floor, peak_frequency,
                                                 segment_length, segment_psds, shape_change_db, shape_moves,
-                                                strong_harmonics, window_samples, LEAK_DB)
+                                                strong_harmonics, window_samples, LEAK_DB,
+                                                STRONG_LINE_DB)
 
 WAITING, CLEAN, CHATTER = "waiting", "clean", "chatter"
 #: a half-tooth harmonic is measured (and its rise counted) from this far over the noise
@@ -1121,7 +1123,15 @@ class ChatterDetector:
         else:
             res = None
         if res is not None and res.ok:
-            lines_psd, lines_free, lines_floor = res.psd, ~res.mask, res.floor
+            # (around a strong line -- its fitted power 40 dB or more over the floor -- the
+            # masked comb's own claim stays: a line stepping or reshaping inside a segment
+            # leaves what no fit of constant amplitudes takes, and the step guard is tuned to
+            # the masked comb; the gain is beside the weak and absent harmonics)
+            strong_run = _runs_holding(comb.mask, res.centre_bins[
+                res.line_psd >= 10 ** (STRONG_LINE_DB / 10) * np.interp(
+                    res.centre_bins, np.arange(floor.size), floor)])
+            lines_free = ~res.mask & ~strong_run
+            lines_psd, lines_floor = res.psd, noise_floor(res.psd, lines_free)
             # (a ripple's sidebands a few bins from their carrier are free here, but sit
             # in the carrier's main lobe as measured: they are tested in the residual with
             # the carriers put back as one-bin lines -- 0.3 % at 80 Hz, 2744 rad/s: the
@@ -1217,6 +1227,22 @@ class ChatterDetector:
     # ------------------------------------------------------------------ offline helper
     def first_onset(self) -> Event | None:
         return next((e for e in self.events if e.kind == "onset"), None)
+
+
+def _runs_holding(mask: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """The runs of True bins of ``mask`` that hold one of the ``centres`` (bins)."""
+    out = np.zeros(mask.size, dtype=bool)
+    if not mask.any() or centres.size == 0:
+        return out
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, ends = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]     # [start, end)
+    c = np.round(centres).astype(int)
+    c = c[(c >= 0) & (c < mask.size)]
+    run = np.searchsorted(starts, c, side="right") - 1
+    hold = (run >= 0) & (c < ends[np.maximum(run, 0)])
+    for r in np.unique(run[hold]):
+        out[starts[r]:ends[r]] = True
+    return out
 
 
 def detect_signal(x: np.ndarray, settings: DetectorSettings, speed_rad_s,
