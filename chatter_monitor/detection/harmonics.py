@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from chatter_monitor.detection.spectrum import (LEAKAGE_ENVELOPE, kaiser_window, noise_floor,
-                                                window_samples)
+                                                range_mask, window_samples)
 
 #: harmonics used to refine the spindle frequency (the strongest ones)
 REFINE_HARMONICS = 4
@@ -188,20 +188,15 @@ class Residual:
     """The window's spectrum after :func:`remove_harmonics` (per segment), with its own
     comb: ``psd`` (unit^2/Hz, Welch mean over the segments), ``mask`` (bins still claimed
     by a harmonic: k f +- the reach of what the fit left of it, at least
-    ``MIN_CLAIM_BINS``), ``floor`` (:func:`.spectrum.noise_floor` of the free bins),
-    ``spindle_hz`` (the segments' refined spindle frequencies) and ``left`` (the share of
-    a line's power the fit leaves, over k^2: 4 x the median over the strong lines, 0 if
-    none was measured)."""
+    ``MIN_CLAIM_BINS``) and ``floor`` (:func:`.spectrum.noise_floor` of the free bins)."""
 
     psd: np.ndarray
     mask: np.ndarray
     floor: np.ndarray
-    spindle_hz: np.ndarray
-    left: float
     #: each harmonic's fitted line as a peak of this spectrum would stand (unit^2/Hz), (K,)
-    line_psd: np.ndarray = None
+    line_psd: np.ndarray
     #: k f / bin width, (K,)
-    centre_bins: np.ndarray = None
+    centre_bins: np.ndarray
     #: False: the fit left the strong lines' median share at FAILED_SHARE or more
     ok: bool = True
 
@@ -299,7 +294,6 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
     own = np.zeros(k_max)
     own[inside] = excess
     strong = line[inside] >= own_floor * 10 ** (MEASURED_LINE_DB / 10)
-    left = 0.0
     leftover = own.copy()
     ok = True
     if strong.any():
@@ -317,8 +311,7 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
     reach = np.where(over.any(axis=1), over.shape[1] - over[:, ::-1].argmax(axis=1), 0.0)
     mask = out | _claims(centre, np.maximum(MIN_CLAIM_BINS, reach) + ks * spread / df, psd.size)
     floor = noise_floor(psd, ~mask)
-    return Residual(psd=psd, mask=mask, floor=floor, spindle_hz=f_hat, left=left, line_psd=line,
-                    centre_bins=centre, ok=ok)
+    return Residual(psd=psd, mask=mask, floor=floor, line_psd=line, centre_bins=centre, ok=ok)
 
 
 def _cached(cache: dict, key):
@@ -340,10 +333,5 @@ def _cached(cache: dict, key):
 
 def _claims(centre: np.ndarray, half: np.ndarray, n: int) -> np.ndarray:
     """Bins within ``half`` of each ``centre`` (bins), as a bool mask of n bins."""
-    a = np.clip(np.ceil(centre - half).astype(int), 0, n)
-    b = np.clip(np.floor(centre + half).astype(int), -1, n - 1)
-    keep = a <= b
-    diff = np.zeros(n + 1, dtype=int)
-    np.add.at(diff, a[keep], 1)
-    np.add.at(diff, b[keep] + 1, -1)
-    return np.cumsum(diff[:n]) > 0
+    return range_mask(np.clip(np.ceil(centre - half).astype(int), 0, n),
+                      np.clip(np.floor(centre + half).astype(int), -1, n - 1), n)

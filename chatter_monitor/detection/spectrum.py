@@ -142,6 +142,16 @@ def harmonic_peaks(psd: np.ndarray, lobes: np.ndarray) -> np.ndarray:
     return idx[np.arange(idx.shape[0]), np.argmax(psd[idx], axis=1)]
 
 
+def range_mask(first: np.ndarray, last: np.ndarray, n: int) -> np.ndarray:
+    """Bool mask of n bins, True in every range [first, last] (bin indices, inclusive; an
+    empty range, first > last, marks nothing)."""
+    keep = first <= last
+    diff = np.zeros(n + 1, dtype=int)
+    np.add.at(diff, first[keep], 1)
+    np.add.at(diff, last[keep] + 1, -1)
+    return np.cumsum(diff[:n]) > 0
+
+
 def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spindle_hz_hi: float,
                   *, f_min_hz: float, f_max_hz: float, floor_level: float | None = None) -> Comb:
     """The comb for a spindle frequency between ``spindle_hz_lo`` and ``spindle_hz_hi``.
@@ -180,12 +190,7 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
         j1 = np.minimum(n - 1, np.ceil(hi_c / df + extra)).astype(int)
         # a harmonic whose widened main lobe reaches the band only from above Nyquist may
         # claim nothing here (j0 > j1, e.g. short segments at 5 kHz): drop it
-        inside = j0 <= j1
-        j0, j1 = j0[inside], j1[inside]
-        diff = np.zeros(n + 1, dtype=int)
-        np.add.at(diff, j0, 1)
-        np.add.at(diff, j1 + 1, -1)
-        mask |= np.cumsum(diff[:n]) > 0
+        mask |= range_mask(j0, j1, n)
     # DC leakage (mean removed per segment, but a drifting offset still leaks)
     dc_ratio = float(psd[0]) / floor_level
     over = np.nonzero(dc_ratio * _LEAKAGE > 0.5)[0]
@@ -696,7 +701,7 @@ def peak_frequency(freqs: np.ndarray, psd: np.ndarray, i: int) -> float:
 
 
 __all__ = ["segment_length", "window_samples", "segment_psds", "Comb", "harmonic_comb",
-           "LEAKAGE_ENVELOPE", "kaiser_window",
+           "LEAKAGE_ENVELOPE", "kaiser_window", "range_mask",
            "strong_harmonics", "forced_step_db", "LEAK_DB", "noise_floor", "peak_frequency",
            "harmonic_peaks", "Modulation", "modulation_offset", "modulation_mask",
            "MAIN_LOBE_BINS", "STRONG_LINE_DB", "HalfToothLevels", "half_tooth_levels", "lobe_sums",
