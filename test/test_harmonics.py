@@ -137,3 +137,28 @@ def test_chatter_beside_a_harmonic_is_heard_in_the_short_window(model):
     assert heard is not None and 0.0 < heard.t_s - sig.onset_s < 0.15, heard
     assert heard.chatter_frequency_hz == pytest.approx(f_c, abs=15.0)
     assert onset(harmonic_removal=False) is None
+
+
+def test_an_arc_ramp_is_not_chatter_with_the_harmonics_removed(model):
+    """800 rad/s, a stable cut at half the map's limit whose arc's far edge ramps from the
+    configuration's to half of it over 1 s and holds (the engagement benchmark's ramp
+    piece, 5 % uneven teeth): the high harmonics' phases turn with k x the exit angle, a
+    frequency shift of k x 0.125 Hz (0.8 bin at harmonic 52) that no fit at k f takes.
+    Inside a 16-revolution segment the masked comb covers it; the fine analysis's 4x
+    longer segments see the arc move by 22 deg, and listening there with the harmonics
+    removed was decided as chatter at 0.91 s (6118 Hz, 48 dB, beside harmonic 48) -- the
+    fine analysis listens in the masked spectrum."""
+    m, cfg, st, freqs = model
+    c = cfg.cutting
+    a0, b0 = float(c.entry_angle_deg), float(c.exit_angle_deg)
+    speed = 800.0
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    knots = ((0.0, a0, b0), (1.0, a0, a0 + 0.5 * (b0 - a0)), (2.0, a0, a0 + 0.5 * (b0 - a0)))
+    offsets = tuple(0.05 * np.random.default_rng(5003).standard_normal(c.teeth))
+    cut = SyntheticCut(FS, 1.6, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                       seed=5003, tooth_offsets=offsets, engagement_knots=knots)
+    sig = synthesise(cut, st, c, {})
+    assert not sig.chatters
+    det = detect_signal(sig.x, DetectorSettings(FS, c.teeth, harmonic_removal=True),
+                        sig.speed_readings, freqs, speed_times_s=sig.speed_times_s)
+    assert det.first_onset() is None, det.first_onset()

@@ -1114,7 +1114,7 @@ class ChatterDetector:
         # (only while the speed holds still: a ramp sweeps every harmonic through bins
         # within a segment, which no fixed-frequency fit takes -- the masked comb covers
         # the sweep; a ramp of 2300 rad/s^2 left leftovers decided as chatter)
-        if s.harmonic_removal and self._steady(t - need / fs, t):
+        if s.harmonic_removal and step_check and self._steady(t - need / fs, t):
             f_mid = 0.25 * (lo + hi) / math.pi
             res = residual_spectrum(x, fs, seg, segments, f_mid,
                                     max(f_hi / f_mid - 1.0, 1.0 - f_lo / f_mid), f_min, f_max,
