@@ -55,9 +55,9 @@ def test_the_spindle_frequency_is_refined_from_the_strongest_harmonics():
 
 
 def test_removing_the_harmonics_is_their_least_squares_fit():
-    """remove_harmonics (closed-form normal equations) against the explicit least-squares solution
-    with a cos/sin basis (numpy.linalg.lstsq): the same residual, on a segment that is not
-    a whole number of revolutions (15.7 of them)."""
+    """remove_harmonics (closed-form normal equations, a Levinson solve) against the explicit
+    least-squares solution with a cos/sin basis and a constant (numpy.linalg.lstsq): the same
+    residual and amplitudes, on a segment that is not a whole number of revolutions (15.7)."""
     n = int(15.7 * FS / F_SPIN)
     x = _harmonics(n)
     x = x - x.mean()
@@ -65,12 +65,12 @@ def test_removing_the_harmonics_is_their_least_squares_fit():
     t = np.arange(n) / FS
     ks = np.arange(1, 40)
     basis = np.hstack([np.cos(2 * np.pi * np.outer(t, ks) * F_SPIN),
-                       np.sin(2 * np.pi * np.outer(t, ks) * F_SPIN)])
+                       np.sin(2 * np.pi * np.outer(t, ks) * F_SPIN), np.ones((n, 1))])
     coef, *_ = np.linalg.lstsq(basis, x, rcond=None)
     exact = x - basis @ coef
     assert np.std(exact) == pytest.approx(1e-4, rel=0.1)            # the noise is left
     assert np.std(r - exact) < 1e-3 * np.std(exact), np.std(r - exact) / np.std(exact)
-    fitted = coef[:39] - 1j * coef[39:]                               # a_k, x ~ Re(a_k e^(i w t))
+    fitted = coef[:39] - 1j * coef[39:78]                             # a_k, x ~ Re(a_k e^(i w t))
     assert np.allclose(amps, fitted, rtol=0, atol=1e-9)
 
 

@@ -23,6 +23,7 @@ from std_msgs.msg import Float32MultiArray, Float64, Float64MultiArray  # noqa: 
 
 from chatter_monitor.bags import rosbag2  # noqa: E402
 from chatter_monitor.bags import vibration as V  # noqa: E402
+from chatter_monitor.detection.buffer import ChunkClock  # noqa: E402
 from chatter_monitor.monitor.observed import read_points  # noqa: E402
 from chatter_monitor.recording.multiarray import decode_multi_array  # noqa: E402
 from chatter_monitor.stability.stability_map import StabilityMap  # noqa: E402
@@ -149,20 +150,43 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         f.value(h.pub_speed, next(rosbag2.decode_float64(d) for _, t, d in items if t == V.SPEED_TOPIC))
         f.value(h.pub_depth, next(rosbag2.decode_float64(d) for _, t, d in items if t == V.DEPTH_TOPIC))
         period = 1024 / 20000.0
+        # published on the DAQ's schedule without waiting for each analysis, the messages
+        # made beforehand.  The node's analysis thread shares this process (and its GIL)
+        # with the publisher and can stall it by tens of ms, which the node must take for
+        # what it is: a late chunk, or a gap.  So the expectation is the chunk clock's
+        # verdict on the publication times as they happened (the node reads the
+        # publisher's DDS source timestamps): this checks the plumbing, ChunkClock's own
+        # rules are test_detection's.  (A loop that waited for each analysis and took the
+        # planned 2 chunks as the expectation measured 44 ms for 102 under load.)
+        msgs = {k: Float32MultiArray(data=c.astype(np.float32).tolist())
+                for k, c in enumerate(chunks) if k not in (10, 11)}   # 10 and 11 are lost
+        sent = {}                                 # wall time of each publication, s
         start = time.monotonic()
-        for k, c in enumerate(chunks):
-            if k == 10:                           # chunks 10 and 11 are lost
-                continue
-            if k == 11:
-                continue
-            while time.monotonic() < start + (k + 1) * period:
-                time.sleep(0.001)
-            f.chunk(c)
+        for k, msg in msgs.items():
+            due = start + (k + 1) * period
+            if k == 12:       # the lost chunks' time passes even after a stall: lag >= 2 chunks
+                due = max(due, mono_9 + 3 * period)
+            while time.monotonic() < due:
+                time.sleep(0.0005)
+            if k == 9:
+                mono_9 = time.monotonic()
+            sent[k] = time.time()
+            f.pub_vib.publish(msg)
         vib = h.monitor.vibration
-        assert vib.detector.clock.gaps == 1
-        assert vib.detector.gap_log[0].missing_s == pytest.approx(2 * period, abs=0.02)
+        wait_for(lambda: vib.processed >= len(msgs), what="every chunk analysed")
+        replica = ChunkClock(20000.0, tolerance_s=vib.detector.settings.gap_tolerance_s)
+        expected = [g for k in sorted(sent) if (g := replica.check(1024, sent[k])) is not None]
+        assert vib.detector.clock.gaps == replica.gaps >= 1
+        got = vib.detector.gap_log
+        assert len(got) == len(expected)
+        for a, b in zip(got, expected):
+            assert a.missing_s == pytest.approx(b.missing_s, abs=0.005)
+        # the lost chunks: a gap at chunk 12 of at least their 102 ms
+        lost = [g for g in got if abs(g.at_s - sent[12]) < 0.005]
+        assert len(lost) == 1 and lost[0].missing_s >= 2 * period - 0.002, got
         st = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
-                               and s.values.get("gaps") == "1"], what="gap on the status")[-1]
+                               and s.values.get("gaps") == str(replica.gaps)],
+                      what="gap on the status")[-1]
         assert st.level >= 1 and "gap" in st.message
     finally:
         h.close()

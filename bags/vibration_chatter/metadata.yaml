@@ -4,8 +4,8 @@ rosbag2_bagfile_information:
   custom_data:
     chatter_monitor.description: 'depth ramped into a lobe at fixed speed: chatter
       starts'
-    chatter_monitor.expected_chatter_frequency_hz: '1412.4572203515927'
-    chatter_monitor.expected_detection_onset_s: '3.499026083'
+    chatter_monitor.expected_chatter_frequency_hz: '1413.2105063678014'
+    chatter_monitor.expected_detection_onset_s: '3.478847677'
     chatter_monitor.expected_verdicts: stable chatter chatter_detected stable
     chatter_monitor.ground_truth_onset_s: '3.2510898983452465'
     chatter_monitor.map_config_hash: 

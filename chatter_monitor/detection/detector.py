@@ -8,20 +8,20 @@ revolutions each, 50 % overlap), masks the spindle-harmonic comb
 (:mod:`.spectrum`: runout at every multiple of the spindle frequency, tooth
 passing at every S-th, widened for the speed's spread during the window and
 for leakage) and estimates the local noise floor from the median of the
-free bins.  (A variant, ``harmonic_removal``, off by default: the line indicator
-reads a second spectrum of the window with the harmonics removed from each segment
-first -- :mod:`.harmonics`: the spindle frequency refined from the segment's strongest
-harmonics, every harmonic's least-squares fit subtracted, a comb that claims only what
-the fit left of each.  The masked comb claims 3-4 bins around every harmonic, present
-or absent, so chatter closer than that waits for the fine analysis; the variant hears
-it in the short window -- 21/45 latency cases in target instead of 16, the largest
-365 ms instead of 599; an earlier version gave 0 false alarms in 10 min of stable cuts
-and in 10 min with a 0.3 % ripple at 80 Hz -- but the fit fails on weak lines after a
-depth step (a spindle frequency refined up to 5e-4 off leaves the tooth-passing line's
-leftover standing beside it; a window whose fit failed falls back to the masked
-spectrum, and the masked comb's claim stays around every strong line: 0 false alarms
-in 236 depth steps), but an engagement change reshapes the lines inside a segment, and
-the engagement benchmark gave 29 false alarms in 148 engagement changes (README).)
+free bins.  The short analysis, while the speed holds still, listens in a second spectrum
+of the same window with the harmonics removed from each segment first
+(``harmonic_removal``, on by default; :mod:`.harmonics`: the spindle frequency refined
+from the segment's strongest harmonics, every harmonic's least-squares fit subtracted, a
+comb that claims only what the fit left of each).  The masked comb claims 3-4 bins
+around every harmonic, present or absent (the Kaiser window's main lobe), so chatter
+closer than that waited for the fine analysis; with the harmonics removed it is heard in
+the short window: 21/45 latency cases in target instead of 16, the largest 365 ms
+instead of 599 (README).  Around a strong line (fitted power ``STRONG_LINE_DB`` over the
+floor) the masked comb's claim stays, and a window whose fit visibly failed listens in
+the masked spectrum.  The fine analysis always listens in the masked spectrum: over its
+4x longer segments the cut's own drift -- an arc ramping at a corner turns harmonic k's
+phase by k x the exit angle, a shift of k x 0.125 Hz for 45 deg/s -- leaves what no fit
+at k f takes (29 false alarms in 148 engagement changes while it listened there too).
 The **indicator** is the strongest free line inside the
 listening bands (the map's predicted chatter frequencies +-``band_fraction``,
 :mod:`.listening`; the whole band without a map): its power over the noise
@@ -296,7 +296,7 @@ class DetectorSettings:
     segments: int = 2
     transient_db: float = 0.5             # forced-level step in the window (forced_step_db): no decision
     modulation_check: bool = True         # speed-ripple sidebands are not chatter (modulation_offset)
-    harmonic_removal: bool = False        # listen with the harmonics removed (a variant: README)
+    harmonic_removal: bool = True         # short analysis: listen with the harmonics removed
     flip_rise_db: float = 10.0            # period doubling, even S: half-tooth harmonic risen by (0: off)
     flip_release_db: float = 5.0
     band_fraction: float = 0.15
@@ -1106,9 +1106,11 @@ class ChatterDetector:
                 k = self._strong_orders[0]
                 k = k[k <= comb.orders.max(initial=0)]
         listen, from_model = listening_mask(freqs, predicted, s.band_fraction, f_min, f_max)
-        # where to listen: the masked spectrum; with ``harmonic_removal`` (a variant) the
+        # where to listen: with ``harmonic_removal`` the short analysis listens in the
         # spectrum with the harmonics removed (harmonics.py), whose comb claims only what
-        # the fit left of each -- chatter within a few bins of a harmonic stands clear there
+        # the fit left of each -- chatter within a few bins of a harmonic stands clear there;
+        # the fine analysis in the masked spectrum (over its long segments an arc ramp's
+        # phase drift of the high harmonics is what no fit at k f takes)
         lines_psd, lines_free, lines_floor = psd, free, floor
         mod_psd, mod_floor = psd, floor      # where a candidate is tested as a ripple sideband
         # (only while the speed holds still: a ramp sweeps every harmonic through bins

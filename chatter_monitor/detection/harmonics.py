@@ -34,6 +34,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import solve_toeplitz
 
 from chatter_monitor.detection.spectrum import (LEAKAGE_ENVELOPE, kaiser_window, noise_floor,
                                                 range_mask, window_samples)
@@ -129,44 +130,38 @@ def harmonic_synthesis(amplitudes: np.ndarray, sample_rate_hz: float, f_hz: floa
     return np.real(np.conj(_chirp_sum(np.conj(amplitudes), theta, 1, 0, n)))
 
 
-_GRAM_INDEX: dict[int, np.ndarray] = {}
-
-
 def remove_harmonics(frame: np.ndarray, sample_rate_hz: float, f_hz: float,
                      k_max: int) -> tuple[np.ndarray, np.ndarray]:
     """(residual, complex amplitudes a_k (K,)) of ``frame`` (mean removed) after its
-    least-squares fit by the harmonics k f, k = 1..``k_max`` (rectangular weight; the
-    model sum_k Re(a_k exp(2 pi i k f t))) is subtracted.
+    least-squares fit by the harmonics k f, k = 1..``k_max``, and a constant
+    (rectangular weight; the model a_0 + sum_k Re(a_k exp(2 pi i k f t))) is subtracted.
 
-    The normal equations in the exponentials e^(+-i w_k n): their Gram matrix is the
-    Dirichlet kernel D((j - m) w_1) (closed form, 4K + 1 values), the right-hand side the
-    frame's DTFT at the harmonics (:func:`harmonic_dtft`).  A segment that is not a whole
-    number of revolutions (the 40 ms minimum: 29.8 revolutions at 4681 rad/s) couples the
-    harmonics; the exact solve takes that coupling, a DTFT alone (orthogonal harmonics)
-    left a 75 dB line 15 dB over the noise."""
+    The normal equations in the exponentials e^(i k w_1 n), k = -K..K: their Gram matrix
+    is the Dirichlet kernel D((j - m) w_1) (closed form, 4K + 1 values) -- a Hermitian
+    Toeplitz matrix, solved by Levinson recursion (``scipy.linalg.solve_toeplitz``,
+    O(K^2), no BLAS: a dense solve took 0.5 ms single-threaded and 1.7-7.5 ms when
+    OpenBLAS spread it over the cores that the node's own threads were using) --, the
+    right-hand side the frame's DTFT at the harmonics (:func:`harmonic_dtft`).  A segment
+    that is not a whole number of revolutions (the 40 ms minimum: 29.8 revolutions at
+    4681 rad/s) couples the harmonics; the exact solve takes that coupling, a DTFT alone
+    (orthogonal harmonics) left a 75 dB line 15 dB over the noise."""
     n = frame.size
     r = np.asarray(frame, dtype=float).copy()
     if k_max < 1 or f_hz <= 0:
         return r, np.zeros(max(k_max, 0), dtype=complex)
     w1 = 2.0 * np.pi * f_hz / sample_rate_hz
-    index = _GRAM_INDEX.get(k_max)
-    if index is None:
-        ks = np.concatenate([np.arange(1, k_max + 1), -np.arange(1, k_max + 1)])
-        index = (ks[None, :] - ks[:, None]) + 2 * k_max        # [m, j]: k_j - k_m, offset
-        if len(_GRAM_INDEX) > 32:
-            _GRAM_INDEX.clear()
-        _GRAM_INDEX[k_max] = index
     half = 0.5 * w1 * np.arange(-2 * k_max, 2 * k_max + 1)
     sin_half = np.sin(half)
     small = np.abs(sin_half) < 1e-12
     kernel = np.where(small, float(n), np.sin(n * half) / np.where(small, 1.0, sin_half)) \
-        * np.exp(1j * half * (n - 1))                          # sum_n e^(i d w1 n)
-    b = harmonic_dtft(r, sample_rate_hz, f_hz, k_max)         # <x, e^(i w_m n)>, m > 0
-    rhs = np.concatenate([b, np.conj(b)])
-    # G c = rhs with G[m, j] = <e^(i w_j n), e^(i w_m n)> = D(w_j - w_m)
-    c = np.linalg.solve(kernel[index], rhs)
-    amps = 2.0 * c[:k_max]
-    r -= harmonic_synthesis(amps, sample_rate_hz, f_hz, n)
+        * np.exp(1j * half * (n - 1))                          # D(d) = sum_n e^(i d w1 n)
+    b = harmonic_dtft(r, sample_rate_hz, f_hz, k_max)         # <x, e^(i k w1 n)>, k > 0
+    rhs = np.concatenate([np.conj(b[::-1]), [r.sum()], b])     # k = -K..K
+    # G c = rhs, G[m, j] = <e^(i k_j w1 n), e^(i k_m w1 n)> = D(k_j - k_m): first column
+    # D(-m), first row D(j)
+    c = solve_toeplitz((kernel[2 * k_max::-1], kernel[2 * k_max:]), rhs, check_finite=False)
+    amps = 2.0 * c[k_max + 1:]
+    r -= harmonic_synthesis(amps, sample_rate_hz, f_hz, n) + float(np.real(c[k_max]))
     return r, amps
 
 
@@ -181,6 +176,9 @@ CACHE_SLIP = 1e-3
 FAILED_SHARE = 1e-2
 #: harmonics this far (dB per bin) over the floor measure how much of a line the fit leaves
 MEASURED_LINE_DB = 30.0
+#: a residual peak 1-2 bins from k f is the harmonic's leftover when its mirror image
+#: about k f stands within this (dB) of it (an amplitude change's shoulders)
+MIRROR_DB = 6.0
 
 
 @dataclass
@@ -220,9 +218,10 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
     Each segment's spindle frequency is refined (:func:`spindle_frequency_hz`, within
     ``f0_hz`` x (1 +- ``tolerance``)) and its harmonics up to Nyquist removed.  What the
     fit left of each harmonic is bounded from the strong ones (``MEASURED_LINE_DB`` or more
-    over the floor): the residual's peak within a bin of k f over the line's own power
-    (from its fitted amplitude, not the lobe's maximum -- a chatter line beside an absent
-    harmonic would claim itself); 4 x the median such share over k^2 (a frequency error
+    over the floor): the residual's peak within a bin of k f (or 1-2 bins off when its
+    mirror image about k f stands within ``MIRROR_DB``: an amplitude change's shoulders)
+    over the line's own power (from its fitted amplitude, not the lobe's maximum -- a
+    chatter line beside an absent harmonic would claim itself); 4 x the median such share over k^2 (a frequency error
     and a speed ripple both leave a share growing as k^2) applies to every harmonic, a
     strong one's own leftover where it is larger; the
     comb then claims, around k f, as far as that leftover's leakage stands over half the
@@ -284,13 +283,20 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
     # a peak further off is something beside it and says nothing of the fit -- chatter
     # 1.9 bins from harmonic 6 at 1442 rad/s stood 55 dB over the floor there, and
     # claiming by it masked the chatter itself
+    # -- or further off, when its mirror image about k f stands as high: a line whose
+    # amplitude changed inside a segment (switched on, stepped) leaves the fit's mean and a
+    # pair of shoulders 1-2 bins either side, symmetric as a real envelope's spectrum is;
+    # chatter beside a harmonic is one-sided (a half-tooth line switched on mid-segment
+    # was heard at its +1.5-bin shoulder as chatter at 409 Hz before its period doubling)
     inside = np.nonzero(centre < psd.size - 3)[0]
     c = np.round(centre[inside]).astype(int)
     near = np.clip(c[:, None] + np.arange(-2, 3)[None, :], 0, psd.size - 1)
     at = near[np.arange(c.size), np.argmax(psd[near], axis=1)]
     own_floor = floor[c]
-    excess = np.where(np.abs(at - centre[inside]) <= 1.0,
-                      np.maximum(psd[at] - 2.0 * own_floor, 0.0), 0.0)
+    off = at - centre[inside]
+    mirror = np.interp(centre[inside] - off, np.arange(psd.size), psd)
+    leftover_here = (np.abs(off) <= 1.0) | (mirror >= psd[at] * 10 ** (-MIRROR_DB / 10))
+    excess = np.where(leftover_here, np.maximum(psd[at] - 2.0 * own_floor, 0.0), 0.0)
     own = np.zeros(k_max)
     own[inside] = excess
     strong = line[inside] >= own_floor * 10 ** (MEASURED_LINE_DB / 10)

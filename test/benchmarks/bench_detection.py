@@ -105,15 +105,16 @@ def main() -> int:
                          "false-alarm cuts (the readings follow it)")
     ap.add_argument("--engagement-minutes", type=float, default=2.0,
                     help="stable cuts whose radial engagement steps and ramps at constant depth")
-    ap.add_argument("--harmonic-removal", action="store_true",
-                    help="the variant that listens with the spindle harmonics removed "
-                         "(DetectorSettings.harmonic_removal; not the default: README)")
+    ap.add_argument("--masked-only", action="store_true",
+                    help="the detector without harmonic removal: every analysis listens in the "
+                         "masked spectrum (DetectorSettings.harmonic_removal=False, the default "
+                         "before it)")
     ap.add_argument("--step-ringing", action="store_true",
                     help="the depth steps ring the least-damped mode (SyntheticCut.step_ringing)")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
-    settings = DetectorSettings(FS, teeth, harmonic_removal=args.harmonic_removal)
+    settings = DetectorSettings(FS, teeth, harmonic_removal=not args.masked_only)
     cache: dict = {}
 
     print(f"map {args.map}: {teeth} teeth; {FS:g} Hz, {CHUNK}-sample chunks; detector "
