@@ -15,7 +15,7 @@ from the segment's strongest harmonics, every harmonic's least-squares fit subtr
 comb that claims only what the fit left of each).  The masked comb claims 3-4 bins
 around every harmonic, present or absent (the Kaiser window's main lobe), so chatter
 closer than that waited for the fine analysis; with the harmonics removed it is heard in
-the short window: 21/45 latency cases in target instead of 16, the largest 365 ms
+the short window: 20/45 latency cases in target instead of 16, the largest 365 ms
 instead of 599 (README).  Around a strong line (fitted power ``STRONG_LINE_DB`` over the
 floor) the masked comb's claim stays, and a window whose fit visibly failed listens in
 the masked spectrum.  The fine analysis always listens in the masked spectrum: over its
