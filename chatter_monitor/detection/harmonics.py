@@ -71,10 +71,9 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     k = ks[strongest].astype(float)
     weight = power[strongest]
     wt = 2.0 * np.pi * np.arange(n) / sample_rate_hz
-    steps = REFINE_STEPS
     f = k * f0_hz
     live = np.ones(k.size, dtype=bool)
-    for _ in range(steps):              # Newton on |X(f)|^2, all lines at once
+    for _ in range(REFINE_STEPS):              # Newton on |X(f)|^2, all lines at once
         e = xw[None, :] * np.exp(-1j * np.outer(f, wt))
         et = e * wt
         a = e.sum(axis=1)
@@ -132,7 +131,7 @@ def harmonic_synthesis(amplitudes: np.ndarray, sample_rate_hz: float, f_hz: floa
 
 def remove_harmonics(frame: np.ndarray, sample_rate_hz: float, f_hz: float,
                      k_max: int) -> tuple[np.ndarray, np.ndarray]:
-    """(residual, complex amplitudes a_k (K,)) of ``frame`` (mean removed) after its
+    """(residual, complex amplitudes a_k (K,)) of ``frame`` after its
     least-squares fit by the harmonics k f, k = 1..``k_max``, and a constant
     (rectangular weight; the model a_0 + sum_k Re(a_k exp(2 pi i k f t))) is subtracted.
 
@@ -279,15 +278,15 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
     mask = out | _claims(centre, half, psd.size)
     floor = noise_floor(psd, ~mask)
     # what the fit left of each harmonic: the residual's peak within 2 bins of k f, when
-    # that peak lies within a bin of k f (a leftover of the harmonic sits where it was);
-    # a peak further off is something beside it and says nothing of the fit -- chatter
-    # 1.9 bins from harmonic 6 at 1442 rad/s stood 55 dB over the floor there, and
-    # claiming by it masked the chatter itself
-    # -- or further off, when its mirror image about k f stands as high: a line whose
-    # amplitude changed inside a segment (switched on, stepped) leaves the fit's mean and a
-    # pair of shoulders 1-2 bins either side, symmetric as a real envelope's spectrum is;
-    # chatter beside a harmonic is one-sided (a half-tooth line switched on mid-segment
-    # was heard at its +1.5-bin shoulder as chatter at 409 Hz before its period doubling)
+    # that peak lies within a bin of k f (a leftover of the harmonic sits where it was) or
+    # when its mirror image about k f stands as high (a line whose amplitude changed
+    # inside a segment -- switched on, stepped -- leaves the fit's mean and a pair of
+    # shoulders 1-2 bins either side, symmetric as a real envelope's spectrum is: a
+    # half-tooth line switched on mid-segment was heard at its +1.5-bin shoulder as
+    # chatter at 409 Hz before its period doubling).  Any other peak is something beside
+    # the harmonic, one-sided, and says nothing of the fit -- chatter 1.9 bins from
+    # harmonic 6 at 1442 rad/s stood 55 dB over the floor there, and claiming by it
+    # masked the chatter itself
     inside = np.nonzero(centre < psd.size - 3)[0]
     c = np.round(centre[inside]).astype(int)
     near = np.clip(c[:, None] + np.arange(-2, 3)[None, :], 0, psd.size - 1)
