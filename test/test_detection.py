@@ -620,6 +620,30 @@ def test_speed_ripple_is_not_chatter_and_chatter_with_ripple_is_heard(model):
     assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.4, (on, reasons[-3:])
 
 
+def test_chatter_beside_a_harmonic_is_heard_through_a_strong_speed_ripple(model, monkeypatch):
+    """A 0.3 % ripple at 40 Hz spreads the speed readings over 0.6 % (3 x the speed
+    tolerance): no drift (the two halves' means agree), so the harmonic removal still runs.
+    Chatter 1.8 short-window bins from harmonic 6 (1441.6 rad/s, 3x the limit) was missed
+    while a spread over 2.5 x the tolerance stopped it (13 of the benchmark's 45 chatter
+    cases were)."""
+    import chatter_monitor.detection.detector as detector_module
+    m, cfg, st, freqs, cache = model
+    speed = 1441.5508054453035
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.5, [(0.0, speed)], [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, 3 * lim)],
+                       snr_db=20.0, seed=int(speed) * 7 + 20 + 30, speed_ripple=(3e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    short_bin_hz = speed / (2 * math.pi) / 16
+    assert sig.chatters and _harmonic_offset_hz(sig.points[-1].frequency_hz, speed) < 2 * short_bin_hz
+    spread = np.ptp(sig.speed_readings) / speed
+    assert 2.5 * 2e-3 < spread < detector_module.REMOVAL_STEADY_SPREAD * 2e-3
+    on = _detect(sig, freqs).first_onset()
+    assert on is not None and 0.0 < on.t_s - sig.onset_s < 0.3, on
+    # (at the old limit the speed is never steady enough here, and the chatter is missed)
+    monkeypatch.setattr(detector_module, "REMOVAL_STEADY_SPREAD", 2.5)
+    assert _detect(sig, freqs).first_onset() is None
+
+
 @pytest.mark.parametrize("speed, seed, line_hz, order", [
     # the -80 Hz sideband of harmonic 24 (2976 Hz, ~30 dB over the floor) lies inside the
     # lobe of the weak harmonic 23 (2928 Hz, widened for the ripple's speed spread), where
@@ -668,6 +692,42 @@ def test_a_ripple_sideband_beside_a_harmonics_lobe_is_still_a_sideband(
                          mod and min(abs(mod.offset_bins * df - o) for o in (80.0, 160.0)) <= 2 * df,
                          mod and bool(modulation_mask(psd, floor, comb, mod)[i])))
     assert hits and all(h == (order, True, True) for h in hits), hits
+
+
+def test_a_strong_ripples_second_sideband_is_told_by_its_first_pair(model, monkeypatch):
+    """A stable cut at 1074 rad/s whose spindle ripples 0.3 % at 40 Hz (the benchmark's
+    30 s piece, seed 1004): the second sideband of the tooth-passing harmonic 40 (6837 Hz
+    + 2 x 40 Hz, beta 0.51 there, ~30 dB under the line) stands 15 dB over the noise.  Its
+    peers, by the small-index law's k^4, lie under the noise; a first-sideband reading
+    met a line beside harmonic 8 that does not fit, and the line was decided as chatter at
+    3.555 s.  Its own first pair about harmonic 40 (+-40 Hz) is there, and the Bessel law
+    of one index puts the second pair where it is: a sideband, no chatter."""
+    import chatter_monitor.detection.spectrum as spectrum_module
+    m, cfg, st, freqs, cache = model
+    speed = 1073.890424743718
+    lim = _limit(m, speed)
+    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                       seed=1004, speed_ripple=(3e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    sig = replace(sig, x=sig.x[:int(3.7 * FS)])
+    assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    # without the first pair's test: chatter decided on that second sideband
+    monkeypatch.setattr(spectrum_module, "_second_sideband_of", lambda *a, **k: None)
+    on = _detect(sig, freqs).first_onset()
+    f_spin = speed / (2 * math.pi)
+    assert on is not None and abs(on.chatter_frequency_hz - (40 * f_spin + 80.0)) < 15.0, on
+
+
+def test_bessel_index_inverts_the_first_sideband_ratio():
+    """(J1/J0)^2 of the index found is the ratio asked for; beyond beta 2 there is none."""
+    from scipy.special import j0, j1
+
+    from chatter_monitor.detection.spectrum import _bessel_index
+    for beta in (0.01, 0.1, 0.51, 1.3):
+        r = (j1(beta) / j0(beta)) ** 2
+        assert _bessel_index(r) == pytest.approx(beta, rel=1e-6)
+    assert _bessel_index(0.0) is None and _bessel_index(100.0) is None
 
 
 def test_a_speed_ripples_phase_wobble_is_no_step_a_phase_step_is():

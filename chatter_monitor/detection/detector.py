@@ -277,6 +277,12 @@ FLIP_SETTLED_DB = 0.5
 FLIP_SHAPE_LINE_DB = 35.0
 #: a half segment whose comb leaves fewer free bins takes the short window's noise floor
 MIN_FREE_BINS = 16
+#: the speed readings of a steady window (``ChatterDetector._steady``) spread over at most
+#: this many ``speed_tolerance``s (the halves' means tell a drift) -- for the fine analysis
+#: and the half-tooth watch; the harmonic removal listens through a stronger ripple (0.3 %
+#: at 40 Hz spreads the readings over 0.6 %, 3 tolerances), ``REMOVAL_STEADY_SPREAD``
+STEADY_SPREAD = 2.5
+REMOVAL_STEADY_SPREAD = 4.0
 
 
 @dataclass(frozen=True)
@@ -998,16 +1004,22 @@ class ChatterDetector:
                 best = (rise, float(f), int(k))
         return best
 
-    def _steady(self, t0: float, t1: float) -> bool:
+    def _steady(self, t0: float, t1: float, spread: float | None = None) -> bool:
         """The speed held still over [t0, t1]: no drift (the readings' means over the two
-        halves agree within ``speed_tolerance``) and a spread of at most 2.5 x that.  A ripple
-        about a constant speed (a drive's speed loop: 0.1 % at 40 Hz spreads the readings
-        over 0.2 %) is steady -- the comb covers its spread --, a ramp is not."""
+        halves agree within ``speed_tolerance``) and a spread of at most ``spread``
+        (default ``STEADY_SPREAD``) x that.  A ripple about a constant speed (a drive's
+        speed loop: 0.1 % at 40 Hz spreads the readings over 0.2 %) is steady -- the comb
+        covers its spread --, a ramp is not.  The harmonic removal takes
+        ``REMOVAL_STEADY_SPREAD``: with 0.3 % at 40 Hz (0.6 %) it did not run, and 13 of the
+        benchmark's 45 chatter cases, all within 3 bins of a harmonic, were missed (9 with
+        it); the fine analysis keeps 2.5 x (at 4 x, its 4x longer window heard a ripple
+        sideband of harmonic 55 as chatter, 15.5 dB at 6923 Hz, 800 rad/s with 0.3 % at
+        80 Hz)."""
         tol = self.settings.speed_tolerance
         lo, hi = self._speed_range(t0, t1)
         if hi - lo <= tol * hi:
             return True
-        if hi - lo > 2.5 * tol * hi:
+        if hi - lo > (STEADY_SPREAD if spread is None else spread) * tol * hi:
             return False
         mid = 0.5 * (t0 + t1)
         first = [v for t, v in self._speeds if t0 <= t < mid]
@@ -1116,7 +1128,8 @@ class ChatterDetector:
         # (only while the speed holds still: a ramp sweeps every harmonic through bins
         # within a segment, which no fixed-frequency fit takes -- the masked comb covers
         # the sweep; a ramp of 2300 rad/s^2 left leftovers decided as chatter)
-        if s.harmonic_removal and step_check and self._steady(t - need / fs, t):
+        if s.harmonic_removal and step_check \
+                and self._steady(t - need / fs, t, REMOVAL_STEADY_SPREAD):
             f_mid = 0.25 * (lo + hi) / math.pi
             res = residual_spectrum(x, fs, seg, segments, f_mid,
                                     max(f_hi / f_mid - 1.0, 1.0 - f_lo / f_mid), f_min, f_max,

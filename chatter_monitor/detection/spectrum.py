@@ -452,7 +452,8 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
     third sideband) puts the pair ``VISIBLE_DB`` over the floor, both lines
     of the pair are there within ``SCALING_DB`` of the prediction -- at least half of
     them (when there are none, e.g. a sideband of the highest strong harmonic, the
-    mirror decides).  Regenerative chatter has lines f_c + j f_T: one-sided
+    mirror decides; when none matched, a second sideband whose peers a strong ripple put
+    elsewhere is told by its own first pair, :func:`_second_sideband_of`).  Regenerative chatter has lines f_c + j f_T: one-sided
     about most harmonics, and where it does make a symmetric pair (about a multiple of
     f_T / 2, e.g. f_c and its -1 sideband about f_T / 2) the same offset about the
     tooth-passing harmonics holds nothing, so it fails the last test.
@@ -541,10 +542,100 @@ def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> M
         any_visible = any_visible or visible > 0
     else:
         if any_visible:
-            return None
+            # a second sideband whose peers the k^4 law puts under the noise: its own first
+            # sideband pair about the same carrier tells (the peers a first-sideband reading
+            # sees are other lines)
+            return _second_sideband_of(psd, floor, comb, peaks, i, j, r0)
         q = 1                       # no peer to check: the mirror decides
     return Modulation(offset_bins=float(abs(off)), ratio=min(r0, 1.0), order=int(comb.orders[j]),
                       exponent=2 * q)
+
+
+def _bessel_index(ratio: float) -> float | None:
+    """The phase-modulation index beta whose first sidebands stand ``ratio`` (power) over
+    the carrier, (J1(beta) / J0(beta))^2 = ratio, for beta in (0, 2): None beyond."""
+    from scipy.optimize import brentq
+    from scipy.special import j0, j1
+
+    def f(b: float) -> float:
+        return (j1(b) / j0(b)) ** 2 - ratio
+    if not 0.0 < ratio < (j1(2.0) / j0(2.0)) ** 2:
+        return None
+    return float(brentq(f, 1e-9, 2.0))
+
+
+def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int,
+                        r0: float) -> Modulation | None:
+    """The line at bin i, ``r0`` (its pair's mean power) over harmonic j, as the second
+    sideband of a speed ripple -- one index beta_k = k beta_1 at every harmonic k
+    (Bessel: the first pair (J1(beta) / J0(beta))^2, the second (J2 / J0)^2 over the
+    line) -- or None.  A strong ripple breaks the k^4 law's small-index form (0.3 % at
+    40 Hz: beta 0.51 at harmonic 40 of 1074 rad/s) and puts the second pairs of the
+    other harmonics under the noise, so the evidence is the first pairs at half the
+    offset: about harmonic j, its two lines within ``MIRROR_DB``, ``VISIBLE_DB`` over the
+    floor, outside the carrier's main lobe, their beta putting the second pair within
+    ``SCALING_DB`` of r0; and about the other harmonics standing at most ``PEER_DB`` under
+    it, where beta_k (under 2) puts the first pair ``VISIBLE_DB`` over the floor, both
+    lines within ``SCALING_DB`` of (J1(beta_k) / J0(beta_k))^2 -- at least one, and half
+    of them.  (A step leaves symmetric shoulders about one line, and a depth step about
+    every line alike, not growing with k: one at harmonic 1 of 1935 rad/s passed the
+    first two tests.)  Not a third sideband: chatter's pairs about a tooth-passing harmonic
+    (+-f_T / 2, +-3 f_T / 2) are in that ratio.  Returns the first sidebands'
+    :class:`Modulation`."""
+    from scipy.special import jv
+
+    n = psd.size
+    c = int(peaks[j])
+    off = int(i - c)
+    half = int(round(0.5 * abs(off)))
+    if half < 3:            # (inside the main lobe, 3.3 bins: the first pair is not measured)
+        return None
+
+    def pair(centre: int) -> tuple[float, float] | None:
+        """The largest bins 1 either side of centre +- half, none nearer than 3 bins."""
+        got = []
+        for o in (-half, half):
+            lo = max(centre + o - 1, centre + 3) if o > 0 else centre + o - 1
+            hi = centre + o + 1 if o > 0 else min(centre + o + 1, centre - 3)
+            if lo < 1 or hi > n - 2 or lo > hi:
+                return None
+            got.append(float(psd[lo:hi + 1].max()))
+        return got[0], got[1]
+    first = pair(c)
+    if first is None:
+        return None
+    carrier = float(psd[c])
+    lo, hi = first
+    if abs(10 * math.log10(max(lo, 1e-300) / max(hi, 1e-300))) > MIRROR_DB \
+            or min(lo, hi) < float(floor[c]) * 10 ** (VISIBLE_DB / 10):
+        return None
+    r1 = 0.5 * (lo + hi) / carrier
+    beta = _bessel_index(r1)
+    if beta is None:
+        return None
+    r2 = float((jv(2, beta) / jv(0, beta)) ** 2)
+    if abs(10 * math.log10(max(r0, 1e-300) / max(r2, 1e-300))) > SCALING_DB:
+        return None
+    k0 = float(comb.orders[j])
+    visible = matched = 0
+    for m in range(peaks.size):
+        cm = int(peaks[m])
+        if m == j or psd[cm] < carrier * 10 ** (-PEER_DB / 10):
+            continue
+        b = beta * float(comb.orders[m]) / k0
+        if b >= 2.0:
+            continue
+        pred = float(psd[cm]) * float((jv(1, b) / jv(0, b)) ** 2)
+        got = pair(cm)
+        if got is None or pred < float(floor[cm]) * 10 ** (VISIBLE_DB / 10):
+            continue
+        visible += 1
+        if all(abs(10 * math.log10(max(v, 1e-300) / pred)) <= SCALING_DB for v in got):
+            matched += 1
+    if not visible or matched < (visible + 1) // 2:
+        return None
+    return Modulation(offset_bins=0.5 * abs(off), ratio=min(r1, 1.0), order=int(comb.orders[j]),
+                      exponent=2)
 
 
 def modulation_mask(psd: np.ndarray, floor: np.ndarray, comb: Comb, mod: Modulation,
