@@ -719,6 +719,33 @@ def test_a_strong_ripples_second_sideband_is_told_by_its_first_pair(model, monke
     assert on is not None and abs(on.chatter_frequency_hz - (40 * f_spin + 80.0)) < 15.0, on
 
 
+def test_a_lopsided_second_pair_on_a_modes_flank_is_still_the_ripples(model, monkeypatch):
+    """0.3 % at 40 Hz, 1441.6 rad/s (the benchmark's 30 s piece, seed 1005): the second
+    pair about the 3671 Hz tooth-passing line stands 31 dB (+83 Hz) and 41 dB (-83 Hz)
+    under it -- the structure weighs the force's sidebands by its response at each, and
+    3754 Hz lies on a mode's flank -- so the +83 Hz line has no mirror and was decided as
+    chatter at 0.452 s (most of the 126 false alarms in 10 min of the benchmark).  The line
+    alone, at twice its first pair's offset and within LOPSIDED_DB of the second sideband
+    that pair predicts (the first pairs about the other harmonics agreeing), is the
+    ripple's; with the mirror required the old alarm comes back."""
+    import chatter_monitor.detection.spectrum as spectrum_module
+    m, cfg, st, freqs, cache = model
+    speed = 1441.5508054453035
+    lim = _limit(m, speed)
+    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                       seed=1005, speed_ripple=(3e-3, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    sig = replace(sig, x=sig.x[:int(0.8 * FS)])
+    assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
+    second = spectrum_module._second_sideband_of
+    monkeypatch.setattr(spectrum_module, "_second_sideband_of",
+                        lambda *a, lopsided=False: None if lopsided else second(*a))
+    on = _detect(sig, freqs).first_onset()
+    f_spin = speed / (2 * math.pi)
+    assert on is not None and abs(on.chatter_frequency_hz - (16 * f_spin + 80.0)) < 15.0, on
+
+
 def test_bessel_index_inverts_the_first_sideband_ratio():
     """(J1/J0)^2 of the index found is the ratio asked for; beyond beta 2 there is none."""
     from scipy.special import j0, j1

@@ -421,6 +421,9 @@ VISIBLE_DB = 15.0
 SCALING_DB = 6.0
 #: only harmonics at most this far under the carrier are checked (dB)
 PEER_DB = 10.0
+#: one line of a lopsided second pair (a mode's flank) may stand this far (dB) over the
+#: force's own sideband that its first pair predicts (``_second_sideband_of``)
+LOPSIDED_DB = 12.0
 
 
 @dataclass(frozen=True)
@@ -452,8 +455,10 @@ def modulation_offset(psd: np.ndarray, floor: np.ndarray, comb: Comb, i: int) ->
     third sideband) puts the pair ``VISIBLE_DB`` over the floor, both lines
     of the pair are there within ``SCALING_DB`` of the prediction -- at least half of
     them (when there are none, e.g. a sideband of the highest strong harmonic, the
-    mirror decides; when none matched, a second sideband whose peers a strong ripple put
-    elsewhere is told by its own first pair, :func:`_second_sideband_of`).  Regenerative chatter has lines f_c + j f_T: one-sided
+    mirror decides).  A strong ripple breaks that law's small-index form: a second
+    sideband whose peers it puts under the noise, or one whose mirror a mode's flank
+    weakened, is told by the first pairs (:func:`_second_sideband_of`, the Bessel law of one
+    index).  Regenerative chatter has lines f_c + j f_T: one-sided
     about most harmonics, and where it does make a symmetric pair (about a multiple of
     f_T / 2, e.g. f_c and its -1 sideband about f_T / 2) the same offset about the
     tooth-passing harmonics holds nothing, so it fails the last test.
@@ -513,7 +518,11 @@ def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> M
 
     mirror = side(int(peaks[j]), -off)
     if mirror is None or abs(10 * math.log10(max(mirror, 1e-300) / p_line)) > MIRROR_DB:
-        return None
+        # (a line on a mode's flank: the structure weighs the force's sidebands by its
+        # response at each, and a pair is lopsided -- 0.3 % at 40 Hz, 1442 rad/s: the second
+        # pair about the 3671 Hz tooth-passing line 31 and 41 dB under it)
+        return _second_sideband_of(psd, floor, comb, peaks, i, j, p_line / carrier,
+                                   lopsided=True)
     r0 = 0.5 * (p_line + mirror) / carrier
     k0 = float(comb.orders[j])
     # the law at the peers: the q-th sidebands' power ratio scales as (k/k0)^(2q); the line
@@ -565,7 +574,7 @@ def _bessel_index(ratio: float) -> float | None:
 
 
 def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int,
-                        r0: float) -> Modulation | None:
+                        r0: float, lopsided: bool = False) -> Modulation | None:
     """The line at bin i, ``r0`` (its pair's mean power) over harmonic j, as the second
     sideband of a speed ripple -- one index beta_k = k beta_1 at every harmonic k
     (Bessel: the first pair (J1(beta) / J0(beta))^2, the second (J2 / J0)^2 over the
@@ -580,7 +589,12 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
     of them.  (A step leaves symmetric shoulders about one line, and a depth step about
     every line alike, not growing with k: one at harmonic 1 of 1935 rad/s passed the
     first two tests.)  Not a third sideband: chatter's pairs about a tooth-passing harmonic
-    (+-f_T / 2, +-3 f_T / 2) are in that ratio.  Returns the first sidebands'
+    (+-f_T / 2, +-3 f_T / 2) are in that ratio.  ``lopsided``: the line's mirror is not
+    there as strong (the structure weighs each sideband of the force by its response,
+    and a line on a mode's flank has lopsided pairs): the line alone, r0 its own power
+    over the carrier, stands from ``SCALING_DB`` under to ``LOPSIDED_DB`` over the second
+    sideband the first pair predicts, at twice the first pair's offset (+-1 bin) -- a
+    chatter line in that slot is heard once it stands higher.  Returns the first sidebands'
     :class:`Modulation`."""
     from scipy.special import jv
 
@@ -591,21 +605,23 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
     if half < 3:            # (inside the main lobe, 3.3 bins: the first pair is not measured)
         return None
 
-    def pair(centre: int) -> tuple[float, float] | None:
-        """The largest bins 1 either side of centre +- half, none nearer than 3 bins."""
+    def pair(centre: int) -> list[tuple[float, int]] | None:
+        """(power, bin) of the largest bin within 1 of centre -+ half, none nearer to
+        centre than 3 bins (its main lobe)."""
         got = []
         for o in (-half, half):
             lo = max(centre + o - 1, centre + 3) if o > 0 else centre + o - 1
             hi = centre + o + 1 if o > 0 else min(centre + o + 1, centre - 3)
             if lo < 1 or hi > n - 2 or lo > hi:
                 return None
-            got.append(float(psd[lo:hi + 1].max()))
-        return got[0], got[1]
+            b = lo + int(np.argmax(psd[lo:hi + 1]))
+            got.append((float(psd[b]), b))
+        return got
     first = pair(c)
     if first is None:
         return None
     carrier = float(psd[c])
-    lo, hi = first
+    (lo, b_lo), (hi, b_hi) = first
     if abs(10 * math.log10(max(lo, 1e-300) / max(hi, 1e-300))) > MIRROR_DB \
             or min(lo, hi) < float(floor[c]) * 10 ** (VISIBLE_DB / 10):
         return None
@@ -614,7 +630,13 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
     if beta is None:
         return None
     r2 = float((jv(2, beta) / jv(0, beta)) ** 2)
-    if abs(10 * math.log10(max(r0, 1e-300) / max(r2, 1e-300))) > SCALING_DB:
+    excess = 10 * math.log10(max(r0, 1e-300) / max(r2, 1e-300))
+    if lopsided:
+        # one line of a lopsided pair: at least the force's own sideband, at most
+        # LOPSIDED_DB over it (a mode's flank), at twice the first pair's offset (+-1 bin)
+        if not -SCALING_DB <= excess <= LOPSIDED_DB or abs(abs(off) - (b_hi - b_lo)) > 1:
+            return None
+    elif abs(excess) > SCALING_DB:
         return None
     k0 = float(comb.orders[j])
     visible = matched = 0
@@ -630,7 +652,7 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
         if got is None or pred < float(floor[cm]) * 10 ** (VISIBLE_DB / 10):
             continue
         visible += 1
-        if all(abs(10 * math.log10(max(v, 1e-300) / pred)) <= SCALING_DB for v in got):
+        if all(abs(10 * math.log10(max(v, 1e-300) / pred)) <= SCALING_DB for v, _ in got):
             matched += 1
     if not visible or matched < (visible + 1) // 2:
         return None
