@@ -151,11 +151,18 @@ which the step guard's complex-amplitude check read as an engagement step at eve
 analysis: the detector waited through whole chatters (missed at 4681 and 6283 rad/s
 with 0.1 %, at 7 of 8 speeds with 0.3 %).  So that check also follows the lines over up
 to ``spectrum.HISTORY_BLOCKS`` blocks before the window: a change that recurs three or
-more hops away, half as large or more, is a modulation, not a step (8/8 and 5/8 heard;
-the three still missed at 0.3 % lie within two bins of a harmonic, where the fine
-analysis needs a steadier speed).  It does not cope with a strong ripple
-whose first sidebands hide in the comb (0.3 % at 40 Hz: second sidebands 30 dB
-under the line, overlapping the runout harmonics' own).
+more hops away, half as large or more, is a modulation, not a step (8/8 and 5/8 heard).
+A strong ripple (0.3 %: readings spread over 0.6 %) still counts as a steady speed for
+the harmonic removal (``REMOVAL_STEADY_SPREAD``), which hears chatter near a harmonic
+through it (41/45 and 45/45 of the benchmark's chatter cases with 0.3 % at 40 and 80 Hz,
+32 and 35 before); the fine analysis stops there.  Its index is no longer small at the
+high harmonics (beta 0.51 at harmonic 40 of 1074 rad/s for 0.3 % at 40 Hz), so the k^2q
+law misplaces the peers of a second sideband, and on a mode's flank the structure makes
+a pair lopsided (31 and 41 dB under the 3671 Hz line at 1442 rad/s): such a line is tested
+against the first pairs by the Bessel law of one index (``spectrum._second_sideband_of``;
+126 false alarms in 10 min of the benchmark's stable cuts with 0.3 % at 40 Hz before it).
+At 4681 rad/s the fit of a constant speed fails under 0.3 % at 40 Hz (the tooth-passing
+line's sidebands ~10 % of its power) and chatter 2.4 bins from harmonic 2 stays masked.
 
 Period doubling (even number of teeth)
 --------------------------------------
