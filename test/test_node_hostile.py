@@ -5,6 +5,8 @@ a 1 MB hardware_id refused.  Every wait polls a condition with a timeout."""
 
 from __future__ import annotations
 
+import time
+
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
@@ -20,16 +22,34 @@ pytestmark = pytest.mark.ros
 
 
 def test_burst_is_evaluated_keep_latest_and_skipped_inputs_are_counted(harness_factory):
+    from chatter_monitor.ros.monitor_node import SPEED
     h = harness_factory()
     h.send(speed=500.0, depth=2 * MM)
     before = len(h.stability)
+    first = h.monitor.keep_latest._sequence[SPEED]     # the publication number of that speed
     n = 20_000
     for i in range(n):                            # as fast as Python publishes: far above 1 kHz
         h.pub_speed.publish(Float64(data=200.0 + (i % 500)))
     h.pub_speed.publish(Float64(data=1100.0))    # the newest: stable in the pocket
+    newest = first + n + 1
+
+    def evaluated():
+        return h.monitor.evaluation.spindle_speed_rad_s == 1100.0
     # the newest sample is evaluated (by a callback or the 20 Hz timer), whatever was skipped
-    wait_for(lambda: h.monitor.evaluation.spindle_speed_rad_s == 1100.0, timeout=60,
-             what="the newest input evaluated")
+    try:
+        wait_for(evaluated, timeout=10, what="the newest input evaluated")
+    except AssertionError:
+        # Fast DDS can leave the last samples of a reliable KEEP_LAST write burst undelivered
+        # (eProsima/Fast-DDS#5280; here 2 of 5 runs once waited 60 s).  What the node never
+        # got it cannot evaluate -- but had it taken the newest, that would be its fault
+        assert h.monitor.keep_latest._sequence[SPEED] < newest, \
+            "the node took the newest input and never evaluated it"
+        # a sensor keeps publishing: the same newest value again, until it arrives
+        deadline = time.monotonic() + 30
+        while not evaluated() and time.monotonic() < deadline:
+            h.pub_speed.publish(Float64(data=1100.0))
+            time.sleep(0.2)
+        assert evaluated(), "the newest input, sent again, never evaluated"
     assert h.monitor.evaluation.verdict == "stable"
     skipped = h.monitor.keep_latest.skipped
     received = h.monitor.input_count

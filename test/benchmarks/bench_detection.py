@@ -101,8 +101,8 @@ def main() -> int:
                     help="the zero-false-alarm span the amplitude bound assumes (issue 9: 10 min)")
     ap.add_argument("--speed-ripple", type=float, nargs=2, default=[0.0, 0.0],
                     metavar=("FRACTION", "HZ"),
-                    help="true spindle-speed ripple (1 + a sin 2 pi f t) in the latency and "
-                         "false-alarm cuts (the readings follow it)")
+                    help="true spindle-speed ripple (1 + a sin 2 pi f t) in the latency, "
+                         "false-alarm, depth-step and engagement cuts (the readings follow it)")
     ap.add_argument("--engagement-minutes", type=float, default=2.0,
                     help="stable cuts whose radial engagement steps and ramps at constant depth")
     ap.add_argument("--masked-only", action="store_true",
@@ -247,10 +247,10 @@ def main() -> int:
               f"a chunk is {CHUNK / FS * 1e3:.1f} ms of signal)")
     if args.step_minutes > 0:
         step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
-                          ringing=args.step_ringing)
+                          ringing=args.step_ringing, ripple=args.speed_ripple)
     if args.engagement_minutes > 0:
         engagement_false_alarms(args.engagement_minutes, fa_speeds, m, st, cfg, settings, freqs,
-                                cache, ringing=args.step_ringing)
+                                cache, ringing=args.step_ringing, ripple=args.speed_ripple)
     return 0
 
 
@@ -268,7 +268,7 @@ def false_alarms_in(sig, settings, freqs, where: str):
 
 
 def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
-                            ringing=False) -> None:
+                            ringing=False, ripple=(0.0, 0.0)) -> None:
     """Stable cuts at half the map's limit whose radial engagement changes at constant
     depth (``SyntheticCut.engagement_knots``: the arc's far edge stepping every 0.5 s
     between the configuration's and two thirds of its arc, or ramping between it and
@@ -282,7 +282,7 @@ def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cac
           f"to {a0:g}-{a0 + 2 * (b0 - a0) / 3:g} deg every 0.5 s or ramping to {a0:g}-"
           f"{a0 + (b0 - a0) / 2:g} deg over 1 s, runout 10 %, uneven teeth 5 %, SNR 40 dB, "
           f"{minutes:g} min in 30 s pieces" + ("; each change rings the least-damped mode"
-                                                if ringing else ""))
+                                                if ringing else "") + _ripple_text(ripple))
     alarms = steps = 0
     total = 0.0
     for k in range(int(math.ceil(minutes * 2))):
@@ -302,7 +302,7 @@ def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cac
         offsets = tuple(0.05 * np.random.default_rng(5000 + k).standard_normal(c.teeth))
         cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
                            seed=5000 + k, tooth_offsets=offsets, engagement_knots=tuple(knots),
-                           step_ringing=ringing)
+                           step_ringing=ringing, speed_ripple=tuple(ripple))
         sig = synthesise(cut, st, cfg.cutting, cache)
         if sig.chatters:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at half the map's limit; skipped")
@@ -315,7 +315,12 @@ def engagement_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cac
           f"{alarms} false alarms (target 0)")
 
 
-def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ringing=False) -> None:
+def _ripple_text(ripple) -> str:
+    return f"; speed ripple {100 * ripple[0]:g} % at {ripple[1]:g} Hz" if ripple[0] else ""
+
+
+def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ringing=False,
+                      ripple=(0.0, 0.0)) -> None:
     """Stable cuts whose depth steps hard (0.5 ms) between 10 % and 90 % of the map's
     limit every 0.5 s, runout 10 %, SNR 40 dB, 30 s pieces: false alarms with the
     step guard (the default) and without it (``transient_db=0``) on the same signals,
@@ -323,7 +328,7 @@ def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ri
     print()
     print(f"depth steps: stable cuts stepping 10 % <-> 90 % of the limit every 0.5 s (0.5 ms "
           f"steps), runout 10 %, SNR 40 dB, {minutes:g} min in 30 s pieces"
-          + ("; each step rings the least-damped mode" if ringing else ""))
+          + ("; each step rings the least-damped mode" if ringing else "") + _ripple_text(ripple))
     off = replace(settings, transient_db=0.0)
     alarms = {"guard": 0, "off": 0}
     waited = analysed = steps = 0
@@ -336,7 +341,7 @@ def step_false_alarms(minutes, fa_speeds, m, st, cfg, settings, freqs, cache, ri
             a, b = (0.1, 0.9) if j % 2 else (0.9, 0.1)
             depth += [(0.5 * j, a * lim), (0.5 * j + 5e-4, b * lim)]
         cut = SyntheticCut(FS, 30.0, [(0.0, speed)], depth, snr_db=40.0, runout=0.1, seed=3000 + k,
-                           step_ringing=ringing)
+                           step_ringing=ringing, speed_ripple=tuple(ripple))
         sig = synthesise(cut, st, cfg.cutting, cache)
         if sig.chatters:
             print(f"  {speed:7.0f} rad/s: the time-domain model chatters at 90 % of the map's limit; skipped")
