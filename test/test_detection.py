@@ -644,6 +644,19 @@ def test_chatter_beside_a_harmonic_is_heard_through_a_strong_speed_ripple(model,
     assert _detect(sig, freqs).first_onset() is None
 
 
+def _stable_ripple_piece(model, speed, seed, ripple_hz, keep_s):
+    """The false-alarm benchmark's 30 s piece (half the map's limit, 40 dB SNR, 10 % runout)
+    with a 0.3 % speed ripple at ``ripple_hz``, stable in the time-domain model, cut to its
+    first ``keep_s`` (the whole piece is synthesised: a shorter cut draws other noise)."""
+    m, cfg, st, freqs, cache = model
+    lim = _limit(m, speed)
+    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
+                       seed=seed, speed_ripple=(3e-3, ripple_hz))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    return replace(sig, x=sig.x[:int(keep_s * FS)])
+
+
 @pytest.mark.parametrize("speed, seed, line_hz, order", [
     # the -80 Hz sideband of harmonic 24 (2976 Hz, ~30 dB over the floor) lies inside the
     # lobe of the weak harmonic 23 (2928 Hz, widened for the ripple's speed spread), where
@@ -663,13 +676,8 @@ def test_a_ripple_sideband_beside_a_harmonics_lobe_is_still_a_sideband(
     chatter is tested as one, recognised as the ripple's (carrier and offset) and taken out
     -- not merely left under the threshold -- and no chatter is decided."""
     import chatter_monitor.detection.detector as detector_module
-    m, cfg, st, freqs, cache = model
-    lim = _limit(m, speed)
-    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
-                       seed=seed, speed_ripple=(3e-3, 80.0))
-    sig = synthesise(cut, st, cfg.cutting, cache)
-    assert not sig.chatters
-    sig = replace(sig, x=sig.x[:int(0.8 * FS)])
+    freqs = model[3]
+    sig = _stable_ripple_piece(model, speed, seed, 80.0, 0.8)
     calls = []
 
     def spy(psd, floor, comb, i):
@@ -703,14 +711,9 @@ def test_a_strong_ripples_second_sideband_is_told_by_its_first_pair(model, monke
     3.555 s.  Its own first pair about harmonic 40 (+-40 Hz) is there, and the Bessel law
     of one index puts the second pair where it is: a sideband, no chatter."""
     import chatter_monitor.detection.spectrum as spectrum_module
-    m, cfg, st, freqs, cache = model
+    freqs = model[3]
     speed = 1073.890424743718
-    lim = _limit(m, speed)
-    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
-                       seed=1004, speed_ripple=(3e-3, 40.0))
-    sig = synthesise(cut, st, cfg.cutting, cache)
-    assert not sig.chatters
-    sig = replace(sig, x=sig.x[:int(3.7 * FS)])
+    sig = _stable_ripple_piece(model, speed, 1004, 40.0, 3.7)
     assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
     # without the first pair's test: chatter decided on that second sideband
     monkeypatch.setattr(spectrum_module, "_second_sideband_of", lambda *a, **k: None)
@@ -729,14 +732,9 @@ def test_a_lopsided_second_pair_on_a_modes_flank_is_still_the_ripples(model, mon
     that pair predicts (the first pairs about the other harmonics agreeing), is the
     ripple's; with the mirror required the old alarm comes back."""
     import chatter_monitor.detection.spectrum as spectrum_module
-    m, cfg, st, freqs, cache = model
+    freqs = model[3]
     speed = 1441.5508054453035
-    lim = _limit(m, speed)
-    cut = SyntheticCut(FS, 30.0, [(0.0, speed)], [(0.0, 0.5 * lim)], snr_db=40.0, runout=0.1,
-                       seed=1005, speed_ripple=(3e-3, 40.0))
-    sig = synthesise(cut, st, cfg.cutting, cache)
-    assert not sig.chatters
-    sig = replace(sig, x=sig.x[:int(0.8 * FS)])
+    sig = _stable_ripple_piece(model, speed, 1005, 40.0, 0.8)
     assert not [e for e in _detect(sig, freqs).events if e.kind == "onset"]
     second = spectrum_module._second_sideband_of
     monkeypatch.setattr(spectrum_module, "_second_sideband_of",

@@ -1011,12 +1011,11 @@ class ChatterDetector:
                 best = (rise, float(f), int(k))
         return best
 
-    def _steady(self, t0: float, t1: float, spread: float | None = None) -> bool:
+    def _steady(self, t0: float, t1: float, spread: float = STEADY_SPREAD) -> bool:
         """The speed held still over [t0, t1]: no drift (the readings' means over the two
-        halves agree within ``speed_tolerance``) and a spread of at most ``spread``
-        (default ``STEADY_SPREAD``) x that.  A ripple about a constant speed (a drive's
-        speed loop: 0.1 % at 40 Hz spreads the readings over 0.2 %) is steady -- the comb
-        covers its spread --, a ramp is not.  The harmonic removal takes
+        halves agree within ``speed_tolerance``) and a spread of at most ``spread`` x that.
+        A ripple about a constant speed (a drive's speed loop: 0.1 % at 40 Hz spreads the
+        readings over 0.2 %) is steady -- the comb covers its spread --, a ramp is not.  The harmonic removal takes
         ``REMOVAL_STEADY_SPREAD``: with 0.3 % at 40 Hz (0.6 %) it did not run, and 13 of the
         benchmark's 45 chatter cases, all within 3 bins of a harmonic, were missed (9 with
         it); the fine analysis keeps 2.5 x (at 4 x, its 4x longer window heard a ripple
@@ -1026,7 +1025,7 @@ class ChatterDetector:
         lo, hi = self._speed_range(t0, t1)
         if hi - lo <= tol * hi:
             return True
-        if hi - lo > (STEADY_SPREAD if spread is None else spread) * tol * hi:
+        if hi - lo > spread * tol * hi:
             return False
         mid = 0.5 * (t0 + t1)
         first = [v for t, v in self._speeds if t0 <= t < mid]

@@ -560,17 +560,25 @@ def _sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int) -> M
                       exponent=2 * q)
 
 
+#: the largest phase-modulation index the sideband tests take (J0 has its first zero at 2.4)
+MAX_INDEX = 2.0
+
+
+def _sideband_ratio(q: int, beta: float) -> float:
+    """(J_q(beta) / J_0(beta))^2: the q-th sidebands' power over the carrier's for a phase
+    modulation of index beta."""
+    from scipy.special import jv
+    return float((jv(q, beta) / jv(0, beta)) ** 2)
+
+
 def _bessel_index(ratio: float) -> float | None:
     """The phase-modulation index beta whose first sidebands stand ``ratio`` (power) over
-    the carrier, (J1(beta) / J0(beta))^2 = ratio, for beta in (0, 2): None beyond."""
+    the carrier, ``_sideband_ratio(1, beta) = ratio``, for beta in (0, ``MAX_INDEX``):
+    None beyond."""
     from scipy.optimize import brentq
-    from scipy.special import j0, j1
-
-    def f(b: float) -> float:
-        return (j1(b) / j0(b)) ** 2 - ratio
-    if not 0.0 < ratio < (j1(2.0) / j0(2.0)) ** 2:
+    if not 0.0 < ratio < _sideband_ratio(1, MAX_INDEX):
         return None
-    return float(brentq(f, 1e-9, 2.0))
+    return float(brentq(lambda b: _sideband_ratio(1, b) - ratio, 1e-9, MAX_INDEX))
 
 
 def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: int,
@@ -596,8 +604,6 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
     sideband the first pair predicts, at twice the first pair's offset (+-1 bin) -- a
     chatter line in that slot is heard once it stands higher.  Returns the first sidebands'
     :class:`Modulation`."""
-    from scipy.special import jv
-
     n = psd.size
     c = int(peaks[j])
     off = int(i - c)
@@ -629,7 +635,7 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
     beta = _bessel_index(r1)
     if beta is None:
         return None
-    r2 = float((jv(2, beta) / jv(0, beta)) ** 2)
+    r2 = _sideband_ratio(2, beta)
     excess = 10 * math.log10(max(r0, 1e-300) / max(r2, 1e-300))
     if lopsided:
         # one line of a lopsided pair: at least the force's own sideband, at most
@@ -645,9 +651,9 @@ def _second_sideband_of(psd, floor, comb: Comb, peaks: np.ndarray, i: int, j: in
         if m == j or psd[cm] < carrier * 10 ** (-PEER_DB / 10):
             continue
         b = beta * float(comb.orders[m]) / k0
-        if b >= 2.0:
+        if b >= MAX_INDEX:
             continue
-        pred = float(psd[cm]) * float((jv(1, b) / jv(0, b)) ** 2)
+        pred = float(psd[cm]) * _sideband_ratio(1, b)
         got = pair(cm)
         if got is None or pred < float(floor[cm]) * 10 ** (VISIBLE_DB / 10):
             continue
