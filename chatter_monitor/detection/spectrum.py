@@ -23,6 +23,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+# at import, not on first use: scipy.optimize takes ~0.5 s to import, and a live node paid
+# it at its first candidate ripple sideband -- the analysis of the chunk where chatter
+# first appeared then took 500 ms instead of 20 (bench_node_chatter.py)
+from scipy.optimize import brentq
+from scipy.special import jv
 
 #: Kaiser window parameter: power 74 dB down 4 bins from a line, 82 dB at 5 (a forced
 #: line 75 dB above the noise floor leaks nothing beyond 5 bins); first null at 3.3 bins
@@ -567,7 +572,6 @@ MAX_INDEX = 2.0
 def _sideband_ratio(q: int, beta: float) -> float:
     """(J_q(beta) / J_0(beta))^2: the q-th sidebands' power over the carrier's for a phase
     modulation of index beta."""
-    from scipy.special import jv
     return float((jv(q, beta) / jv(0, beta)) ** 2)
 
 
@@ -575,7 +579,6 @@ def _bessel_index(ratio: float) -> float | None:
     """The phase-modulation index beta whose first sidebands stand ``ratio`` (power) over
     the carrier, ``_sideband_ratio(1, beta) = ratio``, for beta in (0, ``MAX_INDEX``):
     None beyond."""
-    from scipy.optimize import brentq
     if not 0.0 < ratio < _sideband_ratio(1, MAX_INDEX):
         return None
     return float(brentq(lambda b: _sideband_ratio(1, b) - ratio, 1e-9, MAX_INDEX))
