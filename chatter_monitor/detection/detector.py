@@ -481,6 +481,7 @@ class ChatterDetector:
         self._since_analysis = 0
         self._t_end: float | None = None
         self._offline_t = 0.0
+        self._clock_n: int | None = 0         # samples on the sample clock (None: off the grid)
         self.chatter = False
         self.onset_s: float | None = None
         self._above_since: float | None = None
@@ -547,11 +548,24 @@ class ChatterDetector:
         if stamp_s is None:
             stamp_s = self._offline_t + x.size / fs if t_end_s is None else t_end_s
         gap = self.clock.check(x.size, stamp_s)
-        if t_end_s is None:     # the sample clock (a gap advances it by the time lost)
-            self._offline_t += x.size / fs + (gap.missing_s if gap is not None else 0.0)
-            t_end_s = self._offline_t
+        # The sample clock counts whole samples (a gap advances it by the samples lost), and
+        # every analysis time is (whole samples) / fs: the same floating-point times however
+        # the signal is cut into chunks.  (Accumulated as floats they differed in the last
+        # bits between 1024- and 256-sample chunks, and a comparison with a step's time went
+        # the other way: one latency case, 1935 rad/s 2x, decided a hop later, 98 -> 111 ms.)
+        missing = gap.missing_s if gap is not None else 0.0
+        if t_end_s is None:
+            if self._clock_n is not None:
+                self._clock_n += x.size + round(missing * fs)
+            else:
+                t_end_s = self._offline_t + x.size / fs + missing
         else:
+            n_end = float(t_end_s) * fs
+            self._clock_n = round(n_end) if abs(n_end - round(n_end)) < 1e-3 else None
+        if self._clock_n is None:     # a caller's end times off the sample grid
             self._offline_t = float(t_end_s)
+        else:
+            self._offline_t = t_end_s = self._clock_n / fs
         if gap is not None:
             self.gap_log.append(gap)
             self.ring.clear()
@@ -582,7 +596,8 @@ class ChatterDetector:
             self._since_analysis += take
             if self._since_analysis >= hop:
                 self._since_analysis = 0
-                t = t_end_s - (x.size - pos) / fs
+                t = (t_end_s - (x.size - pos) / fs if self._clock_n is None
+                     else (self._clock_n - (x.size - pos)) / fs)
                 self._analyse(t)
                 speed = self.latest_speed()
                 hop = self._hop(speed)
