@@ -11,6 +11,9 @@ pinned for one version of the solver or map.
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
+import textwrap
 from dataclasses import replace
 from pathlib import Path
 
@@ -1196,3 +1199,58 @@ def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeyp
     onsets = [e for e in _detect(sig, freqs, harmonic_removal=False,
                                  modulation_check=False).events if e.kind == "onset"]
     assert onsets and abs(onsets[0].t_s - 1.5) < 0.1 and onsets[0].heard == "line"
+
+
+def test_the_analysis_imports_nothing_on_first_use():
+    """A live node must not pay an import inside an analysis: scipy.optimize (~0.5 s) was
+    imported at the first candidate ripple sideband, and the node's analysis of the chunk
+    where chatter first appeared took 500 ms instead of ~20 (bench_node_chatter.py: the
+    first chatter_detected 0.5 s late at 3487 rad/s).  In a fresh interpreter, a cut with
+    a 0.3 % speed ripple at 40 Hz and chatter growing from 0.5 s is decided without any
+    module imported after the detector's own."""
+    code = textwrap.dedent("""
+        import math, sys
+        import numpy as np
+        from chatter_monitor.detection.detector import DetectorSettings, detect_signal
+        before = set(sys.modules)
+        fs, speed, a, fr = 20000.0, 1442.0, 0.003, 40.0
+        f = speed / (2 * math.pi)
+        t = np.arange(int(1.5 * fs)) / fs
+        phase = 2 * np.pi * f * t - a * f / fr * np.cos(2 * np.pi * fr * t)
+        x = sum(10.0 / k * np.sin(k * phase + k) for k in range(1, 60) if k * f < 0.45 * fs)
+        x = x + 0.01 * np.random.default_rng(1).standard_normal(t.size)
+        x = x + np.where(t > 0.5, 1e-4 * np.exp(40 * (t - 0.5)), 0) * np.sin(2 * np.pi * 1403 * t)
+        det = detect_signal(x, DetectorSettings(fs, 8), speed)
+        print(det.first_onset() is not None)
+        print(" ".join(sorted(set(sys.modules) - before)))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         cwd=ROOT)
+    assert out.returncode == 0, out.stderr
+    decided, imported = (out.stdout.splitlines() + ["", ""])[:2]
+    assert decided == "True"
+    assert imported == "", f"imported during the analysis: {imported[:300]}"
+
+
+def test_decisions_do_not_depend_on_how_the_signal_is_cut_into_chunks(model):
+    """A DAQ publishes chunks of its own size, and the live node must decide what the
+    offline detector decides.  Analysis times are whole samples / fs: accumulated as
+    floats they differed in the last bits between chunk sizes, a comparison with the
+    depth step's time went the other way, and this benchmark case (1935 rad/s, 2x the
+    limit, 20 dB) was decided 13 ms later with chunks of 512 or 256 samples than of 1024."""
+    m, cfg, st, freqs, cache = model
+    speed, lim, snr, factor = 1935.0, _limit(m, 1935.0), 20.0, 2.0
+    cut = SyntheticCut(FS, 1.5, [(0.0, speed)],
+                       [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
+                       snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert sig.chatters
+    runs = {chunk: detect_signal(sig.x, DetectorSettings(FS, 8), speed, freqs, chunk=chunk)
+            for chunk in (1024, 512, 256, 300)}
+    events = {chunk: [(e.kind, e.t_s, e.chatter_frequency_hz) for e in det.events]
+              for chunk, det in runs.items()}
+    assert events[1024] and events[1024][0][0] == "onset"
+    assert all(ev == events[1024] for ev in events.values()), events
+    assert len({det.analyses for det in runs.values()}) == 1
+    # every decision time is on the sample grid
+    assert all(abs(e.t_s * FS - round(e.t_s * FS)) < 1e-6 for e in runs[300].events)
