@@ -47,6 +47,22 @@ def test_lumped_lobe_and_pocket(lumped):
     assert smap.is_stable(smap.speeds[i_pocket], pocket_depth)
 
 
+def test_a_rescaled_growing_run_stays_continuous(lumped):
+    """A strongly growing run is rescaled (per depth) whenever it passes 1e20, the factor
+    kept in log_scale.  Every stored tip must be in the scale log_scale gives it: the
+    step-by-step loop stored one tip per rescale unscaled, a jump of e^47 in the log
+    envelope here (and 219 instead of 221 1/s at 30000 rad/s, 8 mm, Example 2)."""
+    cfg, smap = lumped
+    first = smap.first_unstable_depth
+    i = int(np.argmin(first))
+    res = simulate(build_structure(cfg), cfg.cutting, smap.speeds[i], [4 * first[i]], duration=0.4)
+    assert res.log_scale.max() > 100                 # rescaled several times
+    log_tip = np.log(np.linalg.norm(res.tip[:, :, 0], axis=1)) + res.log_scale[:, 0]
+    # the largest change of the log amplitude over one step: a fraction of the growth
+    # over one period of the highest mode, nowhere a jump
+    assert np.max(np.abs(np.diff(log_tip[1:]))) < 0.5
+
+
 def test_zero_depth_growth_rate_is_the_free_decay(lumped):
     """At b = 0 the response is the free structure: the slowest mode decays at zeta omega_n."""
     cfg, _ = lumped
@@ -70,19 +86,22 @@ def test_zero_depth_growth_rate_is_the_rotor_eigenvalue(bar):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("speed,depth", [
-    (1500.0, 0.02e-3),      # below the classical lobe
-    (1500.0, 0.10e-3),      # inside the classical lobe
-    (15000.0, 0.5e-3),      # high speed, below the threshold: stable band
-    (15000.0, 3.0e-3),      # ... lobe above it
-    (30000.0, 2.0e-3),      # above the threshold: the new region (unstable at small depth)
-    (25000.0, 1.0e-3),      # ... stabilised by the cut at larger depth
-    (30000.0, 8.0e-3),      # ... and, deeper, the fourth bending mode's lobe (N >= 4 only)
+@pytest.mark.parametrize("speed,depths", [
+    (1500.0, (0.02e-3,      # below the classical lobe
+              0.10e-3)),    # inside the classical lobe
+    (15000.0, (0.5e-3,      # high speed, below the threshold: stable band
+               3.0e-3)),    # ... lobe above it
+    (30000.0, (2.0e-3,      # above the threshold: the new region (unstable at small depth)
+               8.0e-3)),    # ... and, deeper, the fourth bending mode's lobe (N >= 4 only)
+    (25000.0, (1.0e-3,)),   # ... stabilised by the cut at larger depth
 ])
-def test_bar_time_domain_agrees_with_map(bar, speed, depth):
+def test_bar_time_domain_agrees_with_map(bar, speed, depths):
+    """One simulation per speed for all its depths (the depths are independent cuts
+    integrated side by side: about the cost of one)."""
     cfg, smap = bar
-    res = simulate(build_structure(cfg), cfg.cutting, speed, [depth], duration=0.8)
-    assert bool(res.stable[0]) == smap.is_stable(speed, depth), res.growth_rate_per_s
+    res = simulate(build_structure(cfg), cfg.cutting, speed, list(depths), duration=0.8)
+    expected = [smap.is_stable(speed, d) for d in depths]
+    assert res.stable.tolist() == expected, (depths, res.growth_rate_per_s)
 
 
 # Table 15 points (rad/s, m) and the paper's verdicts (Fig. 20: 1 and 3 stable, 2 and 4 chatter)
@@ -111,11 +130,14 @@ def test_table15_points_paper_reading(modes):
     free_bar_unstable = max(fw.real.max(), bw.real.max()) > 0
     departures = {1: {4}, 3: {3}}[modes]
     assert free_bar_unstable == (modes == 3)
-    for no, (speed, depth, paper) in enumerate(TABLE15, start=1):
-        res = simulate(st, cfg.cutting, speed, [depth], duration=1.5 if speed < 5000 else 0.3)
-        stable = bool(res.stable[0])
-        assert stable == smap.is_stable(speed, depth), (no, res.growth_rate_per_s)
-        assert stable == (paper if no not in departures else not paper), (no, stable)
+    for speed in sorted({p[0] for p in TABLE15}):
+        # the points at one speed in one simulation (independent cuts side by side)
+        points = [(no, d, paper) for no, (w, d, paper) in enumerate(TABLE15, start=1) if w == speed]
+        res = simulate(st, cfg.cutting, speed, [d for _, d, _ in points],
+                       duration=1.5 if speed < 5000 else 0.3)
+        for (no, depth, paper), stable in zip(points, res.stable.tolist()):
+            assert stable == smap.is_stable(speed, depth), (no, res.growth_rate_per_s)
+            assert stable == (paper if no not in departures else not paper), (no, stable)
 
 
 @pytest.mark.parametrize("kwargs,fragment", [

@@ -33,10 +33,12 @@ from chatter_monitor.stability.semidiscretization import (cell_averaged_directio
 #: least time steps inside each tooth's cut window (growth rate within ~2 % of the
 #: converged value on Example 4 at half immersion and at 160-180 deg, test_timedomain)
 STEPS_IN_CUT = 32
-#: Most time steps of one simulation (about 25 us each with N = 12: ~2 min) and per tooth
+#: Most time steps of one simulation (about 6 us each with N = 3 and two depths) and per tooth
 #: period (the history buffer); a near-zero speed or a huge duration is refused up front.
 MAX_STEPS = 4_000_000
 MAX_STEPS_PER_TOOTH = 1_000_000
+#: the per-phase step matrices L_j (P x m x 2n x 2n) are kept when they fit in this
+LMAT_CACHE_BYTES = 256 * 2 ** 20
 
 
 @dataclass(frozen=True)
@@ -121,40 +123,73 @@ def simulate(structure: Structure, cutting: CuttingConfig, speed: float, depths,
     f0 = np.linalg.solve(stiff, psi @ np.ones(2))
     tip0 = ctip[:, :n] @ f0
     x[:n, :] = (f0 / max(np.max(np.abs(tip0)), 1e-30) * initial_tip_displacement)[:, None]
-    hist = np.zeros((m + 1, 2, p))           # ring buffer of tip displacements
+
+    # One step, the predictor-corrector with the force u = A_k (tip_k - tip_{k-m}),
+    # A_k = (b K_t / 2) A(t_k) per depth:
+    #   x_pred = E x_k + G0 u_k,  u_next = A_{k+1} (C x_pred - d_{k+1}),
+    #   x_{k+1} = x_pred + G1 (u_next - u_k),    d_k = tip_{k-m} (0 for k < m),
+    # is linear in x_k and the delayed tips, with matrices that depend on the phase
+    # j = k mod m only: x_{k+1} = L_j x_k + R_j d_k + Q_j d_{k+1}, where
+    #   H_j = G0 - G1 + G1 A_{j+1} C G0,  L_j = E + G1 A_{j+1} C E + H_j A_j C,
+    #   R_j = -H_j A_j,  Q_j = -G1 A_{j+1}.
+    # The delayed tips of a whole tooth period are known at its start, so their terms
+    # are formed for the period at once and the loop is one small product per step: the
+    # same scheme re-associated, ~4x faster (tips agree to ~1e-12 with stepping u).
+    amat = table[None, :, :, :] * gain[:, None, None, None]                  # (P, m, 2, 2)
+    a_next = np.roll(amat, -1, axis=1)
+    g1a = np.einsum("ia,pjab->pjib", g1, a_next)                             # (P, m, 2n, 2)
+    h = (g0 - g1)[None, None] + np.einsum("pjia,ab,bc->pjic", g1a, ctip, g0)
+    ha = np.einsum("pjia,pjab->pjib", h, amat)                               # (P, m, 2n, 2)
+    rmat, qmat = -ha, -g1a
+    # L_j for every phase when they fit in LMAT_CACHE_BYTES, else each formed when used
+    cached = p * m * (2 * n) ** 2 * 8 <= LMAT_CACHE_BYTES
+
+    def lmat_of(j):
+        sl = slice(None) if j is None else slice(j, j + 1)
+        return (e[None, None] + np.einsum("pjia,ab,bc->pjic", g1a[:, sl], ctip, e)
+                + np.einsum("pjia,ab->pjib", ha[:, sl], ctip))               # (P, m|1, 2n, 2n)
+    lmat = lmat_of(None) if cached else None
+
     tips = np.empty((steps + 1, 2, p))
-    tip = ctip @ x
-    tips[0] = tip
-    hist[0] = tip
-    delayed_zero = np.zeros((2, p))
-
-    def force(k, tip_now):
-        delayed = hist[(k - m) % (m + 1)] if k >= m else delayed_zero
-        return np.einsum("ab,bp->ap", table[k % m], tip_now - delayed) * gain
-
-    # the problem is linear: a growing solution is rescaled (per depth) and the
-    # scale kept in log_scale so that nothing overflows over long runs
     log_scale = np.zeros((steps + 1, p))
+    xs = np.empty((m, p, 2 * n))               # the states of the current period
+    xp = np.ascontiguousarray(x.T)             # (P, 2n)
+    tips[0] = ctip @ x
+    delayed = np.zeros((m + 1, 2, p))          # d_k = tip_{k-m} for k = q m .. q m + m
+    delayed[m] = tips[0]                       # (0 for k < m)
     current = np.zeros(p)
-    u = force(0, tip)
-    for k in range(steps):
-        x_pred = e @ x + g0 @ u
-        u_next = force(k + 1, ctip @ x_pred)
-        x = x_pred + g1 @ (u_next - u)
-        tip = ctip @ x
-        hist[(k + 1) % (m + 1)] = tip
-        tips[k + 1] = tip
-        u = force(k + 1, tip)
-        if progress is not None and k % 20000 == 0:
-            progress(k / steps, f"time-domain: {k}/{steps} steps")
-        if k % m == 0:
-            big = np.max(np.abs(x), axis=0)
-            over = big > 1e20
-            if np.any(over):
-                f = np.where(over, big, 1.0)
-                x /= f; hist /= f; u /= f; tip /= f
-                current = current + np.log(f)
-        log_scale[k + 1] = current
+    done = 0
+    for q in range(int(np.ceil(steps / m))):
+        k0 = q * m
+        # the problem is linear: a growing solution is rescaled (per depth) and the
+        # scale kept in log_scale so that nothing overflows over long runs; every stored
+        # tip is in the scale log_scale records for it (the step-by-step loop before stored
+        # one tip per rescale unscaled: 221 -> 219 1/s at 30000 rad/s, 8 mm, Example 2)
+        big = np.max(np.abs(xp), axis=1)
+        over = big > 1e20
+        if np.any(over):
+            f = np.where(over, big, 1.0)
+            xp /= f[:, None]
+            delayed /= f
+            current = current + np.log(f)
+        start_tip = (xp @ ctip.T).T                                          # (2, P), this scale
+        count = min(m, steps - k0)
+        # the delayed tips' terms of this period, all at once: (count, P, 2n)
+        w = (np.einsum("pjib,jbp->jpi", rmat[:, :count], delayed[:count])
+             + np.einsum("pjib,jbp->jpi", qmat[:, :count], delayed[1:count + 1]))
+        for j in range(count):
+            lj = lmat[:, j] if cached else lmat_of(j)[:, 0]
+            xp = np.matmul(lj, xp[:, :, None])[:, :, 0] + w[j]
+            xs[j] = xp
+        period_tips = np.einsum("ai,jpi->jap", ctip, xs[:count])             # (count, 2, P)
+        tips[k0 + 1:k0 + count + 1] = period_tips
+        log_scale[k0 + 1:k0 + count + 1] = current
+        if count == m:      # the next period's delayed tips: tip_{k0} .. tip_{k0 + m}
+            delayed[0] = start_tip
+            delayed[1:] = period_tips
+        done += count
+        if progress is not None and q % max(1, 20000 // m) == 0:
+            progress(done / steps, f"time-domain: {done}/{steps} steps")
     if progress is not None:
         progress(1.0, f"time-domain: {steps}/{steps} steps")
     times = dt * np.arange(steps + 1)
