@@ -33,7 +33,7 @@ from chatter_monitor.stability.semidiscretization import (cell_averaged_directio
 #: least time steps inside each tooth's cut window (growth rate within ~2 % of the
 #: converged value on Example 4 at half immersion and at 160-180 deg, test_timedomain)
 STEPS_IN_CUT = 32
-#: Most time steps of one simulation (about 6 us each with N = 3 and two depths) and per tooth
+#: Most time steps of one simulation (about 7 us each with N = 12: ~30 s) and per tooth
 #: period (the history buffer); a near-zero speed or a huge duration is refused up front.
 MAX_STEPS = 4_000_000
 MAX_STEPS_PER_TOOTH = 1_000_000

@@ -92,6 +92,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
     ap.add_argument("--speeds", type=int, default=8)
+    ap.add_argument("--chunk", type=int, default=CHUNK,
+                    help="samples per chunk fed to the detector (a DAQ's buffer); the decisions "
+                         "do not depend on it, the time a node can have them does")
     ap.add_argument("--snr", type=float, nargs="+", default=[10.0, 20.0, 30.0])
     ap.add_argument("--factors", type=float, nargs="+", default=[2.0, 3.0])
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
@@ -117,7 +120,7 @@ def main() -> int:
     settings = DetectorSettings(FS, teeth, harmonic_removal=not args.masked_only)
     cache: dict = {}
 
-    print(f"map {args.map}: {teeth} teeth; {FS:g} Hz, {CHUNK}-sample chunks; detector "
+    print(f"map {args.map}: {teeth} teeth; {FS:g} Hz, {args.chunk}-sample chunks; detector "
           f"threshold {settings.threshold_db:g} dB, release {settings.release_db:g} dB, "
           f"window {settings.window_revolutions():g} revolutions (>= "
           f"{1.5 * settings.min_segment_s * 1e3:.0f} ms)")
@@ -145,7 +148,7 @@ def main() -> int:
                           f"stable at this depth, not a chatter case)")
                     continue
                 det = detect_signal(sig.x, settings, sig.speed_readings, freqs,
-                                    speed_times_s=sig.speed_times_s, chunk=CHUNK)
+                                    speed_times_s=sig.speed_times_s, chunk=args.chunk)
                 on = next((e for e in det.events if e.kind == "onset" and e.t_s > sig.onset_s),
                           None)
                 early = [e for e in det.events if e.kind == "onset" and e.t_s <= sig.onset_s]
@@ -153,8 +156,12 @@ def main() -> int:
                 target = max(10.0 / f_spin, 0.1)
                 p = max(sig.points, key=lambda q: q.growth_rate_per_s)
                 lat = None if on is None or on.t_s - sig.onset_s > 1.0 else on.t_s - sig.onset_s
+                # the decision exists only once the chunk holding its last sample has arrived
+                avail = None if lat is None else \
+                    math.ceil(on.t_s * FS / args.chunk - 1e-9) * args.chunk / FS - sig.onset_s
                 bound = sig.amplitude_bound_s(60.0 * args.false_alarm_target_minutes)
-                rows.append((speed, factor, snr, p.growth_rate_per_s, lat, target, bool(early), bound))
+                rows.append((speed, factor, snr, p.growth_rate_per_s, lat, target, bool(early), bound,
+                             avail))
                 print(f"{speed:7.0f} {f_spin:7.1f} {factor:6.1f} {snr:4.0f} "
                       f"{p.growth_rate_per_s:7.1f} {p.frequency_hz:6.0f} "
                       + (f"{lat * 1e3:9.0f} {lat * f_spin:6.1f}" if lat is not None else
@@ -163,6 +170,7 @@ def main() -> int:
                       + (f" {bound * 1e3:6.0f}" if bound is not None else f" {'-':>6}")
                       + f" {harmonic_bins(settings, speed, p.frequency_hz):7.1f}"
                       + (f"  {on.chatter_frequency_hz:.0f} Hz" if on is not None else "")
+                      + (f"  (chunk end +{(avail - lat) * 1e3:.0f} ms)" if avail is not None else "")
                       + ("  (EARLY decision before the onset!)" if early else ""))
     n = len(rows)
     found = [r for r in rows if r[4] is not None]
@@ -175,7 +183,12 @@ def main() -> int:
           f"({100.0 * len(met) / max(n, 1):.1f} %); decisions before the onset: {early}")
     if lats.size:
         print(f"latency median {np.median(lats) * 1e3:.0f} ms, p90 {np.percentile(lats, 90) * 1e3:.0f} ms, "
-              f"max {lats.max() * 1e3:.0f} ms")
+              f"max {lats.max() * 1e3:.0f} ms (to the decision's last sample)")
+        avails = np.array([r[8] for r in found])
+        print(f"at the end of the {args.chunk}-sample chunk that carries that sample (the earliest a node "
+              f"fed such chunks can decide): median {np.median(avails) * 1e3:.0f} ms, p90 "
+              f"{np.percentile(avails, 90) * 1e3:.0f} ms, max {avails.max() * 1e3:.0f} ms; within "
+              f"target {sum(r[8] <= r[5] for r in found)}/{n}")
     bounded = [r for r in rows if r[7] is not None]
     out_of_reach = [r for r in bounded if r[7] > r[5]]
     print(f"amplitude bound (the coherent main line above the largest envelope the stable seed reaches "

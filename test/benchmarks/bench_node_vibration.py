@@ -2,7 +2,7 @@
 signal in 1024-sample chunks, vs. the node without it and a bare rclpy relay (printed).
 
     python test/benchmarks/bench_node_vibration.py [--domain-id 48] [--seconds 10]
-        [--rates 100 1000] [--repeat 1]
+        [--rates 100 1000] [--repeat 1] [--chunk 1024]
 
 Extends ``bench_node_latency.py`` (its driver, relay and matching rule are reused): the
 driver publishes ``spindle_speed``/``depth_of_cut`` at each rate (90 % / 10 %) and, for
@@ -46,7 +46,7 @@ CHUNK = 1024
 class VibrationPublisher:
     """Chunks on the sample clock from the driver's context, and the node's vibration status."""
 
-    def __init__(self, driver: BL.Driver):
+    def __init__(self, driver: BL.Driver, chunk: int = 1024):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float32MultiArray
@@ -63,6 +63,7 @@ class VibrationPublisher:
         x = sum(5.0 / k * np.sin(2 * np.pi * k * f_spin * t + k) for k in range(1, 40)
                 if k * f_spin < 9000) + rng.standard_normal(t.size)
         self.signal = x.astype(np.float32)
+        self.chunk = chunk
         self.sent = 0
         self._stop = threading.Event()
         self._thread = None
@@ -79,19 +80,20 @@ class VibrationPublisher:
         self._thread.start()
 
     def _run(self):
-        period = CHUNK / FS
+        chunk = self.chunk
+        period = chunk / FS
         start = time.perf_counter()
         k = 0
-        n = self.signal.size // CHUNK
+        n = self.signal.size // chunk
         while not self._stop.is_set():
             target = start + (k + 1) * period
             now = time.perf_counter()
             if target > now:
                 time.sleep(target - now)
-            i = (k % n) * CHUNK
+            i = (k % n) * chunk
             msg = self.Msg()
             samples = array.array("f")                  # rclpy's fast path for float32[]
-            samples.frombytes(self.signal[i:i + CHUNK].tobytes())
+            samples.frombytes(self.signal[i:i + chunk].tobytes())
             msg.data = samples
             self.pub.publish(msg)
             self.sent += 1
@@ -161,11 +163,12 @@ def main(argv=None) -> int:
     ap.add_argument("--rates", type=float, nargs="+", default=[100.0, 1000.0])
     ap.add_argument("--targets", nargs="+", default=["relay", "monitor", "monitor+vibration"])
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--chunk", type=int, default=CHUNK, help="samples per vibration chunk")
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
     args = ap.parse_args(argv)
 
     driver = BL.Driver(args.domain_id)
-    vib = VibrationPublisher(driver)
+    vib = VibrationPublisher(driver, args.chunk)
     results = []
     run_id = 0
     try:
@@ -202,7 +205,7 @@ def main(argv=None) -> int:
                   f"{ratio:6.2f} {chunks:>16s} {str(runs[-1]['gaps'] or '-'):>5s} "
                   f"{str(runs[-1]['late'] or '-'):>5s} {100 * float(np.median([r['cpu'] for r in runs])):4.0f}%")
     print(f"machine: {os.cpu_count()} CPUs; ratio = median / bare relay median at the same rate; "
-          f"chunks: {CHUNK} samples at {FS:g} Hz, one per {CHUNK / FS * 1e3:.1f} ms")
+          f"chunks: {args.chunk} samples at {FS:g} Hz, one per {args.chunk / FS * 1e3:.1f} ms")
     return 0
 
 
