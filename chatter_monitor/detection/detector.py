@@ -245,7 +245,7 @@ from chatter_monitor.detection.harmonics import residual_spectrum
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
 from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db,
                                                 half_tooth_levels, harmonic_comb, lobe_sums,
-                                                modulation_mask,
+                                                kaiser_window, modulation_mask,
                                                 modulation_offset, noise_floor, peak_frequency,
                                                 segment_length, segment_psds, shape_change_db, shape_moves,
                                                 strong_harmonics, window_samples, LEAK_DB,
@@ -767,7 +767,7 @@ class ChatterDetector:
         stride = hop if count <= 12 else (span - block) // 11
         count = min(count, 12)
         x = self.ring.last(block + (count - 1) * stride)
-        w = np.kaiser(block, 10.0)
+        w = kaiser_window(block)
         e = np.exp(-2j * math.pi * peak / fs * np.arange(block))
         lv = []
         for j in range(count):
