@@ -1254,3 +1254,23 @@ def test_decisions_do_not_depend_on_how_the_signal_is_cut_into_chunks(model):
     assert len({det.analyses for det in runs.values()}) == 1
     # every decision time is on the sample grid
     assert all(abs(e.t_s * FS - round(e.t_s * FS)) < 1e-6 for e in runs[300].events)
+
+
+def test_an_onset_is_reported_before_the_chunks_later_analyses(model):
+    """A live node publishes a decision as soon as the analysis that made it returns
+    (``add_chunk(on_event=...)``), not after the rest of the chunk: fed as one chunk of
+    1.5 s, the onset's callback comes at the analysis that decided, with the chunk's
+    later analyses still to run, and the decision is the one chunk by chunk gives."""
+    speed, sig = _chatter_cut(model)
+    by_chunks = detect_signal(sig.x, DetectorSettings(FS, 8), speed, model[3]).first_onset()
+    assert by_chunks is not None
+    det = ChatterDetector(DetectorSettings(FS, 8), model[3], keep_spectrum=False)
+    det.set_speed(speed, 0.0)
+    calls = []
+    det.add_chunk(sig.x, t_end_s=sig.x.size / FS,
+                  on_event=lambda: calls.append((det.analyses, list(det.events))))
+    assert calls, det.state.reason
+    analyses_then, events_then = calls[0]
+    assert events_then[-1].kind == "onset" and len(events_then) == 1
+    assert events_then[-1].t_s == pytest.approx(by_chunks.t_s, abs=0.5 / FS)
+    assert analyses_then < det.analyses            # the later analyses ran after the call

@@ -539,8 +539,12 @@ class ChatterDetector:
         return self._speeds[-1][1] if self._speeds else None
 
     def add_chunk(self, samples, t_end_s: float | None = None,
-                  stamp_s: float | None = None) -> Detection:
-        """Add consecutive samples; analyse as often as the hop allows; returns the state."""
+                  stamp_s: float | None = None, on_event=None) -> Detection:
+        """Add consecutive samples; analyse as often as the hop allows; returns the state.
+
+        ``on_event`` (no arguments) is called as soon as an analysis appends an event (an
+        onset or a clearing), before the chunk's later analyses: a live caller publishes
+        it without waiting for them (a 1024-sample chunk at high speed holds five)."""
         x = np.asarray(samples, dtype=float).ravel()
         fs = self.settings.sample_rate_hz
         if x.size == 0:
@@ -598,7 +602,10 @@ class ChatterDetector:
                 self._since_analysis = 0
                 t = (t_end_s - (x.size - pos) / fs if self._clock_n is None
                      else (self._clock_n - (x.size - pos)) / fs)
+                n_events = len(self.events)
                 self._analyse(t)
+                if on_event is not None and len(self.events) > n_events:
+                    on_event()
                 speed = self.latest_speed()
                 hop = self._hop(speed)
         if gap is not None:

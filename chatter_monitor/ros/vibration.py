@@ -435,9 +435,21 @@ class VibrationInput:
             pass
 
     def _analyse(self, data, stamp_s: float, stamp: int) -> None:
-        before = self.detector.state
-        st = self.detector.add_chunk(data, stamp_s=stamp_s)
+        noted = [self.detector.state]       # the state the executor last heard of
+        early: list = []
+
+        def on_event():
+            # a decision inside the chunk: to the executor now, not after the chunk's
+            # later analyses (up to ~20 ms more for a 1024-sample chunk at high speed)
+            new = self.detector.events[self._events_seen:]
+            self._events_seen = len(self.detector.events)
+            early.extend(new)
+            noted[0] = self.detector.state
+            self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen))
+            self._trigger()
+        st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event)
         self.processed += 1
+        before = noted[0]
         verdict_changed = st.chatter != before.chatter
         changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
         new_events = self.detector.events[self._events_seen:]
@@ -456,7 +468,7 @@ class VibrationInput:
             self.rerun.log(st, self.detector.spectrum, stamp)
             if gap is not None:
                 self.rerun.log_event(f"gap of {gap.missing_s * 1e3:.0f} ms", stamp)
-            for e in new_events:
+            for e in early + new_events:
                 self.rerun.log_event(_event_text(e), stamp, "ERROR" if e.kind == "onset" else "INFO")
         first = self._first
         self._first = False

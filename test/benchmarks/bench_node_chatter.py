@@ -2,13 +2,13 @@
 node's status, in wall-clock time, against the offline detector on the same samples.
 
     python test/benchmarks/bench_node_chatter.py [--domain-id 49] [--chunks 1024 256]
-        [--speeds 1935 2598 3487] [--factors 2 3] [--snr 20]
+        [--speeds 1935 2598 3487] [--factors 2 3] [--snr 20] [--input-rate 100]
 
 For each case (``bench_detection.py``'s: a depth step at 0.5 s from half the map's limit
 to ``factor`` x the limit, 20 kHz, the generator's onset) a fresh node process
 (``chatter-monitor node``, the bundled map, ``vibration_sample_rate_hz:=20000``) is fed
 from this process as a cell would feed it: ``spindle_speed`` and ``depth_of_cut`` at
-100 Hz (the depth stepping with the signal) and ``vibration`` chunks of ``--chunks``
+``--input-rate`` (100 Hz; the depth stepping with the signal) and ``vibration`` chunks of ``--chunks``
 samples on the sample clock, each published as soon as its last sample exists (wall
 time of sample i = t0 + (i + 1) / fs).  Timed: the arrival, here, of the first
 ``~/status`` whose verdict is ``chatter_detected``, from the wall time of the onset
@@ -104,9 +104,9 @@ class Feeder:
             time.sleep(0.01)
         return False
 
-    def play(self, x: np.ndarray, chunk: int, speed: float, depth_at) -> int:
+    def play(self, x: np.ndarray, chunk: int, speed: float, depth_at, input_rate_hz: float) -> int:
         """Publish the whole signal in real time; returns t0 (ns, perf_counter) of sample 0."""
-        period_in = 0.01
+        period_in = 1.0 / input_rate_hz
         t0 = time.perf_counter_ns() + 200_000_000
         n_chunks = x.size // chunk
         k = 0
@@ -168,6 +168,8 @@ def main(argv=None) -> int:
     ap.add_argument("--speeds", type=float, nargs="+", default=[1935.0, 2598.0, 3487.0])
     ap.add_argument("--factors", type=float, nargs="+", default=[2.0, 3.0])
     ap.add_argument("--snr", type=float, nargs="+", default=[20.0])
+    ap.add_argument("--input-rate", type=float, default=100.0,
+                    help="spindle_speed and depth_of_cut messages per second (each)")
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
     args = ap.parse_args(argv)
 
@@ -210,7 +212,8 @@ def main(argv=None) -> int:
                             print(f"t0 wall {time.time() + 0.2:.3f} onset at +{sig.onset_s:.3f} s",
                                   file=sys.stderr)
                             t0 = feeder.play(sig.x, chunk, speed,
-                                             lambda t: 0.5 * lim if t < 0.5 else factor * lim)
+                                             lambda t: 0.5 * lim if t < 0.5 else factor * lim,
+                                             args.input_rate)
                             time.sleep(1.2)         # the last vibration status (1 s period)
                             if feeder.first_chatter_ns is not None:
                                 live = (feeder.first_chatter_ns - t0) / 1e9 - sig.onset_s
