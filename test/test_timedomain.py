@@ -63,6 +63,21 @@ def test_a_rescaled_growing_run_stays_continuous(lumped):
     assert np.max(np.abs(np.diff(log_tip[1:]))) < 0.5
 
 
+def test_step_matrices_formed_on_the_fly_give_the_same_run(lumped, monkeypatch):
+    """Where the per-phase step matrices would not fit in LMAT_CACHE_BYTES (a low speed
+    with many modes) each is formed when used: the same run as with them all kept."""
+    from chatter_monitor.stability import timedomain
+    cfg, smap = lumped
+    st = build_structure(cfg)
+    i = int(np.argmin(smap.first_unstable_depth))
+    depths = [0.5 * smap.first_unstable_depth[i], 1.5 * smap.first_unstable_depth[i]]
+    kept = simulate(st, cfg.cutting, smap.speeds[i], depths, duration=0.05)
+    monkeypatch.setattr(timedomain, "LMAT_CACHE_BYTES", 0)
+    formed = simulate(st, cfg.cutting, smap.speeds[i], depths, duration=0.05)
+    np.testing.assert_allclose(formed.tip, kept.tip, rtol=1e-10, atol=1e-12 * np.abs(kept.tip).max())
+    np.testing.assert_array_equal(formed.log_scale, kept.log_scale)
+
+
 def test_zero_depth_growth_rate_is_the_free_decay(lumped):
     """At b = 0 the response is the free structure: the slowest mode decays at zeta omega_n."""
     cfg, _ = lumped
