@@ -1274,3 +1274,26 @@ def test_an_onset_is_reported_before_the_chunks_later_analyses(model):
     assert events_then[-1].kind == "onset" and len(events_then) == 1
     assert events_then[-1].t_s == pytest.approx(by_chunks.t_s, abs=0.5 / FS)
     assert analyses_then < det.analyses            # the later analyses ran after the call
+
+
+def test_chatter_hidden_under_the_comb_for_a_moment_does_not_end_the_episode(model):
+    """The benchmark's 1074 rad/s case at twice the limit, 10 dB: chatter grows 1.5 bins
+    from harmonic 2, and whenever the fit of the harmonic takes part of it the short
+    analysis's comb claims the line's bins -- the indicator fell from 39 to 3 dB for two
+    to six analyses.  Those analyses cannot see the line, so they are no evidence that
+    it ended: one episode from the onset on, not onset / cleared three times over."""
+    m, cfg, st, freqs, cache = model
+    speed = float(np.geomspace(800.0, 6283.0, 8)[1])         # 1074 rad/s
+    lim, snr, factor = _limit(m, speed), 10.0, 2.0
+    cut = SyntheticCut(FS, 1.5, [(0.0, speed)],
+                       [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
+                       snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert sig.chatters
+    det = detect_signal(sig.x, DetectorSettings(FS, 8), sig.speed_readings, freqs,
+                        speed_times_s=sig.speed_times_s)
+    kinds = [e.kind for e in det.events]
+    assert kinds and kinds[0] == "onset", det.events
+    assert det.events[0].t_s - sig.onset_s < 0.3
+    assert "cleared" not in kinds, [(e.kind, round(e.t_s - sig.onset_s, 3)) for e in det.events]
+    assert det.state.chatter

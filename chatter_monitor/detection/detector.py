@@ -60,7 +60,10 @@ Decisions
 ``chatter`` starts when the indicator has stayed at or above
 ``threshold_db`` for ``min_duration`` (the longer of ``min_duration_s`` and
 ``min_duration_revolutions`` revolutions) and ends when it has stayed below
-``release_db`` that long (hysteresis: between the two nothing changes).
+``release_db`` that long (hysteresis: between the two nothing changes).  An analysis
+that cannot see the episode's line -- its frequency inside the comb of the spectrum it
+listened in -- is no evidence that the chatter ended: for ``BLIND_HOLD_WINDOWS`` windows
+after the line was last seen it counts as the hysteresis band.
 
 Forced-level steps
 ------------------
@@ -267,6 +270,12 @@ ABRUPT_STEP_DB = 3.0
 #: a strong line's change in the newest hop that may be a step under way holds the
 #: decision for at most this many consecutive analyses (a step's change comes back)
 PENDING_HOLDS = 2
+#: an episode's line that the short analysis cannot see -- its frequency inside the comb
+#: of the spectrum it listened in -- does not end the episode, for at most this many
+#: windows after the line was last seen (1074 rad/s: chatter 1.5 bins from harmonic 2,
+#: 40 dB over the noise, fell under the masked comb's claim whenever the fit of the
+#: harmonic took part of it, and the episode was cleared and decided again three times)
+BLIND_HOLD_WINDOWS = 2.0
 #: (only tooth-passing harmonics this far over the noise in their lobe, dB, are watched)
 ABRUPT_LINE_DB = 20.0
 #: two consecutive half-tooth looks whose ratios agree this closely (dB) enter the baseline
@@ -486,6 +495,9 @@ class ChatterDetector:
         self.onset_s: float | None = None
         self._above_since: float | None = None
         self._fine = None
+        self._short_free = None               # (freqs, free bins) the short analysis listened in
+        self._episode_hz: float | None = None # an episode's line, where it was last seen
+        self._episode_seen_s = -math.inf      # ... and when
         self._below_since: float | None = None
         self._step_at = -math.inf             # the latest forced-level step (signal s)
         self._step_from = -math.inf           # ... the earliest it can have happened
@@ -743,10 +755,32 @@ class ChatterDetector:
             kind = self._episode_kind if self.chatter else LINE
         if kind == PERIOD_DOUBLING and flip_hz is None:     # held, but no longer watched
             kind = LINE
+        if self.chatter and kind == LINE and indicator_used < s.release_db \
+                and self._blind_to_episode(t, need):
+            # the episode's line is where this analysis cannot see: no evidence it ended
+            # (the hysteresis band: the release timer restarts)
+            indicator_used = s.release_db
         self._decide(t, indicator_used, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise,
                      kind)
+        if self.chatter and kind == LINE and indicator >= s.release_db:
+            self._episode_hz, self._episode_seen_s = peak, t
         return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind,
                              ringing=ringing)
+
+    def _blind_to_episode(self, t: float, need: int) -> bool:
+        """True when the episode's line (``_episode_hz``, seen within
+        ``BLIND_HOLD_WINDOWS`` windows of ``need`` samples before t) lies where the short
+        analysis could not listen: inside the comb of its spectrum.  (The fine analysis
+        is no evidence either: it is refreshed once a segment and kept in between, so its
+        value can be older than the line.)"""
+        if self._episode_hz is None or self._short_free is None:
+            return False
+        if t - self._episode_seen_s > BLIND_HOLD_WINDOWS * need / self.settings.sample_rate_hz:
+            return False
+        freqs, free = self._short_free
+        i = int(np.clip(np.searchsorted(freqs, self._episode_hz), 1, freqs.size - 1))
+        i -= int(abs(freqs[i - 1] - self._episode_hz) < abs(freqs[i] - self._episode_hz))
+        return not bool(free[i])
 
     def _ringing(self, t: float, peak: float, speed: float, seg: int) -> str | None:
         """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``
@@ -1180,6 +1214,8 @@ class ChatterDetector:
             # the carriers put back as one-bin lines -- 0.3 % at 80 Hz, 2744 rad/s: the
             # -80 Hz sideband of the 6987 Hz tooth-passing line, 16 dB, was heard so)
             mod_psd, mod_floor = res.with_lines(), res.floor
+        if step_check:
+            self._short_free = (freqs, lines_free)
         cand = listen & lines_free
         if not cand.any():
             return None
@@ -1264,6 +1300,7 @@ class ChatterDetector:
         elif self.chatter and held(self._below_since):
             self.chatter = False
             self.onset_s = None
+            self._episode_hz = None
             self.events.append(Event("cleared", t, None,
                                      indicator if math.isfinite(indicator) else None, speed))
 
