@@ -778,9 +778,7 @@ class ChatterDetector:
         if t - self._episode_seen_s > BLIND_HOLD_WINDOWS * need / self.settings.sample_rate_hz:
             return False
         freqs, free = self._short_free
-        i = int(np.clip(np.searchsorted(freqs, self._episode_hz), 1, freqs.size - 1))
-        i -= int(abs(freqs[i - 1] - self._episode_hz) < abs(freqs[i] - self._episode_hz))
-        return not bool(free[i])
+        return not bool(free[int(np.argmin(np.abs(freqs - self._episode_hz)))])
 
     def _ringing(self, t: float, peak: float, speed: float, seg: int) -> str | None:
         """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``

@@ -25,11 +25,7 @@ from __future__ import annotations
 import argparse
 import array
 import math
-import os
-import signal
-import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -40,54 +36,40 @@ ROOT = HERE.parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(HERE))
 
+import bench_node_latency as BL  # noqa: E402
 from bench_detection import FS, bench_setup, limit  # noqa: E402
+from bench_node_vibration import start_target, stop_target  # noqa: E402
 from chatter_monitor.detection.detector import DetectorSettings, detect_signal  # noqa: E402
 from chatter_monitor.detection.synthetic import SyntheticCut, synthesise  # noqa: E402
 
-STATUS_TOPIC = "/chatter_monitor/status"
-
 
 class Feeder:
-    """Publishes speed, depth and vibration chunks on the wall clock; times the statuses."""
+    """Speed, depth (``bench_node_latency.Driver``'s publishers) and vibration chunks on the
+    wall clock from the driver's node.  The driver timestamps every status raw as it
+    arrives; they are decoded after the run (``first_chatter_ns``), so that timing them
+    adds no work to this process while the node runs."""
 
-    def __init__(self, domain_id: int):
-        import rclpy
+    def __init__(self, driver: BL.Driver):
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
         from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from std_msgs.msg import Float32MultiArray, Float64
+        from std_msgs.msg import Float32MultiArray
 
-        self.Float64, self.Chunk = Float64, Float32MultiArray
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx, domain_id=domain_id)
-        self.node = Node("chatter_latency_feeder", context=self.ctx)
+        self.driver, self.Float64, self.Chunk = driver, driver.Float64, Float32MultiArray
         qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.pub_speed = self.node.create_publisher(Float64, "spindle_speed", qos)
-        self.pub_depth = self.node.create_publisher(Float64, "depth_of_cut", qos)
-        self.pub_vib = self.node.create_publisher(Float32MultiArray, "vibration", qos)
-        self.first_chatter_ns: int | None = None
+        self.pub_speed, self.pub_depth = driver.pub_speed, driver.pub_depth
+        self.pub_vib = driver.node.create_publisher(Float32MultiArray, "vibration", qos)
         self.vibration: dict[str, str] = {}
-        self.node.create_subscription(DiagnosticArray, STATUS_TOPIC, self._on_status, qos)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos)
-        self.executor = SingleThreadedExecutor(context=self.ctx)
-        self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
+        driver.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, qos)
 
-    def _spin(self):
-        try:
-            self.executor.spin()
-        except Exception:
-            pass
-
-    def _on_status(self, msg):
-        t = time.perf_counter_ns()
-        if self.first_chatter_ns is not None:
-            return
-        for st in msg.status:
-            if any(kv.key == "verdict" and kv.value == "chatter_detected" for kv in st.values):
-                self.first_chatter_ns = t
+    def first_chatter_ns(self) -> int | None:
+        """Arrival (perf_counter ns) of the first status with the verdict chatter_detected."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+        for t, data in list(self.driver.received):
+            for st in deserialize_message(data, DiagnosticArray).status:
+                if any(kv.key == "verdict" and kv.value == "chatter_detected" for kv in st.values):
+                    return t
+        return None
 
     def _on_diagnostics(self, msg):
         for st in msg.status:
@@ -95,14 +77,12 @@ class Feeder:
                 self.vibration = {kv.key: kv.value for kv in st.values}
 
     def matched(self, timeout: float) -> bool:
+        if not self.driver.wait_matched(timeout):
+            return False
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if min(p.get_subscription_count() for p in (self.pub_speed, self.pub_depth,
-                                                        self.pub_vib)) >= 1 \
-                    and self.node.count_publishers(STATUS_TOPIC) >= 1:
-                return True
+        while self.pub_vib.get_subscription_count() < 1 and time.monotonic() < deadline:
             time.sleep(0.01)
-        return False
+        return self.pub_vib.get_subscription_count() >= 1
 
     def play(self, x: np.ndarray, chunk: int, speed: float, depth_at, input_rate_hz: float) -> int:
         """Publish the whole signal in real time; returns t0 (ns, perf_counter) of sample 0."""
@@ -131,36 +111,6 @@ class Feeder:
             k += 1
         return t0
 
-    def close(self):
-        self.executor.shutdown(timeout_sec=2.0)
-        self.thread.join(2.0)
-        self.node.destroy_node()
-        self.ctx.try_shutdown()
-
-
-def start_node(domain_id: int, map_path: str) -> subprocess.Popen:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
-               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
-            "-p", f"stability_map:={map_path}", "-p", f"vibration_sample_rate_hz:={FS}",
-            "-p", "observed_points_file:=none", "-p", "stale_timeout_s:=10.0"]
-    log = os.environ.get("BENCH_NODE_LOG")
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL,
-                            stderr=open(log, "a") if log else subprocess.PIPE, text=True)
-
-
-def stop_node(proc: subprocess.Popen, feeder: Feeder) -> None:
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-    deadline = time.monotonic() + 10
-    while feeder.node.count_publishers(STATUS_TOPIC) > 0 and time.monotonic() < deadline:
-        time.sleep(0.05)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--domain-id", type=int, default=49)
@@ -176,7 +126,8 @@ def main(argv=None) -> int:
     m, cfg, st, teeth, freqs, _ = bench_setup(args.map, 8)
     settings = DetectorSettings(FS, teeth)
     cache: dict = {}
-    feeder = Feeder(args.domain_id)
+    driver = BL.Driver(args.domain_id)
+    feeder = Feeder(driver)
     rows = []
     print(f"{'speed':>6} {'factor':>6} {'SNR':>4} {'chunk':>6} {'target':>7} {'sample':>7} "
           f"{'chunk end':>9} {'live':>6} {'live-end':>8}  met (live)")
@@ -200,25 +151,24 @@ def main(argv=None) -> int:
                         lat = None if on is None else on.t_s - sig.onset_s
                         end = None if on is None else \
                             math.ceil(on.t_s * FS / chunk - 1e-9) * chunk / FS - sig.onset_s
-                        proc = start_node(args.domain_id, args.map)
+                        proc = start_target("monitor+vibration", args.domain_id, Path(args.map))
                         live = None
                         try:
                             if not feeder.matched(60.0):
                                 print(f"{speed:6.0f}: node not discovered")
                                 continue
                             time.sleep(0.5)
-                            feeder.first_chatter_ns = None
+                            driver.received.clear()
                             feeder.vibration = {}
-                            print(f"t0 wall {time.time() + 0.2:.3f} onset at +{sig.onset_s:.3f} s",
-                                  file=sys.stderr)
                             t0 = feeder.play(sig.x, chunk, speed,
                                              lambda t: 0.5 * lim if t < 0.5 else factor * lim,
                                              args.input_rate)
                             time.sleep(1.2)         # the last vibration status (1 s period)
-                            if feeder.first_chatter_ns is not None:
-                                live = (feeder.first_chatter_ns - t0) / 1e9 - sig.onset_s
+                            first = feeder.first_chatter_ns()
+                            if first is not None:
+                                live = (first - t0) / 1e9 - sig.onset_s
                         finally:
-                            stop_node(proc, feeder)
+                            stop_target(proc, driver)
                         rows.append((speed, factor, snr, chunk, target, lat, end, live))
 
                         def ms(v):
@@ -231,7 +181,7 @@ def main(argv=None) -> int:
                               f"{feeder.vibration.get('gaps', '?')}, late {feeder.vibration.get('late_chunks', '?')}",
                               flush=True)
     finally:
-        feeder.close()
+        driver.close()
     print()
     for chunk in args.chunks:
         sel = [r for r in rows if r[3] == chunk]

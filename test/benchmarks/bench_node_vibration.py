@@ -145,15 +145,20 @@ def run_case(driver, vib, kind, rate, seconds, map_path, domain_id, run_id):
                  gaps=vib.status.get("gaps"), late=vib.status.get("late_chunks"))
     finally:
         vib.stop()
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.communicate(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.communicate()
-        while driver.node.count_publishers(BL.STATUS_TOPIC) > 0:
-            time.sleep(0.05)
+        stop_target(proc, driver)
     return r
+
+
+def stop_target(proc: subprocess.Popen, driver: BL.Driver) -> None:
+    """SIGINT the target (killed after 15 s) and wait until its status publisher is gone."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+    while driver.node.count_publishers(BL.STATUS_TOPIC) > 0:
+        time.sleep(0.05)
 
 
 def main(argv=None) -> int:
