@@ -23,7 +23,12 @@ pytestmark = pytest.mark.ros
 
 def test_burst_is_evaluated_keep_latest_and_skipped_inputs_are_counted(harness_factory):
     from chatter_monitor.ros.monitor_node import SPEED
-    h = harness_factory()
+    # depth_of_cut is sent once, before the burst: on two cores loaded by the rest of the
+    # suite, publishing and draining the burst took over the harness's 5 s, and the node
+    # rightly went STALE on depth (reproduced at stale_timeout_s 1.5 under four busy loops:
+    # the newest speed taken after 3.2 s, then "stale: ... no depth_of_cut for ...").  The
+    # test is about keep-latest, not staleness
+    h = harness_factory(stale_timeout_s=600.0)
     h.send(speed=500.0, depth=2 * MM)
     before = len(h.stability)
     first = h.monitor.keep_latest._sequence[SPEED]     # the publication number of that speed
@@ -42,14 +47,19 @@ def test_burst_is_evaluated_keep_latest_and_skipped_inputs_are_counted(harness_f
         # Fast DDS can leave the last samples of a reliable KEEP_LAST write burst undelivered
         # (eProsima/Fast-DDS#5280; here 2 of 5 runs once waited 60 s).  What the node never
         # got it cannot evaluate -- but had it taken the newest, that would be its fault
-        assert h.monitor.keep_latest._sequence[SPEED] < newest, \
-            "the node took the newest input and never evaluated it"
-        # a sensor keeps publishing: the same newest value again, until it arrives
-        deadline = time.monotonic() + 30
-        while not evaluated() and time.monotonic() < deadline:
-            h.pub_speed.publish(Float64(data=1100.0))
-            time.sleep(0.2)
-        assert evaluated(), "the newest input, sent again, never evaluated"
+        if h.monitor.keep_latest._sequence[SPEED] >= newest:
+            # taken (perhaps just now, the backlog drained slowly): the 20 Hz timer must
+            # evaluate it at once
+            ev = h.monitor.evaluation
+            wait_for(evaluated, timeout=2, what="the newest input, taken, evaluated "
+                                                f"(still {ev.verdict}: {ev.message})")
+        else:
+            # a sensor keeps publishing: the same newest value again, until it arrives
+            deadline = time.monotonic() + 30
+            while not evaluated() and time.monotonic() < deadline:
+                h.pub_speed.publish(Float64(data=1100.0))
+                time.sleep(0.2)
+            assert evaluated(), "the newest input, sent again, never evaluated"
     assert h.monitor.evaluation.verdict == "stable"
     skipped = h.monitor.keep_latest.skipped
     received = h.monitor.input_count
