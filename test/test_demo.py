@@ -103,3 +103,19 @@ def test_demo_bad_bag_is_one_line_exit_2(tmp_path, capsys):
     status = cli.main(["demo", "--out", str(tmp_path / "out"), "--bag", str(tmp_path / "nope")])
     err = capsys.readouterr().err
     assert status == 2 and len(err.strip().splitlines()) == 1 and "not a path" in err
+
+
+def test_bundled_files_are_found_from_any_working_directory(tmp_path, monkeypatch):
+    """The README installs the checkout in editable mode (no data_files): the demo's default
+    cutter configuration and bundled bags resolve from the checkout, not only from its root
+    (before: 'cutter configuration config/example2_sigma05.yaml: not found' elsewhere)."""
+    from chatter_monitor.cli.demo import DEFAULT_BAGS, DEFAULT_CONFIG, _bag_path, find_resource
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(tmp_path)
+    found = find_resource(DEFAULT_CONFIG)
+    assert found is not None, "the default cutter configuration is not found outside the checkout"
+    # the checkout's file, or the one an install put under <prefix>/share/chatter_monitor
+    assert found.resolve() == (root / DEFAULT_CONFIG).resolve() \
+        or found.resolve().parts[-3:] == ("chatter_monitor", "config", "example2_sigma05.yaml")
+    for name in DEFAULT_BAGS:
+        assert (_bag_path(name) / "metadata.yaml").is_file()

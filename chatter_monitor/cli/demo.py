@@ -39,9 +39,10 @@ PACKAGE = "chatter_monitor"
 
 # --------------------------------------------------------------------------- resources
 def find_resource(rel: str) -> Path | None:
-    """A file shipped with the package: working directory, source checkout, install prefix."""
-    here = Path(__file__).resolve().parent
-    candidates = [Path.cwd() / rel, here.parent / rel,
+    """A file shipped with the package: working directory, source checkout (the editable
+    install of the README), install prefix (pip's data_files, colcon's share)."""
+    checkout = Path(__file__).resolve().parents[2]       # <checkout>/chatter_monitor/cli/demo.py
+    candidates = [Path.cwd() / rel, checkout / rel,
                   Path(sys.prefix) / "share" / PACKAGE / rel]
     try:  # colcon / ROS install
         from ament_index_python.packages import get_package_share_directory
