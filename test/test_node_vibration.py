@@ -141,6 +141,60 @@ def test_chatter_bag_through_the_node(context, map_file, tmp_path):
     assert np.array_equal(np.asarray(chunks[0].message.data, dtype=float), ref)
 
 
+def test_observed_point_takes_the_depth_when_the_chatter_was_decided(context, map_file):
+    """A depth input that arrives after the decision, before the executor hears of it (the
+    analysis runs in its own thread), is not the observed point's depth: the point takes
+    the depth published before the decision (by the inputs' and chunks' source times).
+    Before: the executor's latest depth, one ramp step (0.0094 mm) too deep in the demo."""
+    import threading
+    _, items = _bag("vibration_chatter")
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0)
+    try:
+        observed = []
+        h.tester.create_subscription(Float64MultiArray, "/chatter_monitor/observed_boundary",
+                                     lambda m: observed.append(list(m.data)),
+                                     rclpy.qos.QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                                          durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL))
+        f = Feeder(h)
+        vib = h.monitor.vibration
+        gate = threading.Event()
+        add_chunk = vib.detector.add_chunk
+
+        def held(data, *a, on_event=None, **k):
+            # the analysis thread tells the executor of a decision only once the test lets it
+            def later():
+                gate.wait(20)
+                on_event()
+            return add_chunk(data, *a, on_event=later if on_event is not None else None, **k)
+        vib.detector.add_chunk = held
+        before = None                      # the last depth sent, m
+        for _, topic, data in items:
+            if topic == V.DEPTH_TOPIC:
+                before = rosbag2.decode_float64(data)
+                f.value(h.pub_depth, before)
+            elif topic == V.SPEED_TOPIC:
+                f.value(h.pub_speed, rosbag2.decode_float64(data))
+            else:
+                target = vib.processed + 1
+                f.pub_vib.publish(Float32MultiArray(data=decode_multi_array(data).astype(np.float32).tolist()))
+                wait_for(lambda: vib.processed >= target or any(e.kind == "onset" for e in vib.detector.events),
+                         timeout=20, what="chunk analysed or chatter decided")
+                if any(e.kind == "onset" for e in vib.detector.events):
+                    break
+        assert before is not None and any(e.kind == "onset" for e in vib.detector.events)
+        later_depth = 1.5 * before                     # published after the decision
+        f.value(h.pub_depth, later_depth)
+        assert h.monitor.inputs.values["depth_of_cut"] == later_depth   # the executor has it
+        gate.set()
+        wait_for(lambda: observed, timeout=20, what="observed boundary point")
+        assert observed[0][1] == pytest.approx(before, rel=1e-12), (observed[0][1], before, later_depth)
+        rows = read_points(map_file.parent / "stability_map.observed.csv")
+        assert float(rows[0]["depth_of_cut_m"]) == pytest.approx(before, rel=1e-12)
+    finally:
+        gate.set()
+        h.close()
+
+
 def test_gap_in_the_chunks_is_reported(context, map_file):
     meta, items = _bag("vibration_forced")
     chunks = [decode_multi_array(d) for _, t, d in items if t == V.VIBRATION_TOPIC][:14]

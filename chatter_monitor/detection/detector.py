@@ -550,6 +550,12 @@ class ChatterDetector:
     def latest_speed(self) -> float | None:
         return self._speeds[-1][1] if self._speeds else None
 
+    @property
+    def signal_end_s(self) -> float:
+        """Signal time (s) of the end of the samples added so far (inside ``add_chunk``,
+        from its start on: the end of the chunk being analysed)."""
+        return self._offline_t
+
     def add_chunk(self, samples, t_end_s: float | None = None,
                   stamp_s: float | None = None, on_event=None) -> Detection:
         """Add consecutive samples; analyse as often as the hop allows; returns the state.

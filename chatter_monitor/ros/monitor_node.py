@@ -467,6 +467,14 @@ class MonitorCore:
             self._emit(self._evaluate_now(trigger, stamp))
             self.keep_latest.evaluated(time.time_ns())
 
+    def _note_depth(self, value: float, info) -> None:
+        """The depth input (in depth_unit) to the vibration input's history, by source time."""
+        if self.vibration is not None:
+            from chatter_monitor.ros.vibration import source_time_s
+            src = source_time_s(info)
+            self.vibration.note_depth(value * self._depth_factor,
+                                      src if src is not None else time.time())
+
     def _on_speed(self, msg, info=None) -> None:
         if not self.active:
             return
@@ -491,6 +499,7 @@ class MonitorCore:
         try:
             stamp = self._received(DEPTH, msg, O.FLOAT64, {"data": msg.data})
             self.inputs.update(DEPTH, msg.data, self._age_now_ns())
+            self._note_depth(msg.data, info)
             self._source = "separate"
             self._evaluate_latest(DEPTH, stamp, info)
         except Exception as exc:
@@ -506,6 +515,7 @@ class MonitorCore:
             speed = msg.vector.x * self._op_speed_factor / self._speed_factor
             self.inputs.update(SPEED, speed, now)
             self.inputs.update(DEPTH, msg.vector.y, now)
+            self._note_depth(msg.vector.y, info)
             self._input_error = None
             self._source = "operating_point"
             self._evaluate_latest(OPERATING_POINT, stamp, info)

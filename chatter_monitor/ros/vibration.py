@@ -37,7 +37,8 @@ Outputs
 - ``~/observed_boundary`` (``std_msgs/Float64MultiArray``, reliable,
   transient local): ``[speed rad/s, depth m, chatter frequency Hz, indicator
   dB]`` at every measured onset, also appended to the observed-points file
-  next to the map (:mod:`chatter_monitor.monitor.observed`);
+  next to the map (:mod:`chatter_monitor.monitor.observed`); the depth is the
+  newest depth input published at or before the decision (source timestamps);
 - MCAP: the raw chunks as received, the vibration status, the observed points;
   Rerun: :mod:`chatter_monitor.recording.rerun_vibration`.
 """
@@ -70,6 +71,8 @@ from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MU
 
 TOPIC = "vibration"
 OBSERVED_TOPIC = "~/observed_boundary"
+#: depth inputs kept to find the depth at a decision (s of them at 1 kHz: 4 s)
+DEPTH_HISTORY = 4096
 STATUS_TASK = "vibration"
 VIBRATION_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE,
@@ -82,6 +85,15 @@ TYPES = {"float32": (Float32MultiArray, FLOAT32_MULTI_ARRAY, "<f4"),
 EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_frequency_hz",
               "chatter_indicator_db")
 GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
+
+
+def source_time_s(info) -> float | None:
+    """The publisher's source timestamp (s, system clock) of a message, None if unknown."""
+    if info is None:
+        return None
+    ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
+        info, "source_timestamp", None)
+    return ts / 1e9 if ts else None
 
 
 def _event_text(e) -> str:
@@ -155,6 +167,11 @@ class VibrationInput:
         self._model_maps: dict = {}             # map key -> the map as computed
         self._corrected: set[int] = set()       # ids of the corrected maps in use
         self._drawn: list = []                  # onsets on the Rerun map view (speed, depth, Hz)
+        # the depth inputs by their source time (s), and each decision's source time: an
+        # observed boundary point takes the depth when the chatter was decided, not the one
+        # the executor has by the time it hears of it (see _observed_point)
+        self._depths: collections.deque = collections.deque(maxlen=DEPTH_HISTORY)
+        self._decided_at: dict[float, float] = {}   # event t_s (signal clock) -> source time, s
         if self.correction_width > 0:
             self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
@@ -382,6 +399,19 @@ class VibrationInput:
         except Exception as exc:
             node._callback_failed("vibration warning", exc)
 
+    def note_depth(self, depth_m: float, source_s: float) -> None:
+        """A depth input (m) and its source time (s; the publisher's stamp, else reception):
+        called by the node for every one, in arrival order."""
+        self._depths.append((float(source_s), float(depth_m)))
+
+    def depth_at(self, source_s: float) -> float | None:
+        """The depth (m) of the newest depth input published at or before ``source_s``
+        (s, the chunks' and inputs' source clock); None when none is kept that old."""
+        for t, d in reversed(self._depths):
+            if t <= source_s:
+                return d
+        return None
+
     # ------------------------------------------------------------------ chunks
     def _on_chunk(self, msg, info=None) -> None:
         """The subscription callback: record the chunk and hand it to the analysis thread."""
@@ -400,12 +430,7 @@ class VibrationInput:
                            "data_offset": msg.layout.data_offset},
                 "data": np.frombuffer(msg.data, dtype=self.dtype) if len(msg.data) else data},
                 stamp)
-            src = None
-            if info is not None:
-                ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
-                    info, "source_timestamp", None)
-                if ts:
-                    src = ts / 1e9
+            src = source_time_s(info)
             self._feed_speed()
             self._queue.put(("chunk", data, src if src is not None else time.time(), stamp))
         except Exception as exc:
@@ -438,11 +463,20 @@ class VibrationInput:
         noted = [self.detector.state]       # the state the executor last heard of
         early: list = []
 
+        def source_time(events) -> None:
+            # a decision at signal time t_s lies (chunk end - t_s) before the chunk's stamp
+            end = self.detector.signal_end_s
+            for e in events:
+                self._decided_at[e.t_s] = stamp_s - (end - e.t_s)
+            while len(self._decided_at) > 64:
+                self._decided_at.pop(next(iter(self._decided_at)))
+
         def on_event():
             # a decision inside the chunk: to the executor now, not after the chunk's
             # later analyses (up to ~20 ms more for a 1024-sample chunk at high speed)
             new = self.detector.events[self._events_seen:]
             self._events_seen = len(self.detector.events)
+            source_time(new)
             early.extend(new)
             noted[0] = self.detector.state
             self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen))
@@ -454,6 +488,7 @@ class VibrationInput:
         changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
         new_events = self.detector.events[self._events_seen:]
         self._events_seen = len(self.detector.events)
+        source_time(new_events)
         gaps = self.detector.clock.gaps
         gap = None
         if gaps > self._gaps_seen:
@@ -512,7 +547,14 @@ class VibrationInput:
         node = self.node
         model = self.last_fused.model if self.last_fused is not None else None
         speed = e.spindle_speed_rad_s
-        depth = None if model is None else model.depth_of_cut_m
+        # the depth when the chatter was decided, not the executor's latest: in a depth ramp
+        # the next input may arrive between the decision and the executor hearing of it (the
+        # demo's bag ramps by 0.0094 mm per input at 10 Hz, 17 % of the map's limit).  The
+        # model's depth when no input that old is kept
+        decided = self._decided_at.pop(e.t_s, None)
+        depth = None if decided is None else self.depth_at(decided)
+        if depth is None:
+            depth = None if model is None else model.depth_of_cut_m
         point = ObservedPoint(stamp_ns=time.time_ns(), spindle_speed_rad_s=speed,
                               depth_of_cut_m=depth, chatter_frequency_hz=e.chatter_frequency_hz,
                               indicator_db=e.indicator_db,
