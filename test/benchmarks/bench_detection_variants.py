@@ -17,7 +17,14 @@ synthesised once, then run through each variant:
   analysis over the minimum duration by >= ``rise`` dB at a steady frequency (+-2 bins),
   on top of the level rule -- regenerative chatter grows exponentially, forced vibration
   does not;
-* ``growth strict`` -- the same with 12 dB / 10 dB rise over max(8 revolutions, 50 ms).
+* ``growth strict`` -- the same with 12 dB / 10 dB rise over max(8 revolutions, 50 ms);
+* ``segments <= 50 ms`` -- segments of at most 50 ms (whole revolutions, at least 4): the
+  16-revolution segment is 126 ms at 800 rad/s, longer than the target itself, and the
+  step guard waits for one whole segment after a depth step;
+* ``min segment 30 ms`` -- ``min_segment_s`` 0.03 instead of 0.04 (above 2400 rad/s the
+  40 ms floor, not 16 revolutions, sets the segment).
+
+``--variants NAME ...`` runs only those (and the default).
 
 Also printed for the default detector: how close the stable cuts come to its threshold
 (maximum indicator, analyses at or above the threshold, longest such run), i.e. the
@@ -89,6 +96,20 @@ class Variant(ChatterDetector):
         self.events.append(Event("onset", t, peak, indicator, speed))
 
 
+class CappedSettings(DetectorSettings):
+    """Segments of at most ``MAX_SEGMENT_S`` (whole revolutions, at least 4)."""
+
+    MAX_SEGMENT_S = 0.05
+
+    def segment(self, speed_rad_s: float) -> int:
+        f = speed_rad_s / (2 * math.pi)
+        if f <= 0:
+            return super().segment(speed_rad_s)
+        revs = min(self.segment_revolutions, max(4.0, math.floor(self.MAX_SEGMENT_S * f)))
+        return max(int(math.ceil(revs * self.sample_rate_hz / f)), 256,
+                   int(math.ceil(self.min_segment_s * self.sample_rate_hz)))
+
+
 VARIANTS = {
     "default": {},
     "no step guard": {"transient_db": 0.0},
@@ -97,14 +118,18 @@ VARIANTS = {
     "growth 10/6 dB": {"hop_div": 8, "warn_db": 10.0, "rise_db": 6.0},
     "growth strict": {"hop_div": 8, "warn_db": 12.0, "rise_db": 10.0, "span_revolutions": 8.0,
                       "span_s": 0.05, "dip_db": 1.0},
+    "segments <= 50 ms": {"settings_class": CappedSettings},
+    "min segment 30 ms": {"min_segment_s": 0.03},
 }
-CLASS_KEYS = ("hop_div", "warn_db", "rise_db", "span_revolutions", "span_s", "dip_db")
+CLASS_KEYS = ("hop_div", "warn_db", "rise_db", "span_revolutions", "span_s", "dip_db",
+              "settings_class")
 
 
 def run(name, teeth, freqs, sig):
     spec = VARIANTS[name]
     cls = type("V", (Variant,), {k: v for k, v in spec.items() if k in CLASS_KEYS})
-    settings = DetectorSettings(FS, teeth, **{k: v for k, v in spec.items() if k not in CLASS_KEYS})
+    settings = spec.get("settings_class", DetectorSettings)(
+        FS, teeth, **{k: v for k, v in spec.items() if k not in CLASS_KEYS})
     det = cls(settings, freqs, keep_spectrum=False)
     t0 = time.perf_counter()
     feed_signal(det, sig.x, sig.speed_readings, CHUNK, sig.speed_times_s)
@@ -121,6 +146,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--map", default=str(ROOT / "bags" / "stability_map.json.gz"))
     ap.add_argument("--false-alarm-minutes", type=float, default=10.0)
+    ap.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    metavar="NAME", help="only these variants (and the default): "
+                                         + ", ".join(VARIANTS))
     args = ap.parse_args()
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, 8)
     cache: dict = {}
@@ -163,7 +191,7 @@ def main() -> int:
     print(f"{'variant':>16} {'detected':>9} {'in target':>10} {'median':>7} {'p90':>6} {'max':>6} "
           f"{'false alarms':>13} {'ms/chunk':>9}")
     margin = None
-    for name in VARIANTS:
+    for name in ["default"] + [v for v in args.variants if v != "default"]:
         lats, met, early = [], 0, 0
         for speed, sig in cases:
             det, _ = run(name, teeth, freqs, sig)
