@@ -1085,6 +1085,30 @@ def test_a_step_that_rings_a_stable_mode_is_not_chatter(model):
     assert rate == pytest.approx(-sigma, rel=0.3)
 
 
+def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_removed(model):
+    """1112 rad/s (a tooth-passing harmonic on a mode): a hard 10 % -> 90 % step rings the
+    mode at 337 Hz, 17 Hz from spindle harmonic 2.  The masked comb hid that line; the
+    harmonic removal (the default since f0d6308) hears it, 35 dB over the noise, while the
+    decay check's blocks, long enough to hold the harmonic off their main lobe, needed
+    206 ms: it was decided as chatter (25-30 false alarms in the benchmark's first 59
+    ringing steps, none before the removal).  The blocks lose their harmonics first and
+    half a segment is enough: no onset, and the reason names the decay."""
+    m, cfg, st, freqs, cache = model
+    speed = 1112.0
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=3000, step_ringing=True)
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    f_ring = 337.0
+    harmonic = 2 * speed / (2 * math.pi)
+    assert abs(harmonic - f_ring) < 20.0                      # the case: beside harmonic 2
+    det, reasons = _reasons(sig, freqs)
+    assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]
+    rings = [r for t, r in reasons if "a stable mode ringing, not chatter" in r]
+    assert rings and abs(float(rings[-1].split("the line at ")[1].split(" Hz")[0]) - f_ring) < 5.0
+
+
 # ----------------------------------------------------------------- engagement steps
 def test_a_line_whose_phase_steps_holds_a_step_a_drifting_or_growing_one_not():
     """forced_step_db's leakage term on one line 90 dB over the noise per bin: a 30 deg

@@ -126,7 +126,11 @@ step noted at once -- the check above sees a step from weak lines (10 %
 depth) only an analysis or two later, and the ringing is there from the start; (2)
 within ``RING_WATCH_S`` of a step, a line over the release whose power at its
 frequency in blocks after the step (long enough to keep the nearest harmonic off
-the main lobe) falls faster than ``RING_DECAY_PER_S`` (1 1/s, by a regression with
+the main lobe -- or, with the harmonic removal, half a segment with the harmonics
+fitted and removed from each block first: a mode ringing 17 Hz from harmonic 2 at 1112
+rad/s, which the removal hears and the masked comb hid, needed 206 ms blocks and was
+decided as chatter 25 times in the 236 ringing steps) falls faster than
+``RING_DECAY_PER_S`` (1 1/s, by a regression with
 two standard errors) is a stable mode ringing: it neither starts nor ends an
 episode, and the reason says its decay rate (the cut's own damping at that depth,
 a margin a machinist can use).  With both: 0 false alarms in those 236 steps; the
@@ -244,7 +248,8 @@ import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
-from chatter_monitor.detection.harmonics import residual_spectrum
+from chatter_monitor.detection.harmonics import (remove_harmonics, residual_spectrum,
+                                                 spindle_frequency_hz)
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
 from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db,
                                                 half_tooth_levels, harmonic_comb, lobe_sums,
@@ -801,6 +806,13 @@ class ChatterDetector:
         f_spin = speed / (2 * math.pi)
         off = abs(peak - round(peak / f_spin) * f_spin)
         block = int(max(seg // 2, 256, math.ceil(3.5 * fs / max(off, 1e-3))))
+        # with the harmonic removal the short analysis hears a line closer to a harmonic
+        # than such a block can wait for (a mode ringing 17 Hz from harmonic 2 at 1112
+        # rad/s needs 206 ms): each block then loses its harmonics first (harmonics.py),
+        # and half a segment is enough
+        removal = s.harmonic_removal and block > max(seg // 2, 256)
+        if removal:
+            block = int(max(seg // 2, 256))
         hop = max(64, seg // 4)
         span = min(int((t - self._step_at) * fs), len(self.ring))   # samples since the step
         count = (span - block) // hop + 1
@@ -815,9 +827,14 @@ class ChatterDetector:
         w = kaiser_window(block)
         e = np.exp(-2j * math.pi * peak / fs * np.arange(block))
         lv = []
+        k_max = int(s.max_frequency_fraction * fs / f_spin)
         for j in range(count):
             b = x[j * stride:j * stride + block]
-            lv.append(10 * math.log10(max(abs(np.dot(w * (b - b.mean()), e)) ** 2, 1e-300)))
+            b = b - b.mean()
+            if removal:
+                f_b = spindle_frequency_hz(b, fs, f_spin, s.speed_tolerance, k_max)
+                b = remove_harmonics(b, fs, f_b, k_max)[0]
+            lv.append(10 * math.log10(max(abs(np.dot(w * b, e)) ** 2, 1e-300)))
         ts = t - (count - 1 - np.arange(count)) * stride / fs
         vs = np.array(lv)
         coef = np.polyfit(ts, vs, 1)
