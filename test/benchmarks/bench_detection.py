@@ -28,7 +28,8 @@ mode and at the benchmark speeds, 30 s pieces adding up to ``--false-alarm-minut
 target 0 (``--speed-ripple a f``: the spindle's true speed ripples (1 + a sin 2 pi f t),
 the readings following it).  Then ``--step-minutes`` of stable cuts whose depth steps hard between 10 %
 and 90 % of the limit every 0.5 s, with and without the detector's step guard
-(``--step-ringing``: each step also rings the least-damped mode, ``SyntheticCut.step_ringing``).
+(``--step-ringing``: each step also rings the least-damped mode, ``SyntheticCut.step_ringing``;
+without it the steps run twice, plain and ringing).
 Then ``--engagement-minutes`` of stable cuts with uneven teeth whose radial engagement
 steps and ramps at constant depth (``engagement_false_alarms``).  Also printed: the
 detector's cost per 1024-sample chunk.
@@ -113,7 +114,9 @@ def main() -> int:
                          "masked spectrum (DetectorSettings.harmonic_removal=False, the default "
                          "before it)")
     ap.add_argument("--step-ringing", action="store_true",
-                    help="the depth steps ring the least-damped mode (SyntheticCut.step_ringing)")
+                    help="the depth steps and engagement changes ring the least-damped mode "
+                         "(SyntheticCut.step_ringing); without it the depth steps run twice, "
+                         "plain and ringing")
     args = ap.parse_args()
 
     m, cfg, st, teeth, freqs, speeds = bench_setup(args.map, args.speeds)
@@ -261,6 +264,12 @@ def main() -> int:
     if args.step_minutes > 0:
         step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
                           ringing=args.step_ringing, ripple=args.speed_ripple)
+        if not args.step_ringing:
+            # the same steps ringing the least-damped mode, always: a change that only the
+            # ringing cuts catch (the harmonic removal's 25 false alarms) went unseen for
+            # sessions while runs left --step-ringing out
+            step_false_alarms(args.step_minutes, fa_speeds, m, st, cfg, settings, freqs, cache,
+                              ringing=True, ripple=args.speed_ripple)
     if args.engagement_minutes > 0:
         engagement_false_alarms(args.engagement_minutes, fa_speeds, m, st, cfg, settings, freqs,
                                 cache, ringing=args.step_ringing, ripple=args.speed_ripple)
