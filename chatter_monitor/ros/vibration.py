@@ -549,7 +549,7 @@ class VibrationInput:
         speed = e.spindle_speed_rad_s
         # the depth when the chatter was decided, not the executor's latest: in a depth ramp
         # the next input may arrive between the decision and the executor hearing of it (the
-        # demo's bag ramps by 0.0094 mm per input at 10 Hz, 17 % of the map's limit).  The
+        # demo's bag ramps by 0.0094 mm per input at 10 Hz, 25 % of the map's limit).  The
         # model's depth when no input that old is kept
         decided = self._decided_at.pop(e.t_s, None)
         depth = None if decided is None else self.depth_at(decided)
