@@ -171,7 +171,6 @@ class VibrationInput:
         # observed boundary point takes the depth when the chatter was decided, not the one
         # the executor has by the time it hears of it (see _observed_point)
         self._depths: collections.deque = collections.deque(maxlen=DEPTH_HISTORY)
-        self._decided_at: dict[float, float] = {}   # event t_s (signal clock) -> source time, s
         if self.correction_width > 0:
             self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
@@ -463,23 +462,21 @@ class VibrationInput:
         noted = [self.detector.state]       # the state the executor last heard of
         early: list = []
 
-        def source_time(events) -> None:
+        def source_times(events) -> dict[float, float]:
             # a decision at signal time t_s lies (chunk end - t_s) before the chunk's stamp
+            # (handed to the executor with the note: no state shared between the threads)
             end = self.detector.signal_end_s
-            for e in events:
-                self._decided_at[e.t_s] = stamp_s - (end - e.t_s)
-            while len(self._decided_at) > 64:
-                self._decided_at.pop(next(iter(self._decided_at)))
+            return {e.t_s: stamp_s - (end - e.t_s) for e in events}
 
         def on_event():
             # a decision inside the chunk: to the executor now, not after the chunk's
             # later analyses (up to ~20 ms more for a 1024-sample chunk at high speed)
             new = self.detector.events[self._events_seen:]
             self._events_seen = len(self.detector.events)
-            source_time(new)
             early.extend(new)
             noted[0] = self.detector.state
-            self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen))
+            self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen,
+                                source_times(new)))
             self._trigger()
         st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event)
         self.processed += 1
@@ -488,7 +485,6 @@ class VibrationInput:
         changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
         new_events = self.detector.events[self._events_seen:]
         self._events_seen = len(self.detector.events)
-        source_time(new_events)
         gaps = self.detector.clock.gaps
         gap = None
         if gaps > self._gaps_seen:
@@ -509,7 +505,7 @@ class VibrationInput:
         self._first = False
         if changed or new_events or first:
             self._notes.append(("chunk", stamp, verdict_changed or first or bool(new_events),
-                                new_events, gap, gaps))
+                                new_events, gap, gaps, source_times(new_events)))
             self._trigger()
 
     def _on_notes(self) -> None:
@@ -525,7 +521,7 @@ class VibrationInput:
                 if note[0] == "correction":
                     self._install_correction(*note[1])
                     continue
-                _, stamp, reevaluate, new_events, gap, gaps = note
+                _, stamp, reevaluate, new_events, gap, gaps, decided = note
                 if not node.active:
                     continue
                 if gap is not None:
@@ -538,12 +534,14 @@ class VibrationInput:
                     node._emit(node._evaluate_now(None, stamp))
                 for e in new_events:
                     if e.kind == "onset":
-                        self._observed_point(stamp, e)
+                        self._observed_point(stamp, e, decided.get(e.t_s))
                 self._publish_status(stamp, force=True)
             except Exception as exc:
                 node._callback_failed("vibration", exc)
 
-    def _observed_point(self, stamp: int, e) -> None:
+    def _observed_point(self, stamp: int, e, decided_s: float | None = None) -> None:
+        """Publish, record and save the observed boundary point of onset ``e``, decided at
+        source time ``decided_s`` (s; None: unknown)."""
         node = self.node
         model = self.last_fused.model if self.last_fused is not None else None
         speed = e.spindle_speed_rad_s
@@ -551,8 +549,7 @@ class VibrationInput:
         # the next input may arrive between the decision and the executor hearing of it (the
         # demo's bag ramps by 0.0094 mm per input at 10 Hz, 25 % of the map's limit).  The
         # model's depth when no input that old is kept
-        decided = self._decided_at.pop(e.t_s, None)
-        depth = None if decided is None else self.depth_at(decided)
+        depth = None if decided_s is None else self.depth_at(decided_s)
         if depth is None:
             depth = None if model is None else model.depth_of_cut_m
         point = ObservedPoint(stamp_ns=time.time_ns(), spindle_speed_rad_s=speed,
