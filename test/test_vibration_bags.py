@@ -135,3 +135,32 @@ def test_make_bags_reproduces_the_bundled_vibration_bags(tmp_path, bag_map):
             except ValueError:
                 assert other == value, (key, REGENERATE)
     assert (tmp_path / "VIBRATION.md").read_text() == (BAGS / "VIBRATION.md").read_text(), REGENERATE
+
+
+@pytest.mark.parametrize("lost_s", [6.604, 6.655])
+def test_a_chunk_lost_as_the_chatter_decays_does_not_start_a_second_episode(bag_map, lost_s):
+    """The chatter bag fed as a node does (sample clock, the chunks' stamps), with the one
+    chunk at the depth step-down (6.6 s) lost: after the gap the short window refilled
+    first and cleared the decaying chatter, then the long (fine) window, refilled, still
+    held that chatter's older, stronger part (28 dB over the noise) and decided it again --
+    a second onset, and in the node a false observed boundary point at the reduced depth
+    with model_mismatch (seen once in four demo runs).  One episode, one onset."""
+    from chatter_monitor.detection.detector import ChatterDetector, DetectorSettings
+    from chatter_monitor.detection.listening import ChatterFrequencies
+    info = rosbag2.open_bag(BAGS / "vibration_chatter")
+    items = [(m.log_time_ns, m.topic, m.data) for m in rosbag2.BagReader(info).messages()]
+    t0 = items[0][0]
+    det = ChatterDetector(DetectorSettings(V.SAMPLE_RATE_HZ, 8), ChatterFrequencies(bag_map),
+                          keep_spectrum=False)
+    lost = 0
+    for t, topic, data in items:
+        if topic == V.SPEED_TOPIC:
+            det.set_speed(rosbag2.decode_float64(data))
+        elif topic == V.VIBRATION_TOPIC:
+            if abs((t - t0) / 1e9 - lost_s) < 1e-3:
+                lost += 1
+                continue
+            det.add_chunk(decode_multi_array(data), stamp_s=(t - t0) / 1e9)
+    assert lost == 1 and det.clock.gaps == 1
+    kinds = [e.kind for e in det.events]
+    assert kinds == ["onset", "cleared"], [(e.kind, round(e.t_s, 3)) for e in det.events]

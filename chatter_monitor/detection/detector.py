@@ -63,7 +63,10 @@ Decisions
 ``release_db`` that long (hysteresis: between the two nothing changes).  An analysis
 that cannot see the episode's line -- its frequency inside the comb of the spectrum it
 listened in -- is no evidence that the chatter ended: for ``BLIND_HOLD_WINDOWS`` windows
-after the line was last seen it counts as the hysteresis band.
+after the line was last seen it counts as the hysteresis band.  After a clearing, the fine
+(long) window starts no episode until it lies wholly after the clearing: it still holds the
+old episode's line (after a gap the short window refills first and clears a decaying
+chatter, and the refilled long window decided it again).
 
 Forced-level steps
 ------------------
@@ -505,6 +508,7 @@ class ChatterDetector:
         self._episode_seen_s = -math.inf      # ... and when
         self._below_since: float | None = None
         self._step_at = -math.inf             # the latest forced-level step (signal s)
+        self._cleared_at = -math.inf          # the latest clearing of an episode (signal s)
         self._step_from = -math.inf           # ... the earliest it can have happened
         self._pending_run = 0                 # consecutive analyses with a step under way
         self._residuals: dict = {}            # segments' harmonics-removed spectra (harmonics.py)
@@ -736,7 +740,13 @@ class ChatterDetector:
                                   self._line(t, speed, seg_l, predicted, parts, keep=False,
                                              step_check=False))
                 fine = self._fine[2]
-                if fine is not None and (best is None or fine[0] > best[0]):
+                # a long window reaching back before the last clearing still holds that
+                # episode's line: no evidence of a new one (after a gap the short window
+                # refills first and clears a decaying chatter, then the long one, refilled,
+                # heard its older, stronger part 28 dB over the noise and decided it again --
+                # the chatter bag with one chunk lost at the depth step-down)
+                if fine is not None and (best is None or fine[0] > best[0]) \
+                        and (self.chatter or t - need_l / fs >= self._cleared_at):
                     best = fine
             else:
                 self._fine = None
@@ -1322,6 +1332,7 @@ class ChatterDetector:
             self.chatter = False
             self.onset_s = None
             self._episode_hz = None
+            self._cleared_at = t
             self.events.append(Event("cleared", t, None,
                                      indicator if math.isfinite(indicator) else None, speed))
 
