@@ -55,6 +55,16 @@ def _bag(name):
     return info.custom_data, items
 
 
+def _observed_points(h) -> list:
+    """The [speed, depth, frequency, indicator] of every point on ~/observed_boundary."""
+    observed = []
+    h.tester.create_subscription(Float64MultiArray, "/chatter_monitor/observed_boundary",
+                                 lambda m: observed.append(list(m.data)),
+                                 rclpy.qos.QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                                                      durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL))
+    return observed
+
+
 class Feeder:
     def __init__(self, h: Harness):
         self.h = h
@@ -96,11 +106,7 @@ def test_chatter_bag_through_the_node(context, map_file, tmp_path):
     h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0,
                 mcap_dir=str(tmp_path / "rec"))
     try:
-        observed = []
-        h.tester.create_subscription(Float64MultiArray, "/chatter_monitor/observed_boundary",
-                                     lambda m: observed.append(list(m.data)),
-                                     rclpy.qos.QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                                          durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL))
+        observed = _observed_points(h)
         f = Feeder(h)
         f.replay(items, until_s=truth + 1.0)
         st = wait_for(lambda: next((s for s in reversed(h.stability)
@@ -150,11 +156,7 @@ def test_observed_point_takes_the_depth_when_the_chatter_was_decided(context, ma
     _, items = _bag("vibration_chatter")
     h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0)
     try:
-        observed = []
-        h.tester.create_subscription(Float64MultiArray, "/chatter_monitor/observed_boundary",
-                                     lambda m: observed.append(list(m.data)),
-                                     rclpy.qos.QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                                                          durability=rclpy.qos.DurabilityPolicy.TRANSIENT_LOCAL))
+        observed = _observed_points(h)
         f = Feeder(h)
         vib = h.monitor.vibration
         gate = threading.Event()

@@ -470,10 +470,7 @@ class MonitorCore:
     def _note_depth(self, value: float, info) -> None:
         """The depth input (in depth_unit) to the vibration input's history, by source time."""
         if self.vibration is not None:
-            from chatter_monitor.ros.vibration import source_time_s
-            src = source_time_s(info)
-            self.vibration.note_depth(value * self._depth_factor,
-                                      src if src is not None else time.time())
+            self.vibration.note_depth(value * self._depth_factor, info)
 
     def _on_speed(self, msg, info=None) -> None:
         if not self.active:

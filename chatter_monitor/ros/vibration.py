@@ -398,10 +398,11 @@ class VibrationInput:
         except Exception as exc:
             node._callback_failed("vibration warning", exc)
 
-    def note_depth(self, depth_m: float, source_s: float) -> None:
-        """A depth input (m) and its source time (s; the publisher's stamp, else reception):
-        called by the node for every one, in arrival order."""
-        self._depths.append((float(source_s), float(depth_m)))
+    def note_depth(self, depth_m: float, info) -> None:
+        """A depth input (m) and its message info (its source time, s: the publisher's
+        stamp, else reception): called by the node for every one, in arrival order."""
+        src = source_time_s(info)
+        self._depths.append((time.time() if src is None else src, float(depth_m)))
 
     def depth_at(self, source_s: float) -> float | None:
         """The depth (m) of the newest depth input published at or before ``source_s``
