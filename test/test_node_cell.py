@@ -176,6 +176,50 @@ def test_operating_point_is_paired_and_plain_topics_report_the_other_age(make):
     assert 0.2 <= s.number("other_input_age_s") < 5.0
 
 
+def test_an_input_taken_from_a_backlog_is_paired_with_the_other_as_it_was_then(make):
+    """The executor takes the two topics in turn, one message each: when it falls behind
+    (blocked here for 1 s while a speed ramp and two depths are published), the speeds
+    still queued after the depth queue has emptied arrive beside a depth published
+    later.  Each is evaluated with the depth published at or before it (by the
+    publishers' source times), and other_input_age_s says how far apart they were."""
+    h = make(pairing_window_s=0.05)
+    h.send(speed=300.0, depth=0.2 * MM)
+    gate, blocked = threading.Event(), threading.Event()
+
+    def block():
+        timer.cancel()
+        blocked.set()
+        gate.wait(10.0)
+    timer = h.tester.create_timer(0.001, block)
+    try:
+        assert blocked.wait(5.0), "the executor never ran the blocking timer"
+        n_before, base = len(h.stability), h.monitor.input_count
+        sent = []                                  # (what, value, monotonic time)
+        for k, speed in enumerate((310.0, 320.0, 330.0, 340.0, 350.0, 360.0)):
+            h.pub_speed.publish(Float64(data=speed))
+            sent.append(("speed", speed, time.monotonic()))
+            if k in (0, 3):                        # depths beside the first and fourth speed
+                depth = (0.3 if k == 0 else 0.4) * MM
+                h.pub_depth.publish(Float64(data=depth))
+                sent.append(("depth", depth, time.monotonic()))
+            time.sleep(0.08)
+    finally:
+        gate.set()
+    wait_for(lambda: h.monitor.input_count >= base + 8, what="the backlog taken")
+    wait_for(lambda: len(h.stability) >= n_before + 8, what="its evaluations")
+    statuses = h.stability[n_before:n_before + 8]
+
+    def published_depth_at(speed):
+        t = next(ts for what, v, ts in sent if what == "speed" and v == speed)
+        return [v for what, v, ts in sent if what == "depth" and ts <= t][-1]
+    for speed in (320.0, 330.0, 350.0, 360.0):
+        st = next(s for s in statuses if s.number("spindle_speed_rad_s") == pytest.approx(speed))
+        assert st.number("depth_of_cut_m") == pytest.approx(published_depth_at(speed)), \
+            (speed, [(s.number("spindle_speed_rad_s"), s.number("depth_of_cut_m"))
+                     for s in statuses])
+        assert 0.0 <= st.number("other_input_age_s") < 0.5
+
+
 def test_speed_override_scales_the_commanded_speed(make):
     h = make()
     pub = h.publisher(Float64, "spindle_speed_override")

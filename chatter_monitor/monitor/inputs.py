@@ -4,11 +4,45 @@ Shared by the live node (receipt times from a monotonic clock) and the
 offline bag evaluator (recorded log times), so both decide "stale" by the same
 rule: stale while either input has never arrived, or is older than the
 timeout.  Values are kept as received (topic units); times in ns.
+
+Pairing.  The live node also keeps each input's recent values by the
+publisher's source time (:class:`SourceHistory`).  Its executor takes the two
+topics in turn, one message each, so when it falls behind on one of them (its
+reader queue holds a backlog) that topic's messages arrive late *together with*
+the other topic's fresh ones, and the newest-of-each pairing would evaluate a
+speed with a depth published later -- in a replay under load, a depth 0.5 s
+later.  :meth:`InputState.pairing` evaluates such a late input with the other
+input as it was when the late one was published.
 """
 
 from __future__ import annotations
 
+import collections
+
 SPEED, DEPTH = "spindle_speed", "depth_of_cut"
+OTHER = {SPEED: DEPTH, DEPTH: SPEED}
+
+
+class SourceHistory:
+    """The recent values of one input by their publisher's source time (s, the
+    publisher's system clock), in arrival order, at most ``maxlen``."""
+
+    def __init__(self, maxlen: int = 4096):
+        self._items: collections.deque = collections.deque(maxlen=maxlen)
+
+    def add(self, source_s: float, value: float) -> None:
+        self._items.append((float(source_s), value))
+
+    def clear(self) -> None:
+        self._items.clear()
+
+    def at(self, source_s: float) -> tuple[float, float] | None:
+        """(source time, value) of the newest input published at or before
+        ``source_s``; None when none that old is kept."""
+        for t, v in reversed(self._items):
+            if t <= source_s:
+                return t, v
+        return None
 
 
 class InputState:
@@ -17,15 +51,41 @@ class InputState:
     def __init__(self, stale_timeout_s: float | None = 1.0):
         self.values: dict[str, float | None] = {SPEED: None, DEPTH: None}
         self.seen_ns: dict[str, int | None] = {SPEED: None, DEPTH: None}
+        self.source_s: dict[str, float | None] = {SPEED: None, DEPTH: None}
+        self.history = {SPEED: SourceHistory(256), DEPTH: SourceHistory(256)}
         self.set_timeout(stale_timeout_s)
 
     def set_timeout(self, stale_timeout_s: float | None) -> None:
         self.timeout_s = stale_timeout_s
         self.timeout_ns = None if stale_timeout_s is None else int(round(stale_timeout_s * 1e9))
 
-    def update(self, name: str, value: float, t_ns: int) -> None:
+    def update(self, name: str, value: float, t_ns: int, source_s: float | None = None) -> None:
+        """The newest ``value`` of input ``name``, taken at ``t_ns``; ``source_s`` its
+        publisher's source time (s) when known."""
         self.values[name] = value
         self.seen_ns[name] = t_ns
+        self.source_s[name] = source_s
+        if source_s is not None:
+            self.history[name].add(source_s, value)
+
+    def pairing(self, trigger: str, window_s: float) -> tuple[dict[str, float | None], float | None]:
+        """(the values to evaluate input ``trigger`` with, the source-time distance (s)
+        between the two, None when a source time is unknown).  Normally the newest of
+        each; when the other input's newest was published more than ``window_s`` after
+        the trigger's (the trigger came out of a backlog), the other's value as it was
+        then -- the newest published at or before the trigger -- if one is kept.  Source
+        times further apart than the stale timeout are two publishers' clocks that
+        disagree (different hosts): then the newest of each, distance None."""
+        other = OTHER[trigger]
+        t, t_other = self.source_s[trigger], self.source_s[other]
+        if t is None or t_other is None or (self.timeout_s is not None
+                                            and abs(t - t_other) > self.timeout_s):
+            return self.values, None
+        if t_other - t > window_s:
+            then = self.history[other].at(t)
+            if then is not None:
+                return {trigger: self.values[trigger], other: then[1]}, t - then[0]
+        return self.values, abs(t - t_other)
 
     @property
     def complete(self) -> bool:

@@ -35,12 +35,17 @@ srv  ``~/query_operating_point``, ``~/reload_map``  (:mod:`.services`)
 Every stability status carries, after the evaluation's keys: ``active_tool``
 (tool number or ``none``; with ``tools_file``), ``speed_override`` (once one was
 received), ``input`` (``separate`` or ``operating_point``),
-``other_input_age_s`` -- for the two plain topics, how
-long before this evaluation the *other* input was received (0 for the
-combined input) -- and ``paired`` (``true`` when that age is within
-``pairing_window_s``).  A transition published on the two plain topics is
-first evaluated with the new value of one and the held value of the other;
-``paired: false`` says so, and ``operating_point`` avoids it.
+``other_input_age_s`` -- for the two plain topics, how far apart the two
+inputs were published (their publishers' source timestamps; by reception
+when a publisher gives none or the two clocks disagree by more than
+``stale_timeout_s``), 0 for the combined input -- and ``paired`` (``true``
+when that age is within ``pairing_window_s``).  A transition published on the
+two plain topics is first evaluated with the new value of one and the held
+value of the other; ``paired: false`` says so, and ``operating_point``
+avoids it.  An input taken late -- the executor takes the topics in turn, so
+a backlog on one topic arrives beside the other's fresh inputs -- is
+evaluated with the other input as it was published then
+(:meth:`.monitor.inputs.InputState.pairing`), not with one published later.
 
 Time.  Stamps (statuses, recordings) come from the node's ROS clock, so with
 ``use_sim_time:=true`` they follow ``/clock`` (``replay --clock``).  Input
@@ -108,7 +113,7 @@ from chatter_monitor.ros import input_types as IT
 from chatter_monitor.ros import naming
 from chatter_monitor.ros import params as P
 from chatter_monitor.ros import paths
-from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime
+from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime, source_time_s
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
 from chatter_monitor.recording.sinks import Recorders
 
@@ -484,7 +489,7 @@ class MonitorCore:
                 self._input_error = None
             except IT.InputError as exc:
                 value, self._input_error = float("nan"), str(exc)
-            self.inputs.update(SPEED, value, self._age_now_ns())
+            self.inputs.update(SPEED, value, self._age_now_ns(), source_time_s(info))
             self._source = "separate"
             self._evaluate_latest(SPEED, stamp, info)
         except Exception as exc:
@@ -495,7 +500,7 @@ class MonitorCore:
             return
         try:
             stamp = self._received(DEPTH, msg, O.FLOAT64, {"data": msg.data})
-            self.inputs.update(DEPTH, msg.data, self._age_now_ns())
+            self.inputs.update(DEPTH, msg.data, self._age_now_ns(), source_time_s(info))
             self._note_depth(msg.data, info)
             self._source = "separate"
             self._evaluate_latest(DEPTH, stamp, info)
@@ -510,8 +515,9 @@ class MonitorCore:
             now = self._age_now_ns()
             # x in speed_unit even when spindle_speed is a JointState (documented)
             speed = msg.vector.x * self._op_speed_factor / self._speed_factor
-            self.inputs.update(SPEED, speed, now)
-            self.inputs.update(DEPTH, msg.vector.y, now)
+            src = source_time_s(info)
+            self.inputs.update(SPEED, speed, now, src)
+            self.inputs.update(DEPTH, msg.vector.y, now, src)
             self._note_depth(msg.vector.y, info)
             self._input_error = None
             self._source = "operating_point"
@@ -569,7 +575,12 @@ class MonitorCore:
     def _evaluate_now(self, trigger: str | None, stamp_ns: int | None = None) -> Evaluation:
         stamp = self._stamp_ns() if stamp_ns is None else stamp_ns
         now = self._age_now_ns()
-        self._last_extras = self._extras(trigger, now)
+        if trigger in (SPEED, DEPTH):
+            # a late input (its topic's backlog) with the other input as it was then
+            v, apart_s = self.inputs.pairing(trigger, self._pairing_ns / 1e9)
+        else:
+            v, apart_s = self.inputs.values, None
+        self._last_extras = self._extras(trigger, now, apart_s)
         why = self._stale_reason(now)
         if why is not None:
             return self.evaluator.stale(stamp, detail=why)
@@ -578,15 +589,17 @@ class MonitorCore:
         if self._input_error is not None or self._override_error is not None:
             return invalid(self._input_error or self._override_error, stamp,
                            self.evaluator.threshold)
-        v = self.inputs.values
         ev = self.evaluator.evaluate(v[SPEED] * self._speed_factor * self._override,
                                      v[DEPTH] * self._depth_factor, stamp)
         return ev if self.vibration is None else self.vibration.fuse(ev)   # issue 9
 
-    def _extras(self, trigger: str | None, now_ns: int) -> list[tuple[str, str]]:
+    def _extras(self, trigger: str | None, now_ns: int,
+                apart_s: float | None = None) -> list[tuple[str, str]]:
         seen = self.inputs.seen_ns
         if self._source == "operating_point" or trigger == OPERATING_POINT:
             age = 0.0
+        elif apart_s is not None:          # by the publishers' source times
+            age = apart_s
         elif None in seen.values():
             age = None
         elif trigger == SPEED:

@@ -13,11 +13,25 @@
     diagnostic_updater's rule: publish every period, and at once on a change
     of level or verdict; a sim clock that does not advance keeps the steady
     heartbeat (whose status then says STALE).
+:func:`source_time_s`
+    A message's publisher source time, which pairs the inputs
+    (:meth:`.monitor.inputs.InputState.pairing`) and dates the depth at a chatter
+    decision (:mod:`.vibration`).
 """
 
 from __future__ import annotations
 
 import time
+
+
+def source_time_s(info) -> float | None:
+    """The publisher's source timestamp (s, its system clock) of a message from its
+    message info (rclpy's dict, or an object with ``source_timestamp``), None if unknown."""
+    if info is None:
+        return None
+    ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
+        info, "source_timestamp", None)
+    return ts / 1e9 if ts else None
 
 
 class NodeTime:

@@ -64,9 +64,11 @@ from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
 from chatter_monitor.monitor.fusion import Fusion
+from chatter_monitor.monitor.inputs import SourceHistory
 from chatter_monitor.monitor.correction import Observation, corrected_map, observations_from_file
 from chatter_monitor.monitor.observed import ObservedPoint, append_point, default_path
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
+from chatter_monitor.ros.node_time import source_time_s
 from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MULTI_ARRAY
 
 TOPIC = "vibration"
@@ -85,15 +87,6 @@ TYPES = {"float32": (Float32MultiArray, FLOAT32_MULTI_ARRAY, "<f4"),
 EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_frequency_hz",
               "chatter_indicator_db")
 GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
-
-
-def source_time_s(info) -> float | None:
-    """The publisher's source timestamp (s, system clock) of a message, None if unknown."""
-    if info is None:
-        return None
-    ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
-        info, "source_timestamp", None)
-    return ts / 1e9 if ts else None
 
 
 def _event_text(e) -> str:
@@ -170,7 +163,7 @@ class VibrationInput:
         # the depth inputs by their source time (s), and each decision's source time: an
         # observed boundary point takes the depth when the chatter was decided, not the one
         # the executor has by the time it hears of it (see _observed_point)
-        self._depths: collections.deque = collections.deque(maxlen=DEPTH_HISTORY)
+        self._depths = SourceHistory(DEPTH_HISTORY)
         if self.correction_width > 0:
             self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
@@ -402,15 +395,13 @@ class VibrationInput:
         """A depth input (m) and its message info (its source time, s: the publisher's
         stamp, else reception): called by the node for every one, in arrival order."""
         src = source_time_s(info)
-        self._depths.append((time.time() if src is None else src, float(depth_m)))
+        self._depths.add(time.time() if src is None else src, float(depth_m))
 
     def depth_at(self, source_s: float) -> float | None:
         """The depth (m) of the newest depth input published at or before ``source_s``
         (s, the chunks' and inputs' source clock); None when none is kept that old."""
-        for t, d in reversed(self._depths):
-            if t <= source_s:
-                return d
-        return None
+        then = self._depths.at(source_s)
+        return None if then is None else then[1]
 
     # ------------------------------------------------------------------ chunks
     def _on_chunk(self, msg, info=None) -> None:
