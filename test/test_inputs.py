@@ -34,29 +34,30 @@ def test_a_late_input_is_paired_with_the_other_as_it_was_when_it_was_published()
     s.update(DEPTH, 2e-4, 0, source_s=100.30)
     # taken now, published 0.29 s before the newest depth: the depth of 100.00 s
     s.update(SPEED, 510.0, 0, source_s=100.01)
-    values, apart = s.pairing(SPEED, window_s=0.05)
+    values, apart, _ = s.pairing(SPEED, window_s=0.05)
     assert values == {SPEED: 510.0, DEPTH: 1e-4} and abs(apart - 0.01) < 1e-9
     assert s.values == {SPEED: 510.0, DEPTH: 2e-4}            # the newest are untouched
     # within the window: the newest of each, their distance
     s.update(SPEED, 520.0, 0, source_s=100.27)
-    assert s.pairing(SPEED, 0.05) == ({SPEED: 520.0, DEPTH: 2e-4}, abs(100.27 - 100.30))
+    assert s.pairing(SPEED, 0.05)[:2] == ({SPEED: 520.0, DEPTH: 2e-4}, abs(100.27 - 100.30))
     # the other published earlier: the newest (its age is the distance)
     s.update(SPEED, 530.0, 0, source_s=100.50)
-    values, apart = s.pairing(SPEED, 0.05)
+    values, apart, _ = s.pairing(SPEED, 0.05)
     assert values[DEPTH] == 2e-4 and abs(apart - 0.20) < 1e-9
     # a depth trigger likewise looks back in the speed history
     s.update(DEPTH, 3e-4, 0, source_s=100.28)
-    values, apart = s.pairing(DEPTH, 0.05)
+    values, apart, sources = s.pairing(DEPTH, 0.05)
     assert values == {SPEED: 520.0, DEPTH: 3e-4} and abs(apart - 0.01) < 1e-9
+    assert sources == {SPEED: 100.27, DEPTH: 100.28}           # the speed's as it was then
 
 
 def test_pairing_without_source_times_or_with_clocks_apart_is_the_newest_of_each():
     s = InputState(stale_timeout_s=5.0)
     s.update(DEPTH, 1e-4, 0, source_s=100.0)
     s.update(SPEED, 500.0, 0)                                  # no source time
-    assert s.pairing(SPEED, 0.05) == ({SPEED: 500.0, DEPTH: 1e-4}, None)
+    assert s.pairing(SPEED, 0.05)[:2] == ({SPEED: 500.0, DEPTH: 1e-4}, None)
     s.update(SPEED, 510.0, 0, source_s=100.0 - 3600.0)        # another host, an hour behind
-    assert s.pairing(SPEED, 0.05) == ({SPEED: 510.0, DEPTH: 1e-4}, None)
+    assert s.pairing(SPEED, 0.05)[:2] == ({SPEED: 510.0, DEPTH: 1e-4}, None)
     s.update(SPEED, 520.0, 0, source_s=99.0)                   # older than any depth kept
     s.update(DEPTH, 2e-4, 0, source_s=101.0)
-    assert s.pairing(SPEED, 0.05) == ({SPEED: 520.0, DEPTH: 2e-4}, 2.0)
+    assert s.pairing(SPEED, 0.05) == ({SPEED: 520.0, DEPTH: 2e-4}, 2.0, {SPEED: 99.0, DEPTH: 101.0})

@@ -197,6 +197,43 @@ def test_observed_point_takes_the_depth_when_the_chatter_was_decided(context, ma
         h.close()
 
 
+def test_a_speed_reading_is_dated_on_the_signal_clock_by_its_source_time(context, map_file):
+    """The detector has each speed reading where the offline detector, given the readings'
+    times, has it: at the last chunk's end plus the time from that chunk's publication to
+    the reading's (the publishers' source timestamps) -- not at the end of whichever chunk
+    was last when the executor took the reading."""
+    meta, items = _bag("vibration_forced")
+    chunks = [decode_multi_array(d) for _, t, d in items if t == V.VIBRATION_TOPIC][:3]
+    speed0 = next(rosbag2.decode_float64(d) for _, t, d in items if t == V.SPEED_TOPIC)
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0)
+    try:
+        f = Feeder(h)
+        f.value(h.pub_speed, speed0)
+        f.value(h.pub_depth, next(rosbag2.decode_float64(d) for _, t, d in items
+                                  if t == V.DEPTH_TOPIC))
+        f.chunk(chunks[0])
+        vib = h.monitor.vibration
+        sent_chunk = time.time()
+        f.chunk(chunks[1])                      # ends at 2048 samples: 0.1024 s
+        wait_for(lambda: vib.processed >= 2, what="second chunk analysed")
+        delays = []
+        for k, factor in enumerate((1.001, 1.002)):
+            while time.time() < sent_chunk + 0.04 * (k + 1):
+                time.sleep(0.0005)
+            delays.append(time.time() - sent_chunk)
+            f.value(h.pub_speed, speed0 * factor)
+            wait_for(lambda: len(vib.detector.speed_readings()) and
+                     vib.detector.speed_readings()[-1][1] == pytest.approx(speed0 * factor),
+                     what="reading fed to the detector")
+        readings = vib.detector.speed_readings()[-2:]
+        for (t, _), delay in zip(readings, delays):
+            # the chunk's source time is taken inside its publish, a little after sent_chunk
+            assert 2048 / 20000.0 + delay - 0.01 <= t <= 2048 / 20000.0 + delay + 0.002, \
+                (readings, delays)
+    finally:
+        h.close()
+
+
 def test_gap_in_the_chunks_is_reported(context, map_file):
     meta, items = _bag("vibration_forced")
     chunks = [decode_multi_array(d) for _, t, d in items if t == V.VIBRATION_TOPIC][:14]

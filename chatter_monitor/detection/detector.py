@@ -559,6 +559,10 @@ class ChatterDetector:
     def latest_speed(self) -> float | None:
         return self._speeds[-1][1] if self._speeds else None
 
+    def speed_readings(self) -> list[tuple[float, float]]:
+        """The speed readings kept: (signal time s, rad/s), oldest first."""
+        return list(self._speeds)
+
     @property
     def signal_end_s(self) -> float:
         """Signal time (s) of the end of the samples added so far (inside ``add_chunk``,

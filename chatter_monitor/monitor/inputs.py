@@ -68,9 +68,11 @@ class InputState:
         if source_s is not None:
             self.history[name].add(source_s, value)
 
-    def pairing(self, trigger: str, window_s: float) -> tuple[dict[str, float | None], float | None]:
+    def pairing(self, trigger: str, window_s: float
+                ) -> tuple[dict[str, float | None], float | None, dict[str, float | None]]:
         """(the values to evaluate input ``trigger`` with, the source-time distance (s)
-        between the two, None when a source time is unknown).  Normally the newest of
+        between the two -- None when a source time is unknown --, and their source times
+        (s, None where unknown)).  Normally the newest of
         each; when the other input's newest was published more than ``window_s`` after
         the trigger's (the trigger came out of a backlog), the other's value as it was
         then -- the newest published at or before the trigger -- if one is kept.  Source
@@ -80,12 +82,13 @@ class InputState:
         t, t_other = self.source_s[trigger], self.source_s[other]
         if t is None or t_other is None or (self.timeout_s is not None
                                             and abs(t - t_other) > self.timeout_s):
-            return self.values, None
+            return self.values, None, dict(self.source_s)
         if t_other - t > window_s:
             then = self.history[other].at(t)
             if then is not None:
-                return {trigger: self.values[trigger], other: then[1]}, t - then[0]
-        return self.values, abs(t - t_other)
+                return ({trigger: self.values[trigger], other: then[1]}, t - then[0],
+                        {trigger: t, other: then[0]})
+        return self.values, abs(t - t_other), dict(self.source_s)
 
     @property
     def complete(self) -> bool:

@@ -278,6 +278,7 @@ class MonitorCore:
         self._op_speed_factor = P.SPEED_UNITS[s["speed_unit"]]
         self._depth_factor = P.DEPTH_UNITS[s["depth_unit"]]
         self.inputs = InputState(s["stale_timeout_s"])
+        self.evaluated_speed_source_s: float | None = None
         self._override = 1.0
         self._override_seen = False                  # speed_override on the status once received
         self._override_error: str | None = None
@@ -577,9 +578,10 @@ class MonitorCore:
         now = self._age_now_ns()
         if trigger in (SPEED, DEPTH):
             # a late input (its topic's backlog) with the other input as it was then
-            v, apart_s = self.inputs.pairing(trigger, self._pairing_ns / 1e9)
+            v, apart_s, sources = self.inputs.pairing(trigger, self._pairing_ns / 1e9)
         else:
-            v, apart_s = self.inputs.values, None
+            v, apart_s, sources = self.inputs.values, None, self.inputs.source_s
+        self.evaluated_speed_source_s = sources[SPEED]     # dates it for the vibration input
         self._last_extras = self._extras(trigger, now, apart_s)
         why = self._stale_reason(now)
         if why is not None:

@@ -87,6 +87,7 @@ TYPES = {"float32": (Float32MultiArray, FLOAT32_MULTI_ARRAY, "<f4"),
 EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_frequency_hz",
               "chatter_indicator_db")
 GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
+SPEED_DATING_MAX_S = 2.0   # a speed reading this far from the chunks' source clock is not dated
 
 
 def _event_text(e) -> str:
@@ -169,6 +170,8 @@ class VibrationInput:
         self.processed = 0                      # chunks analysed (by the analysis thread)
         self._first = True
         self._last_speed = None
+        self._chunk_source_s: float | None = None   # (analysis thread) the last chunk's end
+        self._speed_t = 0.0                     # (analysis thread) the last reading's signal time
         self._queue: queue.Queue = queue.Queue()
         self._notes: collections.deque = collections.deque()
         self._guard = node.create_guard_condition(self._on_notes)
@@ -340,24 +343,44 @@ class VibrationInput:
         timeout = self.node.settings["stale_timeout_s"]
         return self.last_chunk_mono is None or now - self.last_chunk_mono > timeout
 
-    def _feed_speed(self, speed: float | None = None) -> None:
-        """The spindle speed (rad/s, override applied) at the signal's end so far; without an
-        evaluated one, the node's latest speed input (no depth yet: it still steers the comb)."""
+    def _feed_speed(self, speed: float | None = None, source_s: float | None = None) -> None:
+        """The spindle speed (rad/s, override applied) published at ``source_s`` (s, the
+        publisher's clock; None: unknown); without an evaluated one, the node's latest speed
+        input (no depth yet: it still steers the comb)."""
         if speed is None:
             raw = self.node.inputs.values.get("spindle_speed")
             if raw is None:
                 return
             speed = raw * getattr(self.node, "_speed_factor", 1.0) * getattr(self.node, "_override", 1.0)
+            source_s = self.node.inputs.source_s.get("spindle_speed")
         if math.isfinite(speed) and speed >= 0 and speed != self._last_speed:
             self._last_speed = speed
-            self._queue.put(("speed", speed))
+            self._queue.put(("speed", speed, source_s))
+
+    def _set_speed(self, speed: float, source_s: float | None) -> None:
+        """(analysis thread) A speed reading to the detector, dated on the signal clock by
+        its source time against the last chunk's (the DAQ and the speed publisher sharing a
+        clock, as for the observed point's depth): the detector then has each reading where
+        the offline detector, fed the readings' times, has it -- not at the end of whichever
+        chunk was last when the executor took it.  Undated (the signal's end so far) without
+        a source time, before the first chunk, or more than ``SPEED_DATING_MAX_S`` from the
+        chunks' clock (two clocks that disagree)."""
+        t = None
+        if source_s is not None and self._chunk_source_s is not None \
+                and abs(source_s - self._chunk_source_s) <= SPEED_DATING_MAX_S:
+            t = max(self.detector.signal_end_s + (source_s - self._chunk_source_s),
+                    self._speed_t)                        # the readings stay in order
+        if t is None:
+            t = max(self.detector.signal_end_s, self._speed_t)
+        self._speed_t = t
+        self.detector.set_speed(speed, t)
 
     # ------------------------------------------------------------------ fusion hook
     def fuse(self, ev: Evaluation) -> Evaluation:
         """The published evaluation for the model's ``ev`` (called by the node for every one)."""
         now = time.monotonic()
         speed = ev.spindle_speed_rad_s if ev.verdict not in (STALE_INPUT, INVALID_INPUT) else None
-        self._feed_speed(speed)
+        self._feed_speed(speed, getattr(self.node, "evaluated_speed_source_s", None))
         det = None if self._signal_stale(now) else self.detector.state
         if ev.verdict in (STALE_INPUT,):
             det = None          # no operating point: nothing to fuse with
@@ -437,7 +460,7 @@ class VibrationInput:
                 return
             try:
                 if item[0] == "speed":
-                    self.detector.set_speed(item[1])
+                    self._set_speed(item[1], item[2])
                 else:
                     self._analyse(*item[1:])
             except Exception as exc:        # reported on the executor
@@ -471,6 +494,7 @@ class VibrationInput:
                                 source_times(new)))
             self._trigger()
         st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event)
+        self._chunk_source_s = stamp_s          # the signal's end so far, on the source clock
         self.processed += 1
         before = noted[0]
         verdict_changed = st.chatter != before.chatter
