@@ -33,9 +33,6 @@ class SourceHistory:
     def add(self, source_s: float, value: float) -> None:
         self._items.append((float(source_s), value))
 
-    def clear(self) -> None:
-        self._items.clear()
-
     def at(self, source_s: float) -> tuple[float, float] | None:
         """(source time, value) of the newest input published at or before
         ``source_s``; None when none that old is kept."""
@@ -52,7 +49,8 @@ class InputState:
         self.values: dict[str, float | None] = {SPEED: None, DEPTH: None}
         self.seen_ns: dict[str, int | None] = {SPEED: None, DEPTH: None}
         self.source_s: dict[str, float | None] = {SPEED: None, DEPTH: None}
-        self.history = {SPEED: SourceHistory(256), DEPTH: SourceHistory(256)}
+        # 4096: a backlog of 4 s at 1 kHz (the scan goes back only as far as the backlog)
+        self.history = {SPEED: SourceHistory(4096), DEPTH: SourceHistory(4096)}
         self.set_timeout(stale_timeout_s)
 
     def set_timeout(self, stale_timeout_s: float | None) -> None:
