@@ -20,7 +20,12 @@ that process noise keeps ringing, 20 dB under the sensor noise) reaches by itsel
 10 minutes -- ln(1 + k) / sigma, k ~ 3 (``SyntheticSignal.amplitude_bound_s``).  A
 detector with zero false alarms in 10 minutes that judges the amplitude cannot decide
 much earlier, so where the bound exceeds the target the target is out of reach, by
-physics rather than by the detector.
+physics rather than by the detector.  ``--latency-ringing``: the latency cases' hard depth
+step also kicks the least-damped mode (``SyntheticCut.step_ringing``: the free vibration
+a step of the mean force gives, dF / k for one mode), and the unstable cut grows from
+that kick instead of from the noise-level seed -- what a hard step into a lobe does;
+without it the chatter grows from the seed, as it does when a lobe is entered slowly (a
+ramp, a speed change), and the bound above applies.
 
 False alarms: stable cuts (half the map's limit) with strong forced vibration (10 %
 runout, 40 dB SNR) at the speeds where a tooth-passing harmonic sits on a structural
@@ -113,6 +118,10 @@ def main() -> int:
                     help="the detector without harmonic removal: every analysis listens in the "
                          "masked spectrum (DetectorSettings.harmonic_removal=False, the default "
                          "before it)")
+    ap.add_argument("--latency-ringing", action="store_true",
+                    help="the latency cases' depth step kicks the least-damped mode and the "
+                         "chatter grows from that kick (SyntheticCut.step_ringing), not from "
+                         "the noise-level seed")
     ap.add_argument("--step-ringing", action="store_true",
                     help="the depth steps and engagement changes ring the least-damped mode "
                          "(SyntheticCut.step_ringing); without it the depth steps run twice, "
@@ -129,6 +138,8 @@ def main() -> int:
           f"{1.5 * settings.min_segment_s * 1e3:.0f} ms)")
     print()
     print("latency (depth step at 0.5 s into factor x the map's limit; onset = generator's"
+          + ("; the step kicks the least-damped mode and the chatter grows from the kick"
+             if args.latency_ringing else "")
           + (f"; speed ripple {100 * args.speed_ripple[0]:g} % at {args.speed_ripple[1]:g} Hz)"
              if args.speed_ripple[0] else ")"))
     print(f"{'speed':>7} {'f_spin':>7} {'factor':>6} {'SNR':>4} {'sigma':>7} {'f_c':>6} "
@@ -144,7 +155,8 @@ def main() -> int:
                 cut = SyntheticCut(FS, 1.5, [(0.0, float(speed))],
                                    [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, factor * lim)],
                                    snr_db=snr, seed=int(speed) * 7 + int(snr) + int(10 * factor),
-                                   speed_ripple=tuple(args.speed_ripple))
+                                   speed_ripple=tuple(args.speed_ripple),
+                                   step_ringing=args.latency_ringing)
                 sig = synthesise(cut, st, cfg.cutting, cache)
                 if not sig.chatters:
                     print(f"{speed:7.0f} {'':>7} {factor:6.1f} {snr:4.0f}  (time-domain model: "
