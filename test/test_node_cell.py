@@ -220,6 +220,41 @@ def test_an_input_taken_from_a_backlog_is_paired_with_the_other_as_it_was_then(m
         assert 0.0 <= st.number("other_input_age_s") < 0.5
 
 
+def test_the_newest_input_after_a_skipped_backlog_is_evaluated_paired(context, maps):
+    """Under overload the node skips inputs queued behind its last evaluation and leaves
+    the newest to the housekeeping timer; that evaluation, too, pairs the input with the
+    other as it was when it was published (a node not spun: its callbacks called with
+    the message info rclpy gives, so the backlog is exact)."""
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(maps / "a.json")),
+        Parameter("stale_timeout_s", value=5.0), Parameter("display_speed_unit", value="rad_s"),
+        Parameter("pairing_window_s", value=0.05)])
+    try:
+        def info(source_s, received_ns):
+            return {"source_timestamp": int(source_s * 1e9), "received_timestamp": received_ns,
+                    "publication_sequence_number": 0}
+        t0 = time.time()
+        node._on_depth(Float64(data=0.3 * MM), info(t0, time.time_ns()))
+        node._on_depth(Float64(data=0.4 * MM), info(t0 + 0.5, time.time_ns()))
+        # speeds from a backlog (received 1 s ago, behind the last evaluation), published
+        # after the first depth and before the second
+        old = time.time_ns() - 1_000_000_000
+        start, k = time.monotonic(), 0
+        while k < 2000 and not (node.keep_latest.pending and time.monotonic() - start > 0.15):
+            node._on_speed(Float64(data=300.0 + 0.01 * k), info(t0 + 0.01 + 1e-4 * k, old))
+            k += 1
+            time.sleep(0.0002)
+        assert node.keep_latest.pending and node.keep_latest.skipped > 0, k
+        node._on_housekeeping()
+        ev = node.evaluation
+        assert ev.spindle_speed_rad_s == pytest.approx(300.0 + 0.01 * (k - 1))
+        assert ev.depth_of_cut_m == pytest.approx(0.3 * MM)     # not the later 0.4 mm
+        assert not node.keep_latest.pending
+    finally:
+        node.destroy_node()
+
+
 def test_speed_override_scales_the_commanded_speed(make):
     h = make()
     pub = h.publisher(Float64, "spindle_speed_override")

@@ -299,6 +299,7 @@ class MonitorCore:
         self.output_publishers = OutputPublishers(self)
         qos_in = input_qos(s["input_reliability"])
         self.keep_latest = KeepLatest()       # overload: evaluate the newest, count the skipped
+        self._pending_trigger: str | None = None  # the topic of the newest skipped input
         self.name_conflict: str | None = None  # another node of our name in the graph
         self._single_publisher: dict[str, bool] = {}   # per input: one publisher (graph check)
         self._subs = []
@@ -472,6 +473,8 @@ class MonitorCore:
         if self.keep_latest.on_input(received or None, time.time_ns()):
             self._emit(self._evaluate_now(trigger, stamp))
             self.keep_latest.evaluated(time.time_ns())
+        else:
+            self._pending_trigger = trigger      # the housekeeping timer evaluates it, paired
 
     def _note_depth(self, value: float, info) -> None:
         """The depth input (in depth_unit) to the vibration input's history, by source time."""
@@ -682,7 +685,8 @@ class MonitorCore:
         try:
             self.time.refresh()                         # use_sim_time may have changed
             if self.keep_latest.due():                  # the newest input after a skipped backlog
-                self._emit(self._evaluate_now(None))
+                # as the input it is (InputState.pairing): the backlog can be one topic's
+                self._emit(self._evaluate_now(self._pending_trigger))
                 self.keep_latest.evaluated(time.time_ns())
             steady = time.monotonic_ns()
             if steady >= self._next_graph_check_ns:
