@@ -249,6 +249,10 @@ class Driver:
     def close(self):
         import rclpy
         self.executor.shutdown(timeout_sec=2.0)
+        # the spin thread must be gone before the context is: a daemon thread still inside
+        # rclpy's C++ at interpreter exit aborted the process once ("terminate called
+        # without an active exception", after bench_node_chatter's results)
+        self.thread.join(5.0)
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.ctx)
 
