@@ -1109,6 +1109,45 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
     assert rings and abs(float(rings[-1].split("the line at ")[1].split(" Hz")[0]) - f_ring) < 5.0
 
 
+def test_a_mode_ringing_under_a_speed_ripple_is_not_chatter(model):
+    """The same ringing step with the spindle speed rippling 0.3 % at 40 Hz: the ripple's
+    sidebands of harmonic 2 (314 and 394 Hz) and the harmonic's leftover share the decay
+    check's 45 ms blocks with the ringing line, and the blocks' levels scatter by 1-2 dB
+    (60.1, 61.0, 58.4, 57.8, 58.1 dB against a smooth 60.1 ... 57.3 without the ripple):
+    the regression confirmed no decay and this step was decided as chatter at 0.655 s (13
+    false alarms in the benchmark's 236 such steps).  The matrix pencil (decay.py) gives
+    the neighbours poles of their own and the ringing its decay: no onset."""
+    m, cfg, st, freqs, cache = model
+    speed = 1112.0
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=3008, step_ringing=True,
+                       speed_ripple=(0.003, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    det, reasons = _reasons(sig, freqs)
+    assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]
+    assert any("a stable mode ringing, not chatter" in r for t, r in reasons)
+
+
+def test_the_pencil_decay_rate_of_a_line_beside_stationary_neighbours():
+    """decay.decay_rate against the exponent put in: a line at 337 Hz decaying at 3 1/s
+    with a harmonic's leftover 17 Hz away and two ripple sidebands 23 and 57 Hz away (each
+    a third of the line's amplitude and more), 30 dB of white noise; growing at 20 1/s; and
+    a steady line (0).  Too short a span gives None."""
+    from chatter_monitor.detection.decay import decay_rate
+    fs = 20000.0
+    t = np.arange(int(0.15 * fs)) / fs
+    rng = np.random.default_rng(7)
+    neighbours = (0.5 * np.cos(2 * np.pi * 354.0 * t + 0.3) + 0.3 * np.cos(2 * np.pi * 314.0 * t + 1.1)
+                  + 0.3 * np.cos(2 * np.pi * 394.0 * t + 2.0))
+    noise = 10 ** (-30 / 20) / math.sqrt(2) * rng.standard_normal(t.size)
+    for sigma in (3.0, -20.0, 0.0):
+        x = np.exp(-sigma * t) * np.cos(2 * np.pi * 337.0 * t) + neighbours + noise
+        assert decay_rate(x, fs, 337.0) == pytest.approx(sigma, abs=0.6), sigma
+    assert decay_rate(np.cos(2 * np.pi * 337.0 * t[:200]), fs, 337.0) is None
+
+
 # ----------------------------------------------------------------- engagement steps
 def test_a_line_whose_phase_steps_holds_a_step_a_drifting_or_growing_one_not():
     """forced_step_db's leakage term on one line 90 dB over the noise per bin: a 30 deg

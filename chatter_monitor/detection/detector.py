@@ -134,7 +134,12 @@ fitted and removed from each block first: a mode ringing 17 Hz from harmonic 2 a
 rad/s, which the removal hears and the masked comb hid, needed 206 ms blocks and was
 decided as chatter 25 times in the 236 ringing steps) falls faster than
 ``RING_DECAY_PER_S`` (1 1/s, by a regression with
-two standard errors) is a stable mode ringing: it neither starts nor ends an
+two standard errors) is a stable mode ringing -- and so is one whose levels fall without
+the regression confirming it when a matrix pencil (:mod:`.decay`) gives its decay as
+``PENCIL_DECAY_PER_S`` (2 1/s) or more over the time since the step and over its later
+half (a speed ripple's sidebands and a harmonic's leftover share the blocks' main lobe,
+beat with the ringing line and scatter its levels: 13 false alarms in 236 ringing steps
+under 0.3 % at 40 Hz, 4 with the pencil) --: it neither starts nor ends an
 episode, and the reason says its decay rate (the cut's own damping at that depth,
 a margin a machinist can use).  With both: 0 false alarms in those 236 steps; the
 latency table is unchanged but for one case (1935 rad/s, 3x, 20 dB: 71 -> 97 ms,
@@ -251,6 +256,7 @@ import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
+from chatter_monitor.detection.decay import decay_rate
 from chatter_monitor.detection.harmonics import (remove_harmonics, residual_spectrum,
                                                  spindle_frequency_hz)
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
@@ -270,6 +276,9 @@ FLIP_NOISE_DB = 20.0
 #: than this (1/s, amplitude; a regression over them, two standard errors) is the step's
 #: ringing of a stable mode, not chatter (which grows or holds); watched RING_WATCH_S (s)
 RING_DECAY_PER_S = 1.0
+#: the decay rate (1/s) the matrix pencil must show, over the time since the step and over
+#: its later half, for a line whose levels fall without the regression confirming it
+PENCIL_DECAY_PER_S = 2.0
 RING_WATCH_S = 1.0
 #: the tooth-passing harmonics' levels in the newest half segment this far (dB, median of
 #: their changes) from the one before, that one agreeing with its own predecessor, is a
@@ -856,9 +865,23 @@ class ChatterDetector:
         se = math.sqrt(float(np.sum(resid ** 2)) / max(count - 2, 1)
                        / max(float(np.sum((ts - ts.mean()) ** 2)), 1e-18))
         per_np = 20 * math.log10(math.e)               # dB of the power per neper of amplitude
+        rate = -coef[0] / per_np
         if coef[0] + 2 * se >= -per_np * RING_DECAY_PER_S:
-            return None
-        return (f"the line at {peak:.0f} Hz decays at {-coef[0] / per_np:.1f} 1/s since the "
+            # not confirmed; the levels falling all the same, stationary lines in the blocks'
+            # main lobe may be what scatters them (a harmonic's leftover, a speed ripple's
+            # sidebands): the matrix pencil gives those poles of their own (decay.py).  A
+            # ringing decays at PENCIL_DECAY_PER_S or faster over the whole time since the
+            # step and over its later half alike; chatter grows (0 of the 45 latency cases'
+            # analyses, 4 of the ripple-and-ringing ones', each after its onset)
+            if coef[0] >= 0:
+                return None
+            since = self.ring.last(span)
+            whole = decay_rate(since, fs, peak)
+            later = decay_rate(since[since.size // 2:], fs, peak)
+            if whole is None or later is None or min(whole, later) < PENCIL_DECAY_PER_S:
+                return None
+            rate = min(whole, later)
+        return (f"the line at {peak:.0f} Hz decays at {rate:.1f} 1/s since the "
                 f"depth step: a stable mode ringing, not chatter")
 
     def _step_text(self, seg: int) -> str:
