@@ -136,10 +136,10 @@ decided as chatter 25 times in the 236 ringing steps) falls faster than
 ``RING_DECAY_PER_S`` (1 1/s, by a regression with
 two standard errors) is a stable mode ringing -- and so is one whose levels fall without
 the regression confirming it when a matrix pencil (:mod:`.decay`) gives its decay as
-``PENCIL_DECAY_PER_S`` (2 1/s) or more over the time since the step and over its later
+``PENCIL_DECAY_PER_S`` (1.2 1/s) or more over the time since the step and over its later
 half (a speed ripple's sidebands and a harmonic's leftover share the blocks' main lobe,
 beat with the ringing line and scatter its levels: 13 false alarms in 236 ringing steps
-under 0.3 % at 40 Hz, 4 with the pencil) --: it neither starts nor ends an
+under 0.3 % at 40 Hz, 0 with the pencil) --: it neither starts nor ends an
 episode, and the reason says its decay rate (the cut's own damping at that depth,
 a margin a machinist can use).  With both: 0 false alarms in those 236 steps; the
 latency table is unchanged but for one case (1935 rad/s, 3x, 20 dB: 71 -> 97 ms,
@@ -278,7 +278,7 @@ FLIP_NOISE_DB = 20.0
 RING_DECAY_PER_S = 1.0
 #: the decay rate (1/s) the matrix pencil must show, over the time since the step and over
 #: its later half, for a line whose levels fall without the regression confirming it
-PENCIL_DECAY_PER_S = 2.0
+PENCIL_DECAY_PER_S = 1.2
 RING_WATCH_S = 1.0
 #: the tooth-passing harmonics' levels in the newest half segment this far (dB, median of
 #: their changes) from the one before, that one agreeing with its own predecessor, is a
@@ -872,7 +872,7 @@ class ChatterDetector:
             # sidebands): the matrix pencil gives those poles of their own (decay.py).  A
             # ringing decays at PENCIL_DECAY_PER_S or faster over the whole time since the
             # step and over its later half alike; chatter grows (0 of the 45 latency cases'
-            # analyses, 4 of the ripple-and-ringing ones', each after its onset)
+            # analyses, 10 of the ripple-and-ringing ones', each after its case's onset)
             if coef[0] >= 0:
                 return None
             since = self.ring.last(span)
