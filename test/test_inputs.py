@@ -37,9 +37,11 @@ def test_a_late_input_is_paired_with_the_other_as_it_was_when_it_was_published()
     values, apart, _ = s.pairing(SPEED, window_s=0.05)
     assert values == {SPEED: 510.0, DEPTH: 1e-4} and abs(apart - 0.01) < 1e-9
     assert s.values == {SPEED: 510.0, DEPTH: 2e-4}            # the newest are untouched
-    # within the window: the newest of each, their distance
+    # a depth published 30 ms after the speed did not exist when the speed was published
+    # either (the pairing of an offline evaluation in publication order)
     s.update(SPEED, 520.0, 0, source_s=100.27)
-    assert s.pairing(SPEED, 0.05)[:2] == ({SPEED: 520.0, DEPTH: 2e-4}, abs(100.27 - 100.30))
+    values, apart, _ = s.pairing(SPEED, 0.05)
+    assert values == {SPEED: 520.0, DEPTH: 1e-4} and abs(apart - 0.27) < 1e-9
     # the other published earlier: the newest (its age is the distance)
     s.update(SPEED, 530.0, 0, source_s=100.50)
     values, apart, _ = s.pairing(SPEED, 0.05)

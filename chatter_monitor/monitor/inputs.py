@@ -70,10 +70,12 @@ class InputState:
                 ) -> tuple[dict[str, float | None], float | None, dict[str, float | None]]:
         """(the values to evaluate input ``trigger`` with, the source-time distance (s)
         between the two -- None when a source time is unknown --, and their source times
-        (s, None where unknown)).  Normally the newest of
-        each; when the other input's newest was published more than ``window_s`` after
-        the trigger's (the trigger came out of a backlog), the other's value as it was
-        then -- the newest published at or before the trigger -- if one is kept.  Source
+        (s, None where unknown)).  The trigger with the other input as it was when the
+        trigger was published: the other's newest if it is older, else (the trigger came
+        out of a backlog, or the two were taken out of their publication order) the
+        other's newest published at or before the trigger, if one is kept -- the pairing
+        an offline evaluation of the messages in publication order makes
+        (``window_s`` only says whether the two count as paired).  Source
         times further apart than the stale timeout are two publishers' clocks that
         disagree (different hosts): then the newest of each, distance None."""
         other = OTHER[trigger]
@@ -81,7 +83,7 @@ class InputState:
         if t is None or t_other is None or (self.timeout_s is not None
                                             and abs(t - t_other) > self.timeout_s):
             return self.values, None, dict(self.source_s)
-        if t_other - t > window_s:
+        if t_other > t:
             then = self.history[other].at(t)
             if then is not None:
                 return ({trigger: self.values[trigger], other: then[1]}, t - then[0],
