@@ -365,14 +365,11 @@ class VibrationInput:
         chunk was last when the executor took it.  Undated (the signal's end so far) without
         a source time, before the first chunk, or more than ``SPEED_DATING_MAX_S`` from the
         chunks' clock (two clocks that disagree)."""
-        t = None
+        t = self.detector.signal_end_s
         if source_s is not None and self._chunk_source_s is not None \
                 and abs(source_s - self._chunk_source_s) <= SPEED_DATING_MAX_S:
-            t = max(self.detector.signal_end_s + (source_s - self._chunk_source_s),
-                    self._speed_t)                        # the readings stay in order
-        if t is None:
-            t = max(self.detector.signal_end_s, self._speed_t)
-        self._speed_t = t
+            t += source_s - self._chunk_source_s
+        self._speed_t = t = max(t, self._speed_t)          # the readings stay in order
         self.detector.set_speed(speed, t)
 
     # ------------------------------------------------------------------ fusion hook
