@@ -180,8 +180,9 @@ def test_an_input_taken_from_a_backlog_is_paired_with_the_other_as_it_was_then(m
     """The executor takes the two topics in turn, one message each: when it falls behind
     (blocked here for 1 s while a speed ramp and two depths are published), the speeds
     still queued after the depth queue has emptied arrive beside a depth published
-    later.  Each is evaluated with the depth published at or before it (by the
-    publishers' source times), and other_input_age_s says how far apart they were."""
+    later, and the later depth beside speeds published before it.  Each input is
+    evaluated with the other as published at or before it (by the publishers' source
+    times), in publication order, and other_input_age_s says how far apart they were."""
     h = make(pairing_window_s=0.05)
     h.send(speed=300.0, depth=0.2 * MM)
     gate, blocked = threading.Event(), threading.Event()
@@ -218,6 +219,16 @@ def test_an_input_taken_from_a_backlog_is_paired_with_the_other_as_it_was_then(m
             (speed, [(s.number("spindle_speed_rad_s"), s.number("depth_of_cut_m"))
                      for s in statuses])
         assert 0.0 <= st.number("other_input_age_s") < 0.5
+    # ... and the depths too: each is evaluated after the speeds published before it were
+    # taken out of their reader (monitor/merge.py), so every evaluation is that of the
+    # messages in their publication order, in that order
+    speed = depth = None
+    expected = []
+    for what, v, _ in sent:
+        speed, depth = (v, depth) if what == "speed" else (speed, v)
+        expected.append((speed, pytest.approx(depth if depth is not None else 0.2 * MM)))
+    assert [(s.number("spindle_speed_rad_s"), s.number("depth_of_cut_m"))
+            for s in statuses] == expected
 
 
 def test_the_newest_input_after_a_skipped_backlog_is_evaluated_paired(context, maps):

@@ -45,7 +45,11 @@ value of the other; ``paired: false`` says so, and ``operating_point``
 avoids it.  An input taken late -- the executor takes the topics in turn, so
 a backlog on one topic arrives beside the other's fresh inputs -- is
 evaluated with the other input as it was published then
-(:meth:`.monitor.inputs.InputState.pairing`), not with one published later.
+(:meth:`.monitor.inputs.InputState.pairing`), not with one published later;
+and before a fresh input is handed on, the other topic's reader is emptied of
+what was published before it (:mod:`.monitor.merge`: the two topics merged in
+their publication order), so a fresh input beside a backlog is evaluated
+after that backlog, with the other input as it was when it was published.
 
 Time.  Stamps (statuses, recordings) come from the node's ROS clock, so with
 ``use_sim_time:=true`` they follow ``/clock`` (``replay --clock``).  Input
@@ -95,6 +99,7 @@ from typing import Any, Callable
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
@@ -104,6 +109,7 @@ from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
                                                 stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
+from chatter_monitor.monitor.merge import PublicationOrder
 from chatter_monitor.monitor.overload import KeepLatest
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 from chatter_monitor.monitor.settings import evaluator_options
@@ -139,6 +145,16 @@ def _with_info(callback):
     """A two-argument subscription callback, so that rclpy passes the MessageInfo (the
     middleware's reception time, which keep-latest under overload needs)."""
     return lambda msg, info: callback(msg, info)
+
+
+def _take(subscription) -> tuple[Any, Any] | None:
+    """The next (message, info) in a subscription's reader, or None (never blocks): what the
+    executor does before a callback (rclpy.executors.Executor._take_subscription)."""
+    try:
+        with subscription.handle:
+            return subscription.handle.take_message(subscription.msg_type, subscription.raw)
+    except InvalidHandle:                 # destroyed (clean-up, shutdown)
+        return None
 
 
 def input_qos(reliability: str = "reliable") -> QoSProfile:
@@ -221,6 +237,8 @@ class MonitorCore:
         self.inputs.set_timeout(s["stale_timeout_s"])
         self.schedule.set(s["diagnostics_period_s"], s["stale_timeout_s"])
         self._pairing_ns = int(s["pairing_window_s"] * 1e9)
+        if getattr(self, "_merge", None) is not None:   # two clocks that disagree: as received
+            self._merge.max_skew_s = s["stale_timeout_s"]
 
     def _make_evaluator(self, stability_map) -> Evaluator:
         s = self.settings
@@ -344,9 +362,15 @@ class MonitorCore:
                                               event_callbacks=self._input_events(name))
             self._subs.append(handle)
             return handle
+        # the two separate inputs in their publication order (monitor/merge.py)
+        self._merge = PublicationOrder(
+            {SPEED: lambda: _take(self._sub_speed), DEPTH: lambda: _take(self._sub_depth)},
+            lambda name, msg, info: (self._on_speed if name == SPEED else self._on_depth)(msg, info),
+            source_time_s, max_skew_s=s["stale_timeout_s"])
         self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
-                              _with_info(self._on_speed), qos_in, SPEED)
-        self._sub_depth = sub(IT.Float64, "depth_of_cut", _with_info(self._on_depth), qos_in, DEPTH)
+                              lambda msg, info: self._merge.arrived(SPEED, msg, info), qos_in, SPEED)
+        self._sub_depth = sub(IT.Float64, "depth_of_cut",
+                              lambda msg, info: self._merge.arrived(DEPTH, msg, info), qos_in, DEPTH)
         self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, _with_info(self._on_operating_point),
                            qos_in, OPERATING_POINT)
         self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
@@ -684,6 +708,7 @@ class MonitorCore:
             return
         try:
             self.time.refresh()                         # use_sim_time may have changed
+            self._merge.drain()                         # inputs left over by its budget
             if self.keep_latest.due():                  # the newest input after a skipped backlog
                 # as the input it is (InputState.pairing): the backlog can be one topic's
                 self._emit(self._evaluate_now(self._pending_trigger))

@@ -1,0 +1,107 @@
+"""The two separate inputs handed on in their publication order (no ROS).
+
+The node's executor takes ``spindle_speed`` and ``depth_of_cut`` in turn, one
+message of each per wait.  When it falls behind on one topic, that topic's
+reader queue holds a backlog while the other topic's messages are fresh.  A
+fresh depth was then evaluated with the newest speed *taken*, which was
+published long before it -- in the replay test under the full suite's load, a
+depth at bag time 3.505 s with a speed from 2.940 s, 28 speeds still queued.
+Looking back in the other input's history (:meth:`.inputs.InputState.pairing`)
+cannot help there: the speeds that belong to the depth have not been taken yet.
+
+:class:`PublicationOrder` is an ordered merge of the two topics by their
+publishers' source times (what message_filters' TimeSequencer does, without
+its delay).  Every message the executor delivers is queued here; before one is
+handed on, the other topic's reader is asked, without blocking, for what it
+holds (``take``), and of the two queue heads the one published first goes
+first.  So the depth above is handed on after the 28 speeds, and each input is
+evaluated with the other as it was when it was published -- the pairing an
+offline evaluation of the messages in publication order makes.
+
+What it cannot order: a message that has not reached the reader yet (still in
+transit) is not waited for.  A wait would delay every evaluation beside a topic
+that is published rarely or only on change, and the look-back pairing already
+covers the message that arrives late.  Heads without a source time, or whose
+source times are more than ``max_skew_s`` apart (two hosts whose clocks
+disagree), go in the order they were received.  At most ``budget`` inputs are
+handed on per call, so a sustained overload still returns to the executor
+(timers, the vibration input); what is left waits for the next call
+(the next arrival, or the node's housekeeping timer).
+"""
+
+from __future__ import annotations
+
+import collections
+import itertools
+from typing import Any, Callable, Mapping
+
+
+class PublicationOrder:
+    """An ordered merge of input topics by source time (see the module docstring).
+
+    ``take[name]()`` -- the next message of topic ``name`` from its reader as
+    ``(msg, info)``, or None when the reader holds none (never blocks);
+    ``handle(name, msg, info)`` -- what the node does with one input;
+    ``source_s(info)`` -- the publisher's source time (s) or None."""
+
+    def __init__(self, take: Mapping[str, Callable[[], tuple[Any, Any] | None]],
+                 handle: Callable[[str, Any, Any], None],
+                 source_s: Callable[[Any], float | None],
+                 max_skew_s: float | None = 1.0, budget: int = 256):
+        self._take = dict(take)
+        self._handle = handle
+        self._source_s = source_s
+        self.max_skew_s = max_skew_s
+        self.budget = budget
+        self._queues: dict[str, collections.deque] = {n: collections.deque() for n in self._take}
+        self._order = itertools.count()      # reception order
+        self._busy = False
+        self.taken = 0          # messages taken from a reader here (not by the executor)
+
+    def arrived(self, name: str, msg, info) -> None:
+        """A message the executor delivered on topic ``name``: queue it, hand on what can go."""
+        self._queue(name, msg, info)
+        self.drain()
+
+    def _queue(self, name: str, msg, info) -> None:
+        self._queues[name].append((next(self._order), self._source_s(info), msg, info))
+
+    @property
+    def pending(self) -> int:
+        """Inputs received and not handed on yet."""
+        return sum(len(q) for q in self._queues.values())
+
+    def drain(self) -> int:
+        """Hand on, in publication order, everything that has reached the readers (at most
+        ``budget``); the number handed on."""
+        if self._busy:                      # a handler that (indirectly) calls back in
+            return 0
+        self._busy = True
+        handed = 0
+        try:
+            while handed < self.budget:
+                for name, queue in self._queues.items():
+                    if not queue:           # what the other reader holds, before choosing
+                        got = self._take[name]()
+                        if got is not None:
+                            self.taken += 1
+                            self._queue(name, *got)
+                heads = [(q[0], name) for name, q in self._queues.items() if q]
+                if not heads:
+                    break
+                name = self._first(heads)
+                _, _, msg, info = self._queues[name].popleft()
+                handed += 1
+                self._handle(name, msg, info)
+        finally:
+            self._busy = False
+        return handed
+
+    def _first(self, heads: list[tuple[tuple, str]]) -> str:
+        """The topic whose head goes first: the earliest source time, or the earliest
+        received when a source time is unknown or the clocks disagree."""
+        sources = [head[1] for head, _ in heads]
+        if None not in sources and (self.max_skew_s is None
+                                    or max(sources) - min(sources) <= self.max_skew_s):
+            return min(heads, key=lambda h: (h[0][1], h[0][0]))[1]
+        return min(heads, key=lambda h: h[0][0])[1]

@@ -1,0 +1,106 @@
+"""The two separate inputs merged in their publication order (monitor/merge.py, no ROS).
+
+Readers are deques of (value, info) as rclpy's take gives them; ``handle`` records
+what the node would evaluate, in order."""
+
+from __future__ import annotations
+
+import collections
+
+import pytest
+
+from chatter_monitor.monitor.merge import PublicationOrder
+
+
+def info(source_s):
+    return {"source_timestamp": None if source_s is None else int(source_s * 1e9)}
+
+
+def source_s(i):
+    ts = i["source_timestamp"]
+    return None if ts is None else ts / 1e9
+
+
+def make(readers, **kw):
+    handed = []
+    merge = PublicationOrder(
+        {name: (lambda q=q: q.popleft() if q else None) for name, q in readers.items()},
+        lambda name, msg, i: handed.append((name, msg)), source_s, **kw)
+    return merge, handed
+
+
+def test_a_fresh_input_beside_a_backlog_goes_after_what_was_published_before_it():
+    """The replay flake: a depth delivered while 5 older speeds still wait in the speed
+    reader is handed on after the speeds published before it, and before the later ones."""
+    speeds = collections.deque((f"s{t:.1f}", info(t)) for t in (0.1, 0.2, 0.3, 0.4, 0.5))
+    merge, handed = make({"speed": speeds, "depth": collections.deque()})
+    merge.arrived("depth", "d0.35", info(0.35))
+    assert handed == [("speed", "s0.1"), ("speed", "s0.2"), ("speed", "s0.3"),
+                      ("depth", "d0.35"), ("speed", "s0.4"), ("speed", "s0.5")]
+    assert merge.pending == 0 and merge.taken == 5
+
+
+def test_two_backlogs_are_interleaved_by_source_time():
+    """Both readers behind (the executor blocked): whatever the executor delivers first,
+    everything comes out in publication order."""
+    speeds = collections.deque((f"s{t}", info(t)) for t in (0.2, 0.3, 0.5, 0.6, 0.8))
+    depths = collections.deque((f"d{t}", info(t)) for t in (0.25, 0.4, 0.7))
+    merge, handed = make({"speed": speeds, "depth": depths})
+    merge.arrived("speed", "s0.1", info(0.1))        # the executor's take of the speed
+    assert [m for _, m in handed] == ["s0.1", "s0.2", "d0.25", "s0.3", "d0.4", "s0.5",
+                                      "s0.6", "d0.7", "s0.8"]
+
+
+def test_without_source_times_or_with_clocks_apart_inputs_go_as_received():
+    for t_speed, skew in ((None, 1.0), (100.0, 1.0)):   # no source time; clocks 100 s apart
+        speeds = collections.deque([("s_late", info(t_speed))])
+        merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=skew)
+        merge.arrived("depth", "d", info(0.5))
+        # the depth was received first; the speed was taken from the reader after it
+        assert handed == [("depth", "d"), ("speed", "s_late")]
+    speeds = collections.deque([("s", info(100.0))])          # no skew limit: by source time
+    merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=None)
+    merge.arrived("depth", "d", info(0.5))
+    assert handed == [("depth", "d"), ("speed", "s")]
+    speeds = collections.deque([("s", info(0.1))])
+    merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=None)
+    merge.arrived("depth", "d", info(0.5))
+    assert handed == [("speed", "s"), ("depth", "d")]
+
+
+def test_the_budget_returns_to_the_executor_and_the_rest_keeps_its_order():
+    speeds = collections.deque((f"s{k}", info(0.001 * k)) for k in range(1, 11))
+    merge, handed = make({"speed": speeds, "depth": collections.deque()}, budget=4)
+    merge.arrived("depth", "d", info(0.0055))
+    assert [m for _, m in handed] == ["s1", "s2", "s3", "s4"]
+    # the executor delivers the next depth before the rest is drained: it queues behind
+    merge.arrived("depth", "d2", info(0.0095))
+    assert [m for _, m in handed] == ["s1", "s2", "s3", "s4", "s5", "d", "s6", "s7"]
+    while merge.drain():                       # the housekeeping timer
+        pass
+    assert [m for _, m in handed][8:] == ["s8", "s9", "d2", "s10"]
+    assert merge.pending == 0
+
+
+def test_a_handler_that_calls_back_in_does_not_reorder():
+    speeds = collections.deque([("s2", info(0.2))])
+    handed = []
+    merge = None
+
+    def handle(name, msg, i):
+        handed.append(msg)
+        assert merge.drain() == 0          # re-entered: does nothing
+    merge = PublicationOrder({"speed": lambda: speeds.popleft() if speeds else None,
+                              "depth": lambda: None}, handle, source_s)
+    merge.arrived("depth", "d1", info(0.1))
+    assert handed == ["d1", "s2"]
+
+
+@pytest.mark.parametrize("order", [0, 1])
+def test_equal_source_times_go_in_reception_order(order):
+    a, b = ("speed", "depth") if order == 0 else ("depth", "speed")
+    readers = {"speed": collections.deque(), "depth": collections.deque()}
+    readers[b].append(("second", info(0.3)))
+    merge, handed = make(readers)
+    merge.arrived(a, "first", info(0.3))
+    assert [m for _, m in handed] == ["first", "second"]
