@@ -500,11 +500,6 @@ class MonitorCore:
         else:
             self._pending_trigger = trigger      # the housekeeping timer evaluates it, paired
 
-    def _note_depth(self, value: float, info) -> None:
-        """The depth input (in depth_unit) to the vibration input's history, by source time."""
-        if self.vibration is not None:
-            self.vibration.note_depth(value * self._depth_factor, info)
-
     def _on_speed(self, msg, info=None) -> None:
         if not self.active:
             return
@@ -529,7 +524,6 @@ class MonitorCore:
         try:
             stamp = self._received(DEPTH, msg, O.FLOAT64, {"data": msg.data})
             self.inputs.update(DEPTH, msg.data, self._age_now_ns(), source_time_s(info))
-            self._note_depth(msg.data, info)
             self._source = "separate"
             self._evaluate_latest(DEPTH, stamp, info)
         except Exception as exc:
@@ -546,7 +540,6 @@ class MonitorCore:
             src = source_time_s(info)
             self.inputs.update(SPEED, speed, now, src)
             self.inputs.update(DEPTH, msg.vector.y, now, src)
-            self._note_depth(msg.vector.y, info)
             self._input_error = None
             self._source = "operating_point"
             self._evaluate_latest(OPERATING_POINT, stamp, info)

@@ -64,7 +64,7 @@ from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
 from chatter_monitor.monitor.fusion import Fusion
-from chatter_monitor.monitor.inputs import SourceHistory
+from chatter_monitor.monitor.inputs import DEPTH
 from chatter_monitor.monitor.correction import Observation, corrected_map, observations_from_file
 from chatter_monitor.monitor.observed import ObservedPoint, append_point, default_path
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
@@ -74,7 +74,6 @@ from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MU
 TOPIC = "vibration"
 OBSERVED_TOPIC = "~/observed_boundary"
 #: depth inputs kept to find the depth at a decision (s of them at 1 kHz: 4 s)
-DEPTH_HISTORY = 4096
 STATUS_TASK = "vibration"
 VIBRATION_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE,
@@ -161,10 +160,6 @@ class VibrationInput:
         self._model_maps: dict = {}             # map key -> the map as computed
         self._corrected: set[int] = set()       # ids of the corrected maps in use
         self._drawn: list = []                  # onsets on the Rerun map view (speed, depth, Hz)
-        # the depth inputs by their source time (s), and each decision's source time: an
-        # observed boundary point takes the depth when the chatter was decided, not the one
-        # the executor has by the time it hears of it (see _observed_point)
-        self._depths = SourceHistory(DEPTH_HISTORY)
         if self.correction_width > 0:
             self._corrections_from_file()
         self.processed = 0                      # chunks analysed (by the analysis thread)
@@ -411,17 +406,13 @@ class VibrationInput:
         except Exception as exc:
             node._callback_failed("vibration warning", exc)
 
-    def note_depth(self, depth_m: float, info) -> None:
-        """A depth input (m) and its message info (its source time, s: the publisher's
-        stamp, else reception): called by the node for every one, in arrival order."""
-        src = source_time_s(info)
-        self._depths.add(time.time() if src is None else src, float(depth_m))
-
     def depth_at(self, source_s: float) -> float | None:
         """The depth (m) of the newest depth input published at or before ``source_s``
-        (s, the chunks' and inputs' source clock); None when none is kept that old."""
-        then = self._depths.at(source_s)
-        return None if then is None else then[1]
+        (s, the chunks' and inputs' source clock), from the node's input history
+        (:class:`.monitor.inputs.InputState`, topic units); None when none that old is
+        kept or the depth publisher gives no source time."""
+        then = self.node.inputs.history[DEPTH].at(source_s)
+        return None if then is None else then[1] * self.node._depth_factor
 
     # ------------------------------------------------------------------ chunks
     def _on_chunk(self, msg, info=None) -> None:
