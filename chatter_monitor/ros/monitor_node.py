@@ -353,6 +353,12 @@ class MonitorCore:
 
         from chatter_monitor.ros.services import MonitorServices
         self.monitor_services = MonitorServices(self)
+        # the two separate inputs in their publication order (monitor/merge.py; the
+        # housekeeping timer hands on what its budget left)
+        self._merge = PublicationOrder(
+            {SPEED: lambda: _take(self._sub_speed), DEPTH: lambda: _take(self._sub_depth)},
+            lambda name, msg, info: (self._on_speed if name == SPEED else self._on_depth)(msg, info),
+            source_time_s, max_skew_s=s["stale_timeout_s"])
         self._housekeeping = self.create_timer(HOUSEKEEPING_PERIOD_S, self._on_housekeeping,
                                                clock=_STEADY)
         self.evaluation = self.evaluator.stale(self._stamp_ns(), detail=self._waiting_text())
@@ -362,11 +368,6 @@ class MonitorCore:
                                               event_callbacks=self._input_events(name))
             self._subs.append(handle)
             return handle
-        # the two separate inputs in their publication order (monitor/merge.py)
-        self._merge = PublicationOrder(
-            {SPEED: lambda: _take(self._sub_speed), DEPTH: lambda: _take(self._sub_depth)},
-            lambda name, msg, info: (self._on_speed if name == SPEED else self._on_depth)(msg, info),
-            source_time_s, max_skew_s=s["stale_timeout_s"])
         self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
                               lambda msg, info: self._merge.arrived(SPEED, msg, info), qos_in, SPEED)
         self._sub_depth = sub(IT.Float64, "depth_of_cut",
