@@ -266,6 +266,56 @@ def test_the_newest_input_after_a_skipped_backlog_is_evaluated_paired(context, m
         node.destroy_node()
 
 
+def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_it(context, maps):
+    """The merge on the node's real readers (a node not spun, so the backlog is exact): 100
+    speeds wait in the speed reader when the executor delivers a depth published after
+    the first 60 of them.  The depth is evaluated after those 60 and before the other 40,
+    with the 60th speed, although one call hands on at most 32 inputs (the rest follows
+    in the next calls: the executor's next delivery, the housekeeping timer)."""
+    from chatter_monitor.ros.monitor_node import MonitorNode, _take
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(maps / "a.json")),
+        Parameter("stale_timeout_s", value=5.0), Parameter("display_speed_unit", value="rad_s")])
+    feeder = rclpy.create_node("backlog_feeder", context=context)
+    try:
+        node.keep_latest.sustain_ns = 10**12          # evaluate every input (no overload rule)
+        evaluated = []
+        emit = node._emit
+
+        def record(ev, **kw):
+            evaluated.append((ev.spindle_speed_rad_s, pytest.approx(ev.depth_of_cut_m)))
+            emit(ev, **kw)
+        node._emit = record
+        pub_speed = feeder.create_publisher(Float64, "spindle_speed", 1000)
+        pub_depth = feeder.create_publisher(Float64, "depth_of_cut", 10)
+        wait_for(lambda: node._sub_speed.get_publisher_count() == 1
+                 and node._sub_depth.get_publisher_count() == 1, what="discovery")
+
+        def deliver_depth():                           # what the executor does
+            got = []
+            wait_for(lambda: got.append(_take(node._sub_depth)) or got[-1] is not None,
+                     what="the depth")
+            node._merge.arrived("depth_of_cut", *got[-1])
+        pub_depth.publish(Float64(data=0.2 * MM))
+        deliver_depth()
+        for k in range(100):
+            pub_speed.publish(Float64(data=300.0 + k))
+            if k == 59:
+                pub_depth.publish(Float64(data=0.4 * MM))
+            time.sleep(0.0005)
+        time.sleep(0.5)                                # all of them in the readers
+        evaluated.clear()
+        deliver_depth()                                # the 0.4 mm, beside 100 speeds
+        assert len(evaluated) == 32
+        while node._merge.drain():
+            pass
+        assert evaluated == [(300.0 + k, 0.2 * MM) for k in range(60)] + [(359.0, 0.4 * MM)] \
+            + [(300.0 + k, 0.4 * MM) for k in range(60, 100)]
+    finally:
+        feeder.destroy_node()
+        node.destroy_node()
+
+
 def test_speed_override_scales_the_commanded_speed(make):
     h = make()
     pub = h.publisher(Float64, "spindle_speed_override")

@@ -12,7 +12,10 @@ reader queue holds a backlog) that topic's messages arrive late *together with*
 the other topic's fresh ones, and the newest-of-each pairing would evaluate a
 speed with a depth published later -- in a replay under load, a depth 0.5 s
 later.  :meth:`InputState.pairing` evaluates such a late input with the other
-input as it was when the late one was published.
+input as it was when the late one was published.  The opposite case -- a
+fresh input beside a backlog on the other topic, whose matching values have not
+been taken yet -- is the node's ordered merge of the two topics
+(:mod:`.merge`), which hands the backlog on first.
 """
 
 from __future__ import annotations

@@ -23,10 +23,14 @@ transit) is not waited for.  A wait would delay every evaluation beside a topic
 that is published rarely or only on change, and the look-back pairing already
 covers the message that arrives late.  Heads without a source time, or whose
 source times are more than ``max_skew_s`` apart (two hosts whose clocks
-disagree), go in the order they were received.  At most ``budget`` inputs are
-handed on per call, so a sustained overload still returns to the executor
-(timers, the vibration input); what is left waits for the next call
-(the next arrival, or the node's housekeeping timer).
+disagree), go in the order they were received.  At most ``budget`` (32) inputs
+are handed on per call, so a backlog is worked off in turns with the executor's
+other work (the vibration chunks, the timers), as the executor itself takes
+its ready subscriptions in turn: 32 inputs are ~20 ms at the node's ~0.6 ms
+of CPU per input (``bench_node_latency.py``: 62-74 % CPU at 1 kHz).  What is left is at most one input per topic here (a topic's
+reader is asked only when nothing of it waits here) and the rest of the
+backlog in the readers, which the executor delivers next; the node's
+housekeeping timer drains too.
 """
 
 from __future__ import annotations
@@ -47,7 +51,7 @@ class PublicationOrder:
     def __init__(self, take: Mapping[str, Callable[[], tuple[Any, Any] | None]],
                  handle: Callable[[str, Any, Any], None],
                  source_s: Callable[[Any], float | None],
-                 max_skew_s: float | None = 1.0, budget: int = 256):
+                 max_skew_s: float | None = 1.0, budget: int = 32):
         self._take = dict(take)
         self._handle = handle
         self._source_s = source_s
