@@ -1,7 +1,9 @@
-"""The two separate inputs merged in their publication order (monitor/merge.py, no ROS).
+"""The two separate inputs merged in the order the middleware received them
+(monitor/merge.py, no ROS).
 
-Readers are deques of (value, info) as rclpy's take gives them; ``handle`` records
-what the node would evaluate, in order."""
+Readers are deques of (value, info) as rclpy's take gives them (``info`` with the
+publisher's ``source_timestamp`` and the reader's ``received_timestamp``, ns);
+``handle`` records what the node would evaluate, in order."""
 
 from __future__ import annotations
 
@@ -9,11 +11,18 @@ import collections
 
 import pytest
 
-from chatter_monitor.monitor.merge import PublicationOrder
+from chatter_monitor.monitor.merge import ReceptionOrder
 
 
-def info(source_s):
-    return {"source_timestamp": None if source_s is None else int(source_s * 1e9)}
+def info(received_s, source_s=None):
+    """Message info; the source time defaults to the reception time (one host)."""
+    source_s = received_s if source_s is None else source_s
+    return {"received_timestamp": None if received_s is None else int(received_s * 1e9),
+            "source_timestamp": None if source_s is None else int(source_s * 1e9)}
+
+
+def received_ns(i):
+    return i["received_timestamp"]
 
 
 def source_s(i):
@@ -23,15 +32,15 @@ def source_s(i):
 
 def make(readers, **kw):
     handed = []
-    merge = PublicationOrder(
+    merge = ReceptionOrder(
         {name: (lambda q=q: q.popleft() if q else None) for name, q in readers.items()},
-        lambda name, msg, i: handed.append((name, msg)), source_s, **kw)
+        lambda name, msg, i: handed.append((name, msg)), received_ns, source_s, **kw)
     return merge, handed
 
 
-def test_a_fresh_input_beside_a_backlog_goes_after_what_was_published_before_it():
+def test_a_fresh_input_beside_a_backlog_goes_after_what_was_received_before_it():
     """The replay flake: a depth delivered while 5 older speeds still wait in the speed
-    reader is handed on after the speeds published before it, and before the later ones."""
+    reader is handed on after the speeds received before it, and before the later ones."""
     speeds = collections.deque((f"s{t:.1f}", info(t)) for t in (0.1, 0.2, 0.3, 0.4, 0.5))
     merge, handed = make({"speed": speeds, "depth": collections.deque()})
     merge.arrived("depth", "d0.35", info(0.35))
@@ -40,9 +49,9 @@ def test_a_fresh_input_beside_a_backlog_goes_after_what_was_published_before_it(
     assert merge.pending == 0 and merge.taken == 5
 
 
-def test_two_backlogs_are_interleaved_by_source_time():
+def test_two_backlogs_are_interleaved_by_reception_time():
     """Both readers behind (the executor blocked): whatever the executor delivers first,
-    everything comes out in publication order."""
+    everything comes out in the order it was received."""
     speeds = collections.deque((f"s{t}", info(t)) for t in (0.2, 0.3, 0.5, 0.6, 0.8))
     depths = collections.deque((f"d{t}", info(t)) for t in (0.25, 0.4, 0.7))
     merge, handed = make({"speed": speeds, "depth": depths})
@@ -51,21 +60,29 @@ def test_two_backlogs_are_interleaved_by_source_time():
                                       "s0.6", "d0.7", "s0.8"]
 
 
-def test_without_source_times_or_with_clocks_apart_inputs_go_as_received():
-    for t_speed, skew in ((None, 1.0), (100.0, 1.0)):   # no source time; clocks 100 s apart
-        speeds = collections.deque([("s_late", info(t_speed))])
+def test_a_backlog_older_than_the_skew_limit_and_clocks_apart_keep_the_reception_order():
+    """Reception times are the node's own clock: a backlog 1.6 s long (the queue holds
+    1000 inputs, ~1 s at 1 kHz) and publishers whose clocks are 100 s apart change
+    nothing (by source time with a skew limit of 1 s, the depth would go first in both)."""
+    for offset in (0.0, 100.0):                      # the speed publisher's clock ahead
+        speeds = collections.deque((f"s{k}", info(10.0 + 0.4 * k, 10.0 + 0.4 * k + offset))
+                                   for k in range(5))
+        merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=1.0)
+        merge.arrived("depth", "d", info(11.3))
+        assert [m for _, m in handed] == ["s0", "s1", "s2", "s3", "d", "s4"]
+
+
+def test_without_reception_times_the_source_times_then_the_order_queued():
+    def run(t_speed, skew):
+        speeds = collections.deque([("s", {"received_timestamp": None,
+                                           "source_timestamp": int(t_speed * 1e9)})])
         merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=skew)
-        merge.arrived("depth", "d", info(0.5))
-        # the depth was received first; the speed was taken from the reader after it
-        assert handed == [("depth", "d"), ("speed", "s_late")]
-    speeds = collections.deque([("s", info(100.0))])          # no skew limit: by source time
-    merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=None)
-    merge.arrived("depth", "d", info(0.5))
-    assert handed == [("depth", "d"), ("speed", "s")]
-    speeds = collections.deque([("s", info(0.1))])
-    merge, handed = make({"speed": speeds, "depth": collections.deque()}, max_skew_s=None)
-    merge.arrived("depth", "d", info(0.5))
-    assert handed == [("speed", "s"), ("depth", "d")]
+        merge.arrived("depth", "d", {"received_timestamp": None, "source_timestamp": int(5e8)})
+        return [m for _, m in handed]
+    assert run(0.1, 1.0) == ["s", "d"]             # published before the depth
+    assert run(0.9, 1.0) == ["d", "s"]             # after it
+    assert run(100.0, 1.0) == ["d", "s"]           # clocks apart: as queued (depth first)
+    assert run(0.1, None) == ["s", "d"]
 
 
 def test_the_budget_returns_to_the_executor_and_the_rest_keeps_its_order():
@@ -82,6 +99,17 @@ def test_the_budget_returns_to_the_executor_and_the_rest_keeps_its_order():
     assert merge.pending == 0
 
 
+def test_clear_drops_what_waits_here_and_nothing_is_handed_on_twice():
+    speeds = collections.deque((f"s{k}", info(0.001 * k)) for k in range(1, 11))
+    merge, handed = make({"speed": speeds, "depth": collections.deque()}, budget=4)
+    merge.arrived("depth", "d", info(0.0055))
+    assert merge.pending == 1                  # d (s5 and later wait in the reader)
+    assert merge.clear() == 1 and merge.pending == 0
+    while merge.drain():
+        pass
+    assert [m for _, m in handed] == [f"s{k}" for k in range(1, 11)]
+
+
 def test_a_handler_that_calls_back_in_does_not_reorder():
     speeds = collections.deque([("s2", info(0.2))])
     handed = []
@@ -90,14 +118,14 @@ def test_a_handler_that_calls_back_in_does_not_reorder():
     def handle(name, msg, i):
         handed.append(msg)
         assert merge.drain() == 0          # re-entered: does nothing
-    merge = PublicationOrder({"speed": lambda: speeds.popleft() if speeds else None,
-                              "depth": lambda: None}, handle, source_s)
+    merge = ReceptionOrder({"speed": lambda: speeds.popleft() if speeds else None,
+                            "depth": lambda: None}, handle, received_ns, source_s)
     merge.arrived("depth", "d1", info(0.1))
     assert handed == ["d1", "s2"]
 
 
 @pytest.mark.parametrize("order", [0, 1])
-def test_equal_source_times_go_in_reception_order(order):
+def test_equal_reception_times_go_in_the_order_queued(order):
     a, b = ("speed", "depth") if order == 0 else ("depth", "speed")
     readers = {"speed": collections.deque(), "depth": collections.deque()}
     readers[b].append(("second", info(0.3)))

@@ -316,6 +316,46 @@ def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_
         node.destroy_node()
 
 
+def test_an_input_left_in_the_merge_does_not_outlive_a_deactivation(context, maps):
+    """A depth the merge took from its reader but had not handed on when the budget ran out
+    is dropped at deactivation: after activation it must not be evaluated as if received
+    then (found in review: a 2.5 mm depth published 2.3 s earlier was evaluated as chatter)."""
+    from chatter_monitor.ros.monitor_node import MonitorNode, _take
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(maps / "a.json")),
+        Parameter("stale_timeout_s", value=1.0), Parameter("display_speed_unit", value="rad_s")])
+    feeder = rclpy.create_node("leftover_feeder", context=context)
+    try:
+        node.keep_latest.sustain_ns = 10**12          # evaluate every input (no overload rule)
+        pub_speed = feeder.create_publisher(Float64, "spindle_speed", 1000)
+        pub_depth = feeder.create_publisher(Float64, "depth_of_cut", 10)
+        wait_for(lambda: node._sub_speed.get_publisher_count() == 1
+                 and node._sub_depth.get_publisher_count() == 1, what="discovery")
+
+        def deliver_speed():                           # what the executor does
+            got = []
+            wait_for(lambda: got.append(_take(node._sub_speed)) or got[-1] is not None,
+                     what="a speed")
+            node._merge.arrived("spindle_speed", *got[-1])
+        for _ in range(32):
+            pub_speed.publish(Float64(data=500.0))
+            time.sleep(0.0005)
+        pub_depth.publish(Float64(data=2.5 * MM))      # inside the lobe from 1 mm
+        time.sleep(0.5)
+        deliver_speed()
+        assert node._merge.pending == 1 and node.inputs.values["depth_of_cut"] is None
+        node._deactivate()
+        assert node._merge.pending == 0
+        node._activate()
+        pub_speed.publish(Float64(data=500.0))
+        time.sleep(0.3)
+        deliver_speed()
+        assert node.evaluation.verdict == "stale" and "depth_of_cut" in node.evaluation.message
+    finally:
+        feeder.destroy_node()
+        node.destroy_node()
+
+
 def test_speed_override_scales_the_commanded_speed(make):
     h = make()
     pub = h.publisher(Float64, "spindle_speed_override")

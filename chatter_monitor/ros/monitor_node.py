@@ -47,9 +47,10 @@ a backlog on one topic arrives beside the other's fresh inputs -- is
 evaluated with the other input as it was published then
 (:meth:`.monitor.inputs.InputState.pairing`), not with one published later;
 and before a fresh input is handed on, the other topic's reader is emptied of
-what was published before it (:mod:`.monitor.merge`: the two topics merged in
-their publication order), so a fresh input beside a backlog is evaluated
-after that backlog, with the other input as it was when it was published.
+what the middleware received before it (:mod:`.monitor.merge`: the two topics
+merged in their reception order), so a fresh input beside a backlog is
+evaluated after that backlog, with the other input as it was when it was
+published.
 
 Time.  Stamps (statuses, recordings) come from the node's ROS clock, so with
 ``use_sim_time:=true`` they follow ``/clock`` (``replay --clock``).  Input
@@ -109,7 +110,7 @@ from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import (ERROR, INVALID_INPUT, STALE, WARN, Evaluation,
                                                 stability_margin)
 from chatter_monitor.monitor.evaluator import Evaluator
-from chatter_monitor.monitor.merge import PublicationOrder
+from chatter_monitor.monitor.merge import ReceptionOrder
 from chatter_monitor.monitor.overload import KeepLatest
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
 from chatter_monitor.monitor.settings import evaluator_options
@@ -119,7 +120,7 @@ from chatter_monitor.ros import input_types as IT
 from chatter_monitor.ros import naming
 from chatter_monitor.ros import params as P
 from chatter_monitor.ros import paths
-from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime, source_time_s
+from chatter_monitor.ros.node_time import DiagnosticsSchedule, NodeTime, received_ns, source_time_s
 from chatter_monitor.ros.publish import OutputPublishers, qos_profile
 from chatter_monitor.recording.sinks import Recorders
 
@@ -353,12 +354,12 @@ class MonitorCore:
 
         from chatter_monitor.ros.services import MonitorServices
         self.monitor_services = MonitorServices(self)
-        # the two separate inputs in their publication order (monitor/merge.py; the
+        # the two separate inputs in the order they were received (monitor/merge.py; the
         # housekeeping timer hands on what its budget left)
-        self._merge = PublicationOrder(
+        self._merge = ReceptionOrder(
             {SPEED: lambda: _take(self._sub_speed), DEPTH: lambda: _take(self._sub_depth)},
             lambda name, msg, info: (self._on_speed if name == SPEED else self._on_depth)(msg, info),
-            source_time_s, max_skew_s=s["stale_timeout_s"])
+            received_ns, source_time_s, max_skew_s=s["stale_timeout_s"])
         self._housekeeping = self.create_timer(HOUSEKEEPING_PERIOD_S, self._on_housekeeping,
                                                clock=_STEADY)
         self.evaluation = self.evaluator.stale(self._stamp_ns(), detail=self._waiting_text())
@@ -369,9 +370,9 @@ class MonitorCore:
             self._subs.append(handle)
             return handle
         self._sub_speed = sub(self._speed_type.msg_class, "spindle_speed",
-                              lambda msg, info: self._merge.arrived(SPEED, msg, info), qos_in, SPEED)
+                              lambda msg, info: self._on_input(SPEED, msg, info), qos_in, SPEED)
         self._sub_depth = sub(IT.Float64, "depth_of_cut",
-                              lambda msg, info: self._merge.arrived(DEPTH, msg, info), qos_in, DEPTH)
+                              lambda msg, info: self._on_input(DEPTH, msg, info), qos_in, DEPTH)
         self._sub_op = sub(IT.Vector3Stamped, OPERATING_POINT, _with_info(self._on_operating_point),
                            qos_in, OPERATING_POINT)
         self._sub_override = sub(IT.Float64, OVERRIDE, self._on_override, STATE_QOS, OVERRIDE)
@@ -394,6 +395,8 @@ class MonitorCore:
 
     def _deactivate(self) -> None:
         self.active = False
+        if getattr(self, "_merge", None) is not None:
+            self._merge.clear()               # received while active, never evaluated now
 
     def _cleanup(self) -> None:
         """Finalise the recordings and remove every entity created by :meth:`_configure`."""
@@ -500,6 +503,14 @@ class MonitorCore:
             self.keep_latest.evaluated(time.time_ns())
         else:
             self._pending_trigger = trigger      # the housekeeping timer evaluates it, paired
+
+    def _on_input(self, name: str, msg, info) -> None:
+        """The two separate inputs' subscription callback: into the merge, which hands them
+        on (to :meth:`_on_speed`, :meth:`_on_depth`) in the order they were received."""
+        try:
+            self._merge.arrived(name, msg, info)
+        except Exception as exc:                      # a take that failed
+            self._callback_failed(name, exc)
 
     def _on_speed(self, msg, info=None) -> None:
         if not self.active:

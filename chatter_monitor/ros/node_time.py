@@ -13,6 +13,9 @@
     diagnostic_updater's rule: publish every period, and at once on a change
     of level or verdict; a sim clock that does not advance keeps the steady
     heartbeat (whose status then says STALE).
+:func:`received_ns`
+    A message's reception time, which orders the two inputs
+    (:mod:`.monitor.merge`).
 :func:`source_time_s`
     A message's publisher source time, which pairs the inputs
     (:meth:`.monitor.inputs.InputState.pairing`) and dates the depth at a chatter
@@ -32,6 +35,13 @@ def source_time_s(info) -> float | None:
     ts = info.get("source_timestamp") if isinstance(info, dict) else getattr(
         info, "source_timestamp", None)
     return ts / 1e9 if ts else None
+
+
+def received_ns(info) -> int | None:
+    """The middleware's reception timestamp (ns, this host's system clock) of a message
+    from its message info (rclpy's dict), None if unknown."""
+    ts = info.get("received_timestamp") if isinstance(info, dict) else None
+    return ts or None
 
 
 class NodeTime:
