@@ -30,6 +30,14 @@ def source_s(i):
     return None if ts is None else ts / 1e9
 
 
+def executor(merge, readers):
+    """The executor: one message of each ready topic per wait, until the readers are empty."""
+    while any(readers.values()):
+        for name, q in readers.items():
+            if q:
+                merge.arrived(name, *q.popleft())
+
+
 def make(readers, **kw):
     handed = []
     merge = ReceptionOrder(
@@ -45,8 +53,10 @@ def test_a_fresh_input_beside_a_backlog_goes_after_what_was_received_before_it()
     merge, handed = make({"speed": speeds, "depth": collections.deque()})
     merge.arrived("depth", "d0.35", info(0.35))
     assert handed == [("speed", "s0.1"), ("speed", "s0.2"), ("speed", "s0.3"),
-                      ("depth", "d0.35"), ("speed", "s0.4"), ("speed", "s0.5")]
-    assert merge.pending == 0 and merge.taken == 5
+                      ("depth", "d0.35"), ("speed", "s0.4")]    # (s0.4: compared with d)
+    assert merge.pending == 0 and merge.taken == 4
+    executor(merge, {"speed": speeds})        # the executor delivers the rest
+    assert handed[-1] == ("speed", "s0.5") and merge.pending == 0
 
 
 def test_two_backlogs_are_interleaved_by_reception_time():
@@ -93,8 +103,9 @@ def test_the_budget_returns_to_the_executor_and_the_rest_keeps_its_order():
     # the executor delivers the next depth before the rest is drained: it queues behind
     merge.arrived("depth", "d2", info(0.0095))
     assert [m for _, m in handed] == ["s1", "s2", "s3", "s4", "s5", "d", "s6", "s7"]
-    while merge.drain():                       # the housekeeping timer
+    while merge.drain():                       # the housekeeping timer: what waits here
         pass
+    executor(merge, {"speed": speeds})         # the rest of the backlog, delivered
     assert [m for _, m in handed][8:] == ["s8", "s9", "d2", "s10"]
     assert merge.pending == 0
 
@@ -105,8 +116,8 @@ def test_clear_drops_what_waits_here_and_nothing_is_handed_on_twice():
     merge.arrived("depth", "d", info(0.0055))
     assert merge.pending == 1                  # d (s5 and later wait in the reader)
     assert merge.clear() == 1 and merge.pending == 0
-    while merge.drain():
-        pass
+    assert merge.drain() == 0                  # the rest is the executor's to deliver
+    executor(merge, {"speed": speeds})
     assert [m for _, m in handed] == [f"s{k}" for k in range(1, 11)]
 
 

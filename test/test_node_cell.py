@@ -307,8 +307,10 @@ def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_
         evaluated.clear()
         deliver_depth()                                # the 0.4 mm, beside 100 speeds
         assert len(evaluated) == 32
-        while node._merge.drain():
+        while node._merge.drain():                     # the housekeeping timer
             pass
+        while (got := _take(node._sub_speed)) is not None:   # the executor's deliveries
+            node._merge.arrived("spindle_speed", *got)
         assert evaluated == [(300.0 + k, 0.2 * MM) for k in range(60)] + [(359.0, 0.4 * MM)] \
             + [(300.0 + k, 0.4 * MM) for k in range(60, 100)]
     finally:

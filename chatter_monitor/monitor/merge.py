@@ -93,14 +93,16 @@ class ReceptionOrder:
         return dropped
 
     def drain(self) -> int:
-        """Hand on, in reception order, everything that has reached the readers (at most
-        ``budget``); the number handed on."""
+        """Hand on, in reception order, what waits here and what the readers hold that was
+        received before it (at most ``budget``); the number handed on.  A single input
+        costs one take of the other reader (~3 us)."""
         if self._busy:                      # a handler that (indirectly) calls back in
             return 0
         self._busy = True
         handed = 0
         try:
-            while handed < self.budget:
+            while handed < self.budget and any(self._queues.values()):
+                # (nothing waits here: what the readers hold, the executor delivers next)
                 for name, queue in self._queues.items():
                     if not queue:           # what the other reader holds, before choosing
                         got = self._take[name]()
