@@ -358,6 +358,29 @@ def test_an_input_left_in_the_merge_does_not_outlive_a_deactivation(context, map
         node.destroy_node()
 
 
+def test_a_take_that_fails_is_counted_and_the_node_goes_on(context, maps):
+    """A take of the other reader raising (anything but a destroyed subscription) is a
+    callback error on the node's count and log, never an exception out of the executor."""
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(maps / "a.json"))])
+    try:
+        def broken():
+            raise RuntimeError("rcl_take failed")
+        take = node._merge._take["depth_of_cut"]
+        node._merge._take["depth_of_cut"] = broken
+        node._on_input("spindle_speed", Float64(data=500.0),
+                       {"source_timestamp": time.time_ns(), "received_timestamp": time.time_ns()})
+        assert node.callback_errors == 1
+        node._merge.clear()
+        node._merge._take["depth_of_cut"] = take
+        node._on_input("depth_of_cut", Float64(data=0.3 * MM),
+                       {"source_timestamp": time.time_ns(), "received_timestamp": time.time_ns()})
+        assert node.callback_errors == 1 and node.inputs.values["depth_of_cut"] == 0.3 * MM
+    finally:
+        node.destroy_node()
+
+
 def test_speed_override_scales_the_commanded_speed(make):
     h = make()
     pub = h.publisher(Float64, "spindle_speed_override")
