@@ -886,6 +886,39 @@ def test_minimum_data_rule():
     assert blind.state.status == WAITING and blind.events == []
 
 
+def test_a_chunk_known_lost_is_a_gap_however_short():
+    """256 samples at 20 kHz are 12.8 ms, within the 20 ms tolerance: by time alone a lost
+    chunk of that size is stitched over.  Counted lost (the node reads the DDS publication
+    sequence numbers), it is a gap of its length, and the analysis restarts."""
+    n = 256
+    dt = n / FS
+    clock = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        assert clock.check(n, 10.0 + dt * k) is None
+    blind = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        blind.check(n, 10.0 + dt * k)
+    assert blind.check(n, 10.0 + dt * 22) is None                 # chunk 21 lost: unseen
+    g = clock.check(n, 10.0 + dt * 22, lost_before=1)
+    assert g is not None and g.lost_chunks == 1 and clock.gaps == 1
+    assert g.missing_s == pytest.approx(dt, abs=1e-9) and g.missing_samples == n
+    assert clock.check(n, 10.0 + dt * 23) is None                 # the stream goes on
+    for k in range(24, 60):
+        clock.check(n, 10.0 + dt * k)
+    assert clock.gaps == 1 and clock.late == 0                    # never taken back
+    # a long loss: the lag gives its length
+    g = clock.check(n, 10.0 + dt * 65, lost_before=5)
+    assert g.missing_s == pytest.approx(5 * dt, abs=1e-9) and clock.gaps == 2
+    # through the detector: the ring restarts
+    det = ChatterDetector(DetectorSettings(FS, 4))
+    x = np.random.default_rng(1).normal(size=n * 40)
+    for k in range(20):
+        det.add_chunk(x[k * n:(k + 1) * n], stamp_s=10.0 + dt * (k + 1))
+    assert len(det.ring) == 20 * n
+    det.add_chunk(x[21 * n:22 * n], stamp_s=10.0 + dt * 22, lost_before=1)
+    assert len(det.ring) == n and det.clock.gaps == 1 and det.gap_log[-1].lost_chunks == 1
+
+
 def test_gap_detection_chunk_clock():
     clock = ChunkClock(FS, tolerance_s=0.02)
     n = 1024

@@ -285,6 +285,40 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         h.close()
 
 
+def test_a_short_chunk_lost_on_the_way_is_a_gap(context, map_file):
+    """256-sample chunks (12.8 ms at 20 kHz, the README's advice where latency matters): a
+    lost one leaves a lag inside the 20 ms tolerance, so only the gap in the publisher's
+    DDS sequence numbers shows it -- a gap of one chunk, the analysis restarted.  (A node
+    not spun: its chunk callback called with the message info rclpy gives, so the loss is
+    exact; one real publisher on the topic, which the rule needs.)"""
+    from rclpy.parameter import Parameter
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(map_file)),
+        Parameter("vibration_sample_rate_hz", value=20000.0)])
+    feeder = rclpy.create_node("daq", context=context)
+    try:
+        feeder.create_publisher(Float32MultiArray, "vibration", 10)
+        vib = node.vibration
+        wait_for(lambda: vib.sub.get_publisher_count() == 1, what="discovery")
+        x = np.random.default_rng(2).normal(size=256 * 30).astype(np.float32)
+        t0, dt = time.time(), 256 / 20000.0
+        sent = [k for k in range(30) if k != 20]             # chunk 20 lost
+        for k in sent:
+            vib._on_chunk(Float32MultiArray(data=x[k * 256:(k + 1) * 256].tolist()),
+                          {"source_timestamp": int((t0 + dt * (k + 1)) * 1e9),
+                           "received_timestamp": time.time_ns(),
+                           "publication_sequence_number": k + 1})
+        wait_for(lambda: vib.processed >= len(sent), what="every chunk analysed")
+        assert vib.detector.clock.gaps == 1, vib.detector.gap_log
+        (gap,) = vib.detector.gap_log
+        assert gap.lost_chunks == 1 and gap.missing_samples == 256
+        assert gap.at_s == pytest.approx(t0 + dt * 22, abs=1e-6)   # at chunk 21 (0-based)
+    finally:
+        feeder.destroy_node()
+        node.destroy_node()
+
+
 def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
     """The forced-vibration bag's clean chunks while the depth sent is 3x the map's limit:
     after vibration_mismatch_time_s the status says model_mismatch and a warning goes out."""

@@ -12,6 +12,11 @@ last sample should have, counted from the first chunk of the stream.
   both sides of a gap are never stitched into one spectrum.
 - earlier: the first chunk was late (transport delay); the clock moves its
   origin back (it keeps the smallest delay seen).
+- chunks known lost (``lost_before``: the node counts them from the gaps in
+  the DDS publication sequence numbers of a single publisher): a gap whatever
+  the lag, so a lost chunk shorter than ``tolerance_s`` (256 samples at 20 kHz
+  are 12.8 ms) is not stitched over either; its length is the lag, or the lost
+  chunks at this chunk's size when the lag is within the tolerance.
 - a chunk that was only late (a stalled publisher that catches up: the
   chunks after it are on time by the old clock within ``confirm_s``) is then
   counted as ``late`` instead of a gap; the analysis restarted anyway (it
@@ -38,6 +43,7 @@ class Gap:
     at_s: float
     missing_s: float
     sample_rate_hz: float
+    lost_chunks: int = 0       # known lost (publication sequence numbers), 0: found in time
 
     @property
     def missing_samples(self) -> int:
@@ -69,9 +75,20 @@ class ChunkClock:
         self._shift = 0.0
         self._ref = None
 
-    def check(self, n_samples: int, stamp_s: float) -> Gap | None:
-        """Account for a chunk of ``n_samples`` whose last sample was stamped ``stamp_s``;
-        returns the gap before it, if any."""
+    def check(self, n_samples: int, stamp_s: float, lost_before: int = 0) -> Gap | None:
+        """Account for a chunk of ``n_samples`` whose last sample was stamped ``stamp_s``,
+        ``lost_before`` chunks known lost just before it; returns the gap before it, if any."""
+        if lost_before > 0 and self._origin is not None:
+            self._pending = None
+            lag = stamp_s - (self._origin + (self._count + n_samples) / self.fs)
+            missing = lag if lag > self.tolerance_s else lost_before * n_samples / self.fs
+            gap = Gap(at_s=stamp_s, missing_s=missing, sample_rate_hz=self.fs,
+                      lost_chunks=int(lost_before))
+            self.gaps += 1
+            self.missing_s += missing
+            self.reset()
+            self.check(n_samples, stamp_s)
+            return gap
         if self._origin is None:
             self._origin = stamp_s - n_samples / self.fs
             self._first_stamp = stamp_s

@@ -579,8 +579,9 @@ class ChatterDetector:
         return self._offline_t
 
     def add_chunk(self, samples, t_end_s: float | None = None,
-                  stamp_s: float | None = None, on_event=None) -> Detection:
+                  stamp_s: float | None = None, on_event=None, lost_before: int = 0) -> Detection:
         """Add consecutive samples; analyse as often as the hop allows; returns the state.
+        ``lost_before``: chunks known lost just before this one (a gap, :class:`.ChunkClock`).
 
         ``on_event`` (no arguments) is called as soon as an analysis appends an event (an
         onset or a clearing), before the chunk's later analyses: a live caller publishes
@@ -591,7 +592,7 @@ class ChatterDetector:
             return self.state
         if stamp_s is None:
             stamp_s = self._offline_t + x.size / fs if t_end_s is None else t_end_s
-        gap = self.clock.check(x.size, stamp_s)
+        gap = self.clock.check(x.size, stamp_s, lost_before)
         # The sample clock counts whole samples (a gap advances it by the samples lost), and
         # every analysis time is (whole samples) / fs: the same floating-point times however
         # the signal is cut into chunks.  (Accumulated as floats they differed in the last

@@ -15,8 +15,11 @@ as the buffer is full, in order.  ``layout.dim`` may be empty or one
 dimension ``{label: "samples", size: N, stride: N}``; ``data_offset`` 0.  The
 unit is the sensor's (m/s^2, Pa, V): only spectral ratios are used.  A lost
 or late chunk is found from the DDS source timestamp (the publisher's write
-time) against the sample count, reported on the vibration status (``gaps``,
-``missing_s``) and never stitched: the analysis restarts after it.
+time) against the sample count, and a chunk lost on the way also from the gap
+in the DDS publication sequence numbers (one publisher on the topic; any
+length, shorter than ``vibration_gap_tolerance_s`` too); reported on the
+vibration status (``gaps``, ``missing_s``) and never stitched: the analysis
+restarts after it.
 
 QoS (chosen on purpose): BEST_EFFORT, VOLATILE, KEEP_LAST 100.  A best-effort
 reader matches both SensorDataQoS DAQ drivers and reliable publishers (bag
@@ -168,6 +171,7 @@ class VibrationInput:
         self._chunk_source_s: float | None = None   # (analysis thread) the last chunk's end
         self._speed_t = 0.0                     # (analysis thread) the last reading's signal time
         self._queue: queue.Queue = queue.Queue()
+        self._last_sequence: int | None = None  # the last chunk's publication sequence number
         self._notes: collections.deque = collections.deque()
         self._guard = node.create_guard_condition(self._on_notes)
         self._worker = threading.Thread(target=self._work, name="vibration-analysis", daemon=True)
@@ -434,9 +438,22 @@ class VibrationInput:
                 stamp)
             src = source_time_s(info)
             self._feed_speed()
-            self._queue.put(("chunk", data, src if src is not None else time.time(), stamp))
+            self._queue.put(("chunk", data, src if src is not None else time.time(), stamp,
+                             self._lost_before(info)))
         except Exception as exc:
             node._callback_failed("vibration", exc)
+
+    def _lost_before(self, info) -> int:
+        """Chunks lost just before this one, from the gap in the DDS publication sequence
+        numbers (one publisher on the topic: several interleave theirs, and a restarted
+        publisher starts again at 1; both give 0)."""
+        number = info.get("publication_sequence_number") if isinstance(info, dict) else None
+        if not number or number < 0:
+            return 0
+        last, self._last_sequence = self._last_sequence, number
+        if last is None or number <= last + 1 or self.sub.get_publisher_count() != 1:
+            return 0
+        return number - last - 1
 
     # ------------------------------------------------------------------ analysis thread
     def _work(self) -> None:
@@ -461,7 +478,7 @@ class VibrationInput:
         except Exception:
             pass
 
-    def _analyse(self, data, stamp_s: float, stamp: int) -> None:
+    def _analyse(self, data, stamp_s: float, stamp: int, lost_before: int = 0) -> None:
         noted = [self.detector.state]       # the state the executor last heard of
         early: list = []
 
@@ -481,7 +498,8 @@ class VibrationInput:
             self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen,
                                 source_times(new)))
             self._trigger()
-        st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event)
+        st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event,
+                                     lost_before=lost_before)
         self._chunk_source_s = stamp_s          # the signal's end so far, on the source clock
         self.processed += 1
         before = noted[0]
@@ -528,7 +546,12 @@ class VibrationInput:
                 _, stamp, reevaluate, new_events, gap, gaps, decided = note
                 if not node.active:
                     continue
-                if gap is not None:
+                if gap is not None and gap.lost_chunks:
+                    node._log.warning(f"vibration: {gap.lost_chunks} chunk(s) lost before this "
+                                      f"one (DDS publication sequence), ~{gap.missing_samples} "
+                                      f"samples; the analysis restarts (gaps so far: {gaps})",
+                                      throttle_duration_sec=2.0)
+                elif gap is not None:
                     node._log.warning(f"vibration: a chunk {gap.missing_s * 1e3:.0f} ms late "
                                       f"(~{gap.missing_samples} samples missing or delayed); the "
                                       f"analysis restarts (gaps so far: {gaps})",
