@@ -266,6 +266,26 @@ def test_the_newest_input_after_a_skipped_backlog_is_evaluated_paired(context, m
         node.destroy_node()
 
 
+def _matched_publishers(node, feeder):
+    """Publishers of the two plain inputs on ``feeder``, once the (not spun) node's
+    readers have matched them."""
+    pub_speed = feeder.create_publisher(Float64, "spindle_speed", 1000)
+    pub_depth = feeder.create_publisher(Float64, "depth_of_cut", 10)
+    wait_for(lambda: node._sub_speed.get_publisher_count() == 1
+             and node._sub_depth.get_publisher_count() == 1, what="discovery")
+    return pub_speed, pub_depth
+
+
+def _deliver(node, name):
+    """What the executor does: the next message of input ``name`` from the node's reader
+    (waiting for it to arrive) handed to the merge."""
+    from chatter_monitor.ros.monitor_node import _take
+    sub = node._sub_speed if name == "spindle_speed" else node._sub_depth
+    got = []
+    wait_for(lambda: got.append(_take(sub)) or got[-1] is not None, what=name)
+    node._merge.arrived(name, *got[-1])
+
+
 def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_it(context, maps):
     """The merge on the node's real readers (a node not spun, so the backlog is exact): 100
     speeds wait in the speed reader when the executor delivers a depth published after
@@ -286,18 +306,9 @@ def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_
             evaluated.append((ev.spindle_speed_rad_s, pytest.approx(ev.depth_of_cut_m)))
             emit(ev, **kw)
         node._emit = record
-        pub_speed = feeder.create_publisher(Float64, "spindle_speed", 1000)
-        pub_depth = feeder.create_publisher(Float64, "depth_of_cut", 10)
-        wait_for(lambda: node._sub_speed.get_publisher_count() == 1
-                 and node._sub_depth.get_publisher_count() == 1, what="discovery")
-
-        def deliver_depth():                           # what the executor does
-            got = []
-            wait_for(lambda: got.append(_take(node._sub_depth)) or got[-1] is not None,
-                     what="the depth")
-            node._merge.arrived("depth_of_cut", *got[-1])
+        pub_speed, pub_depth = _matched_publishers(node, feeder)
         pub_depth.publish(Float64(data=0.2 * MM))
-        deliver_depth()
+        _deliver(node, "depth_of_cut")
         for k in range(100):
             pub_speed.publish(Float64(data=300.0 + k))
             if k == 59:
@@ -305,7 +316,7 @@ def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_
             time.sleep(0.0005)
         time.sleep(0.5)                                # all of them in the readers
         evaluated.clear()
-        deliver_depth()                                # the 0.4 mm, beside 100 speeds
+        _deliver(node, "depth_of_cut")                 # the 0.4 mm, beside 100 speeds
         assert len(evaluated) == 32
         while node._merge.drain():                     # the housekeeping timer
             pass
@@ -322,36 +333,27 @@ def test_an_input_left_in_the_merge_does_not_outlive_a_deactivation(context, map
     """A depth the merge took from its reader but had not handed on when the budget ran out
     is dropped at deactivation: after activation it must not be evaluated as if received
     then (found in review: a 2.5 mm depth published 2.3 s earlier was evaluated as chatter)."""
-    from chatter_monitor.ros.monitor_node import MonitorNode, _take
+    from chatter_monitor.ros.monitor_node import MonitorNode
     node = MonitorNode(context=context, parameter_overrides=[
         Parameter("stability_map", value=str(maps / "a.json")),
         Parameter("stale_timeout_s", value=1.0), Parameter("display_speed_unit", value="rad_s")])
     feeder = rclpy.create_node("leftover_feeder", context=context)
     try:
         node.keep_latest.sustain_ns = 10**12          # evaluate every input (no overload rule)
-        pub_speed = feeder.create_publisher(Float64, "spindle_speed", 1000)
-        pub_depth = feeder.create_publisher(Float64, "depth_of_cut", 10)
-        wait_for(lambda: node._sub_speed.get_publisher_count() == 1
-                 and node._sub_depth.get_publisher_count() == 1, what="discovery")
-
-        def deliver_speed():                           # what the executor does
-            got = []
-            wait_for(lambda: got.append(_take(node._sub_speed)) or got[-1] is not None,
-                     what="a speed")
-            node._merge.arrived("spindle_speed", *got[-1])
+        pub_speed, pub_depth = _matched_publishers(node, feeder)
         for _ in range(32):
             pub_speed.publish(Float64(data=500.0))
             time.sleep(0.0005)
         pub_depth.publish(Float64(data=2.5 * MM))      # inside the lobe from 1 mm
         time.sleep(0.5)
-        deliver_speed()
+        _deliver(node, "spindle_speed")
         assert node._merge.pending == 1 and node.inputs.values["depth_of_cut"] is None
         node._deactivate()
         assert node._merge.pending == 0
         node._activate()
         pub_speed.publish(Float64(data=500.0))
         time.sleep(0.3)
-        deliver_speed()
+        _deliver(node, "spindle_speed")
         assert node.evaluation.verdict == "stale" and "depth_of_cut" in node.evaluation.message
     finally:
         feeder.destroy_node()

@@ -46,6 +46,13 @@ Times are ns of the system clock (rmw's reception timestamps use it).
 from __future__ import annotations
 
 
+def sequence_gap(last: int | None, number: int) -> int:
+    """Messages lost between two consecutive messages of one publisher, from their DDS
+    publication sequence numbers ``last`` (None: the first) and ``number``; 0 when none or
+    when the numbers went back (a restarted publisher starts again at 1)."""
+    return 0 if last is None or number <= last + 1 else number - last - 1
+
+
 class KeepLatest:
     """Whether to evaluate an input now, and how many were skipped (see module docstring)."""
 
@@ -94,8 +101,8 @@ class KeepLatest:
             return
         last = self._sequence.get(topic)
         self._sequence[topic] = number
-        if single_publisher and last is not None and number > last + 1:
-            self.lost += number - last - 1
+        if single_publisher:
+            self.lost += sequence_gap(last, number)
 
     def evaluated(self, now_ns: int) -> None:
         """Record that the current inputs were just evaluated (call after the outputs)."""

@@ -68,6 +68,7 @@ from chatter_monitor.monitor import outputs as O
 from chatter_monitor.monitor.evaluation import ERROR, INVALID_INPUT, OK, STALE_INPUT, WARN, Evaluation
 from chatter_monitor.monitor.fusion import Fusion
 from chatter_monitor.monitor.inputs import DEPTH
+from chatter_monitor.monitor.overload import sequence_gap
 from chatter_monitor.monitor.correction import Observation, corrected_map, observations_from_file
 from chatter_monitor.monitor.observed import ObservedPoint, append_point, default_path
 from chatter_monitor.recording.mcap_log import qos_profile_yaml
@@ -76,7 +77,6 @@ from chatter_monitor.recording.multiarray import FLOAT32_MULTI_ARRAY, FLOAT64_MU
 
 TOPIC = "vibration"
 OBSERVED_TOPIC = "~/observed_boundary"
-#: depth inputs kept to find the depth at a decision (s of them at 1 kHz: 4 s)
 STATUS_TASK = "vibration"
 VIBRATION_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                            durability=DurabilityPolicy.VOLATILE,
@@ -451,9 +451,8 @@ class VibrationInput:
         if not number or number < 0:
             return 0
         last, self._last_sequence = self._last_sequence, number
-        if last is None or number <= last + 1 or self.sub.get_publisher_count() != 1:
-            return 0
-        return number - last - 1
+        lost = sequence_gap(last, number)
+        return lost if lost and self.sub.get_publisher_count() == 1 else 0
 
     # ------------------------------------------------------------------ analysis thread
     def _work(self) -> None:
