@@ -126,9 +126,10 @@
     # Minimum duration of a decision (s); the longer of this and 3 spindle
     # revolutions. Range: [0, 10]. Default: 0.01. Start-up only.
     vibration_min_duration_s: 0.01
-    # A chunk later than its samples allow by more than this (s) means samples
-    # were lost: a gap, reported, and the analysis restarts. Range: [0.0001,
-    # 10]. Default: 0.02. Start-up only.
+    # A chunk later than its samples allow by more than this (s) is held until
+    # the next shows whether samples were lost: if so, a gap, reported, and
+    # the analysis restarts; if not, a late chunk, analysed in order. Range:
+    # [0.0001, 10]. Default: 0.02. Start-up only.
     vibration_gap_tolerance_s: 0.02
     # model_mismatch when the signal stays clean this long (s) while the map
     # predicts chatter with the depth 10 % past the limit. Range: [0, 3600].

@@ -886,6 +886,11 @@ def test_minimum_data_rule():
     assert blind.state.status == WAITING and blind.events == []
 
 
+def _admit(clock, n, stamp, lost_before=0, exact=False):
+    """The chunks ``clock`` hands on for one of ``n`` samples stamped ``stamp``: their gaps."""
+    return [g for _, g in clock.admit(None, n, stamp, lost_before, exact=exact)]
+
+
 def test_a_chunk_known_lost_is_a_gap_however_short():
     """256 samples at 20 kHz are 12.8 ms, within the 20 ms tolerance: by time alone a lost
     chunk of that size is stitched over.  Counted lost (the node reads the DDS publication
@@ -894,20 +899,20 @@ def test_a_chunk_known_lost_is_a_gap_however_short():
     dt = n / FS
     clock = ChunkClock(FS, tolerance_s=0.02)
     for k in range(1, 21):
-        assert clock.check(n, 10.0 + dt * k) is None
+        assert _admit(clock, n, 10.0 + dt * k) == [None]
     blind = ChunkClock(FS, tolerance_s=0.02)
     for k in range(1, 21):
-        blind.check(n, 10.0 + dt * k)
-    assert blind.check(n, 10.0 + dt * 22) is None                 # chunk 21 lost: unseen
-    g = clock.check(n, 10.0 + dt * 22, lost_before=1)
+        _admit(blind, n, 10.0 + dt * k)
+    assert _admit(blind, n, 10.0 + dt * 22) == [None]             # chunk 21 lost: unseen
+    [g] = _admit(clock, n, 10.0 + dt * 22, lost_before=1)
     assert g is not None and g.lost_chunks == 1 and clock.gaps == 1
     assert g.missing_s == pytest.approx(dt, abs=1e-9) and g.missing_samples == n
-    assert clock.check(n, 10.0 + dt * 23) is None                 # the stream goes on
+    assert _admit(clock, n, 10.0 + dt * 23) == [None]             # the stream goes on
     for k in range(24, 60):
-        clock.check(n, 10.0 + dt * k)
+        _admit(clock, n, 10.0 + dt * k)
     assert clock.gaps == 1 and clock.late == 0                    # never taken back
-    # a long loss: the lag gives its length
-    g = clock.check(n, 10.0 + dt * 65, lost_before=5)
+    # a long loss: the lag gives its length, at once (no hold: the count says it is lost)
+    [g] = _admit(clock, n, 10.0 + dt * 65, lost_before=5)
     assert g.missing_s == pytest.approx(5 * dt, abs=1e-9) and clock.gaps == 2
     # through the detector: the ring restarts
     det = ChatterDetector(DetectorSettings(FS, 4))
@@ -925,25 +930,78 @@ def test_gap_detection_chunk_clock():
     dt = n / FS
     rng = np.random.default_rng(0)
     stamps = 10.0 + dt * np.arange(1, 41) + rng.uniform(0, 0.008, 40)   # transport jitter
-    gaps = [clock.check(n, t) for t in stamps]
-    assert all(g is None for g in gaps) and clock.gaps == 0
-    # chunk 41 dropped: chunk 42 arrives one chunk duration late
-    g = clock.check(n, 10.0 + dt * 42 + 0.003)
-    assert g is not None and g.missing_s == pytest.approx(dt, abs=0.01)
+    gaps = [g for t in stamps for g in _admit(clock, n, t)]
+    assert gaps == [None] * 40 and clock.gaps == 0
+    # chunk 41 dropped: chunk 42 arrives one chunk duration late -- held until chunk 43,
+    # as late, shows that samples are missing: a gap before chunk 42
+    assert _admit(clock, n, 10.0 + dt * 42 + 0.003) == [] and clock.held == 1
+    g, after = _admit(clock, n, 10.0 + dt * 43 + 0.002)
+    assert g is not None and after is None and clock.held == 0
+    assert g.at_s == pytest.approx(10.0 + dt * 42 + 0.003)
+    assert g.missing_s == pytest.approx(dt, abs=0.01)
     assert g.missing_samples == pytest.approx(n, abs=200)
     assert clock.gaps == 1
-    assert clock.check(n, 10.0 + dt * 43 + 0.002) is None        # stream re-anchored
     for k in range(44, 70):                                       # ... and confirmed lost
-        clock.check(n, 10.0 + dt * k + 0.002)
+        assert _admit(clock, n, 10.0 + dt * k + 0.002) == [None]
     assert clock.gaps == 1 and clock.late == 0
-    # a chunk delivered 60 ms late, the next ones on time: late, nothing lost
+    # a chunk delivered 60 ms late, the next ones on time: late, nothing lost -- held, then
+    # handed on with the next one as one stream: never a gap
     late = ChunkClock(FS, tolerance_s=0.02)
     for k in range(1, 21):
-        late.check(n, dt * k + 0.001)
-    assert late.check(n, dt * 21 + 0.06) is not None              # looks like a gap at first
-    for k in range(22, 30):
-        late.check(n, dt * k + 0.001)
-    assert late.gaps == 0 and late.late == 1 and late.missing_s == pytest.approx(0.0, abs=1e-9)
+        _admit(late, n, dt * k + 0.001)
+    assert _admit(late, n, dt * 21 + 0.06) == [] and late.gaps == 0
+    assert _admit(late, n, dt * 22 + 0.001) == [None, None]
+    for k in range(23, 30):
+        assert _admit(late, n, dt * k + 0.001) == [None]
+    assert late.gaps == 0 and late.late == 1 and late.missing_s == 0.0
+    # a publisher stalled 0.2 s that catches up in a burst (4 chunks stamped 1 ms apart)
+    burst = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        _admit(burst, n, dt * k)
+    out = [_admit(burst, n, dt * 24 + 1e-3 * (k - 20)) for k in range(21, 25)]
+    assert out == [[], [], [], [None] * 4] and burst.gaps == 0 and burst.late == 1
+    # ... and one that lost 0.1 s of samples in the stall (its chunks stay 0.1 s late)
+    lossy = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        _admit(lossy, n, dt * k)
+    out = [_admit(lossy, n, max(dt * k + 0.1, dt * 24 + 0.1 + 1e-3 * (k - 20)))
+           for k in range(21, 30)]
+    assert [len(o) for o in out] == [0, 0, 0, 0, 5, 1, 1, 1, 1]   # held while catching up
+    g = out[4][0]
+    assert g is not None and out[4][1:] == [None] * 4 and lossy.gaps == 1
+    assert g.at_s == pytest.approx(dt * 24 + 0.1 + 1e-3) and g.missing_s == pytest.approx(0.1, abs=1e-3)
+    # exact stamps (a file's or a bag's sample times): a lag is a gap at once, no hold
+    exact = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        _admit(exact, n, dt * k, exact=True)
+    [g] = _admit(exact, n, dt * 22, exact=True)
+    assert g is not None and g.missing_s == pytest.approx(dt) and exact.held == 0
+
+
+def test_a_late_chunk_is_analysed_with_the_next_not_restarted():
+    """The detector behind the clock: a 40 ms late chunk (the demo's replay delivers a few
+    per run) is held and then analysed in order -- the same analyses and decision times as
+    the signal on time, no gap and no restart; a chunk lost on the way restarts it."""
+    x = _line_signal([(0.8, 2.0)], duration=2.0)            # a line from 0.8 s on
+    n = 1024
+    dt = n / FS
+
+    def run(stamp_of, drop=None):
+        det = ChatterDetector(DetectorSettings(FS, 8))
+        det.set_speed(3000.0, 0.0)
+        for k in range(x.size // n):
+            if k != drop:
+                det.add_chunk(x[k * n:(k + 1) * n], stamp_s=stamp_of(k))
+        return det
+    on_time = run(lambda k: 100.0 + dt * (k + 1))
+    late = run(lambda k: 100.0 + dt * (k + 1) + (0.04 if k == 10 else 0.0))
+    assert on_time.events and on_time.clock.gaps == 0
+    assert late.clock.gaps == 0 and late.clock.late == 1
+    assert [(e.kind, e.t_s) for e in late.events] == [(e.kind, e.t_s) for e in on_time.events]
+    assert late.analyses == on_time.analyses
+    lost = run(lambda k: 100.0 + dt * (k + 1), drop=10)
+    assert lost.clock.gaps == 1 and lost.gap_log[0].missing_s == pytest.approx(dt, abs=1e-6)
+    assert lost.analyses < on_time.analyses
 
 
 def test_detector_restarts_after_gap():
@@ -982,11 +1040,11 @@ def test_wrong_sample_rate_is_reported_and_a_late_start_is_not():
     n = 1024
     slow = ChunkClock(FS, tolerance_s=0.02)           # a late start: a burst, then on time
     for k in range(1, 200):
-        slow.check(n, max(k * n / FS + 0.001, 0.3 + 1e-4 * k))
+        _admit(slow, n, max(k * n / FS + 0.001, 0.3 + 1e-4 * k))
     assert slow.rate_warning is None and slow.gaps == 0
     fast = ChunkClock(FS, tolerance_s=0.02)           # the DAQ really runs at 21 kHz
     for k in range(1, 200):
-        fast.check(n, k * n / 21000.0)
+        _admit(fast, n, k * n / 21000.0)
     assert fast.rate_warning is not None and "about 21000 Hz" in fast.rate_warning
 
 

@@ -268,7 +268,8 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         vib = h.monitor.vibration
         wait_for(lambda: vib.processed >= len(msgs), what="every chunk analysed")
         replica = ChunkClock(20000.0, tolerance_s=vib.detector.settings.gap_tolerance_s)
-        expected = [g for k in sorted(sent) if (g := replica.check(1024, sent[k])) is not None]
+        expected = [g for k in sorted(sent) for _, g in replica.admit(k, 1024, sent[k])
+                    if g is not None]
         assert vib.detector.clock.gaps == replica.gaps >= 1
         got = vib.detector.gap_log
         assert len(got) == len(expected)
@@ -314,6 +315,46 @@ def test_a_short_chunk_lost_on_the_way_is_a_gap(context, map_file):
         (gap,) = vib.detector.gap_log
         assert gap.lost_chunks == 1 and gap.missing_samples == 256
         assert gap.at_s == pytest.approx(t0 + dt * 22, abs=1e-6)   # at chunk 21 (0-based)
+    finally:
+        feeder.destroy_node()
+        node.destroy_node()
+
+
+def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file):
+    """A chunk published 40 ms late (the demo's own replay delivers a few 21-40 ms late ones
+    per run), its sequence number unbroken and the chunks after it on time: it was only
+    late.  The node holds it until the next chunk shows that, then analyses both as one
+    stream -- no gap, no restart of the analysis (it restarted at once before, and a
+    fresh-clone demo once missed its final clearing by it).  The same chunk 40 ms late
+    with one lost before it (sequence number skipped): a gap."""
+    from rclpy.parameter import Parameter
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(map_file)),
+        Parameter("vibration_sample_rate_hz", value=20000.0)])
+    feeder = rclpy.create_node("daq", context=context)
+    try:
+        feeder.create_publisher(Float32MultiArray, "vibration", 10)
+        vib = node.vibration
+        wait_for(lambda: vib.sub.get_publisher_count() == 1, what="discovery")
+        x = np.random.default_rng(2).normal(size=1024 * 30).astype(np.float32)
+        t0, dt = time.time(), 1024 / 20000.0
+
+        def send(k, late_s=0.0, number=None):
+            vib._on_chunk(Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist()),
+                          {"source_timestamp": int((t0 + dt * (k + 1) + late_s) * 1e9),
+                           "received_timestamp": time.time_ns(),
+                           "publication_sequence_number": number or k + 1})
+        for k in range(20):
+            send(k, late_s=0.04 if k == 10 else 0.0)
+        wait_for(lambda: vib.processed >= 20, what="every chunk analysed")
+        clock = vib.detector.clock
+        assert clock.gaps == 0 and vib.detector.gap_log == [] and clock.late == 1
+        assert vib.detector.samples_in == 20 * 1024 and len(vib.detector.ring) == 20 * 1024
+        send(21, late_s=0.04, number=22)                     # chunk 20 (number 21) lost
+        wait_for(lambda: vib.processed >= 21, what="the chunk after the loss")
+        (gap,) = vib.detector.gap_log
+        assert gap.lost_chunks == 1 and clock.held == 0 and len(vib.detector.ring) == 1024
     finally:
         feeder.destroy_node()
         node.destroy_node()

@@ -17,10 +17,20 @@ last sample should have, counted from the first chunk of the stream.
   the lag, so a lost chunk shorter than ``tolerance_s`` (256 samples at 20 kHz
   are 12.8 ms) is not stitched over either; its length is the lag, or the lost
   chunks at this chunk's size when the lag is within the tolerance.
-- a chunk that was only late (a stalled publisher that catches up: the
-  chunks after it are on time by the old clock within ``confirm_s``) is then
-  counted as ``late`` instead of a gap; the analysis restarted anyway (it
-  never waits to find out).
+- a late chunk is **held**, not analysed, until the chunks after it tell:
+  one on time by the stream's clock means nothing was lost (a publisher or
+  transport that stalled and caught up): the held chunks are handed on as
+  contiguous and counted ``late``.  One as late as the one before (the lag
+  stays: samples are missing) means a gap before the first held chunk.  A
+  burst catching up (each chunk less late by at least half its length) is
+  held up to ``hold_s`` of stamps.  So a late chunk costs the analysis the
+  wait for the next chunk instead of a restart (a whole analysis window of
+  signal before the next decision), and a real gap is reported one chunk later than it would be
+  without the hold.  Stamps that are the sample times themselves (``exact``:
+  a file, a bag's log times) have no delivery delay: a lag is a gap at once.
+- a gap that later chunks show was a stall longer than the hold (on time by
+  the old clock within ``confirm_s``) is taken back and counted ``late``; the
+  analysis restarted anyway.
 - chunks that keep coming earlier than the declared rate allows (a drift of
   the origin beyond ``rate_tolerance`` of the time, after the first 2 s: a
   late first chunk moves it once) mean the declared sample rate is wrong:
@@ -34,6 +44,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+HOLD_S = 0.25     # s of stamps a burst of late chunks catching up is held at most
 
 
 @dataclass(frozen=True)
@@ -51,19 +63,25 @@ class Gap:
 
 
 class ChunkClock:
-    """Checks that chunks follow each other without missing samples."""
+    """Checks that chunks follow each other without missing samples, and decides what to
+    hand on: :meth:`admit` returns the chunks ready for analysis, each with the gap
+    before it; a late chunk is held until the chunks after it tell whether samples were
+    lost."""
 
     def __init__(self, sample_rate_hz: float, tolerance_s: float = 0.02,
-                 rate_tolerance: float = 0.01, confirm_s: float = 1.0):
+                 rate_tolerance: float = 0.01, confirm_s: float = 1.0,
+                 hold_s: float = HOLD_S):
         self.fs = float(sample_rate_hz)
         self.tolerance_s = float(tolerance_s)
         self.rate_tolerance = float(rate_tolerance)
         self.confirm_s = float(confirm_s)
+        self.hold_s = float(hold_s)
         self.gaps = 0
-        self.late = 0              # suspected gaps that turned out to be late deliveries
+        self.late = 0              # late chunks with nothing lost (held, or a gap taken back)
         self.missing_s = 0.0
         self.rate_warning: str | None = None
         self._pending: list | None = None
+        self._held: list[_Held] = []
         self.reset()
 
     def reset(self) -> None:
@@ -75,39 +93,109 @@ class ChunkClock:
         self._shift = 0.0
         self._ref = None
 
-    def check(self, n_samples: int, stamp_s: float, lost_before: int = 0) -> Gap | None:
-        """Account for a chunk of ``n_samples`` whose last sample was stamped ``stamp_s``,
-        ``lost_before`` chunks known lost just before it; returns the gap before it, if any."""
-        if lost_before > 0 and self._origin is not None:
-            self._pending = None
-            lag = stamp_s - (self._origin + (self._count + n_samples) / self.fs)
-            missing = lag if lag > self.tolerance_s else lost_before * n_samples / self.fs
-            gap = Gap(at_s=stamp_s, missing_s=missing, sample_rate_hz=self.fs,
-                      lost_chunks=int(lost_before))
-            self.gaps += 1
-            self.missing_s += missing
-            self.reset()
-            self.check(n_samples, stamp_s)
-            return gap
-        if self._origin is None:
-            self._origin = stamp_s - n_samples / self.fs
-            self._first_stamp = stamp_s
-            self._first_n = n_samples
-            self._count = n_samples
-            return None
+    @property
+    def held(self) -> int:
+        """Late chunks held, waiting for the next to tell whether samples were lost."""
+        return len(self._held)
+
+    def admit(self, chunk, n_samples: int, stamp_s: float, lost_before: int = 0,
+              exact: bool = False) -> list[tuple[object, Gap | None]]:
+        """Account for ``chunk`` (any object: it is handed back) of ``n_samples`` whose
+        last sample was stamped ``stamp_s`` (s), ``lost_before`` chunks known lost just
+        before it.  ``exact``: the stamp is the sample time itself (a file, a bag's
+        log times), so a lag is samples missing, at once.
+
+        Returns the chunks to analyse now, in order, each with the gap before it (None:
+        contiguous with the one before): ``[]`` while a late chunk is held, several
+        when the held ones are released."""
         self._follow_pending(n_samples, stamp_s)
-        expected = self._origin + (self._count + n_samples) / self.fs
-        lag = stamp_s - expected
-        if lag > self.tolerance_s:
-            gap = Gap(at_s=stamp_s, missing_s=lag, sample_rate_hz=self.fs)
-            self.gaps += 1
-            self.missing_s += lag
-            # keep the old clock for a while: if later chunks are on time by it, nothing
-            # was lost -- this chunk was late (a stalled publisher catching up)
-            self._pending = [self._origin, self._count + n_samples, gap]
+        return self._admit(_Held(chunk, int(n_samples), float(stamp_s), 0.0),
+                           int(lost_before), exact)
+
+    # ------------------------------------------------------------------ internals
+    def _lag(self, n_samples: int, stamp_s: float) -> float:
+        """How much later than the stream's clock a chunk ending ``n_samples`` after the
+        samples counted so far was stamped (s)."""
+        return stamp_s - (self._origin + (self._count + n_samples) / self.fs)
+
+    def _admit(self, c: "_Held", lost_before: int, exact: bool) -> list:
+        if self._held:
+            return self._after_held(c, lost_before, exact)
+        if self._origin is None:
+            self._open(c)
+            return [(c.chunk, None)]
+        if lost_before > 0:
+            lag = self._lag(c.n, c.stamp)
+            missing = lag if lag > self.tolerance_s else lost_before * c.n / self.fs
+            gap = self._gap(c.stamp, missing, lost_chunks=lost_before)
+            self._pending = None
             self.reset()
-            self.check(n_samples, stamp_s)
-            return gap
+            self._open(c)
+            return [(c.chunk, gap)]
+        lag = self._lag(c.n, c.stamp)
+        if lag > self.tolerance_s:
+            if exact:
+                gap = self._gap(c.stamp, lag)
+                self._restart(gap, c.n)
+                self._open(c)
+                return [(c.chunk, gap)]
+            self._held = [_Held(c.chunk, c.n, c.stamp, lag)]
+            return []
+        self._advance(c.n, c.stamp, lag)
+        return [(c.chunk, None)]
+
+    def _after_held(self, c: "_Held", lost_before: int, exact: bool) -> list:
+        """A chunk after held late ones: on time by the stream's clock, they were only
+        late (released, nothing lost); still late, catching up (each chunk less late by
+        at least half its length) and within ``hold_s``: held too; else samples were
+        lost before the first held chunk -- a gap there, and the rest admitted anew.
+        (At most ``confirm_s`` of signal is held.)"""
+        held_n = sum(h.n for h in self._held)
+        lag = self._lag(held_n + c.n, c.stamp)
+        if lost_before == 0 and not exact and lag <= self.tolerance_s:
+            self.late += 1
+            out = [(h.chunk, None) for h in self._held]
+            self._count += held_n
+            self._held = []
+            self._advance(c.n, c.stamp, lag)
+            return out + [(c.chunk, None)]
+        first = self._held[0]
+        catching_up = lag < self._held[-1].lag - 0.5 * c.n / self.fs
+        if lost_before == 0 and not exact and catching_up \
+                and c.stamp - first.stamp <= self.hold_s and held_n + c.n <= self.confirm_s * self.fs:
+            self._held.append(_Held(c.chunk, c.n, c.stamp, lag))
+            return []
+        held, self._held = self._held, []
+        lags = [h.lag for h in held] + ([lag] if lost_before == 0 else [])
+        gap = self._gap(first.stamp, max(min(lags), self.tolerance_s))
+        self._restart(gap, held_n + c.n)
+        self._open(first)
+        out = [(first.chunk, gap)]
+        for h in held[1:]:
+            out += self._admit(h, 0, exact)
+        return out + self._admit(c, lost_before, exact)
+
+    def _gap(self, at_s: float, missing_s: float, lost_chunks: int = 0) -> Gap:
+        self.gaps += 1
+        self.missing_s += missing_s
+        return Gap(at_s=at_s, missing_s=missing_s, sample_rate_hz=self.fs,
+                   lost_chunks=int(lost_chunks))
+
+    def _restart(self, gap: Gap, n_through: int) -> None:
+        """A new stream after ``gap``; the old clock is kept for ``confirm_s`` (the
+        ``n_through`` samples since counted on it): if later chunks are on time by it,
+        nothing was lost -- the gap was a stall longer than the hold, and is taken back."""
+        self._pending = [self._origin, self._count + n_through, gap]
+        self.reset()
+
+    def _open(self, c: "_Held") -> None:
+        self._origin = c.stamp - c.n / self.fs
+        self._first_stamp = c.stamp
+        self._first_n = c.n
+        self._count = c.n
+
+    def _advance(self, n_samples: int, stamp_s: float, lag: float) -> None:
+        """A chunk on time (``lag`` <= tolerance): counted; an early one moves the origin."""
         if lag < 0:
             self._origin += lag
             self._shift += -lag
@@ -126,8 +214,6 @@ class ChunkClock:
                 rate = (self._count - count_ref) / span
                 self.rate_warning = (f"samples arrive faster than vibration_sample_rate_hz "
                                      f"{self.fs:g} Hz (about {rate:.0f} Hz measured): check the rate")
-        return None
-
 
     def _follow_pending(self, n_samples: int, stamp_s: float) -> None:
         p = self._pending
@@ -144,6 +230,14 @@ class ChunkClock:
             self._pending = None
         elif stamp_s - gap.at_s > self.confirm_s:   # still late after a while: samples lost
             self._pending = None
+
+
+@dataclass(frozen=True)
+class _Held:
+    chunk: object
+    n: int
+    stamp: float
+    lag: float        # s later than the stream's clock when it came
 
 
 class SampleRing:

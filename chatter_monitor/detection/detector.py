@@ -508,6 +508,7 @@ class ChatterDetector:
         self._t_end: float | None = None
         self._offline_t = 0.0
         self._clock_n: int | None = 0         # samples on the sample clock (None: off the grid)
+        self.end_stamp_s: float | None = None # the stamp of the latest chunk taken in (s)
         self.chatter = False
         self.onset_s: float | None = None
         self._above_since: float | None = None
@@ -582,6 +583,10 @@ class ChatterDetector:
                   stamp_s: float | None = None, on_event=None, lost_before: int = 0) -> Detection:
         """Add consecutive samples; analyse as often as the hop allows; returns the state.
         ``lost_before``: chunks known lost just before this one (a gap, :class:`.ChunkClock`).
+        With ``stamp_s`` (a delivery stamp, which can be late) a late chunk is held by the
+        clock until the next one shows whether samples were lost: then this call analyses
+        nothing, and the next analyses both.  ``end_stamp_s`` is the stamp of the chunk
+        being analysed (the end of the signal so far, on the stamps' clock).
 
         ``on_event`` (no arguments) is called as soon as an analysis appends an event (an
         onset or a clearing), before the chunk's later analyses: a live caller publishes
@@ -590,9 +595,19 @@ class ChatterDetector:
         fs = self.settings.sample_rate_hz
         if x.size == 0:
             return self.state
+        exact = stamp_s is None          # no delivery stamp: the times are the samples' own
         if stamp_s is None:
             stamp_s = self._offline_t + x.size / fs if t_end_s is None else t_end_s
-        gap = self.clock.check(x.size, stamp_s, lost_before)
+        for (x, t_end, stamp), gap in self.clock.admit((x, t_end_s, stamp_s), x.size, stamp_s,
+                                                      lost_before, exact=exact):
+            self._take(x, t_end, stamp, gap, on_event)
+        return self.state
+
+    def _take(self, x: np.ndarray, t_end_s: float | None, stamp_s: float, gap: Gap | None,
+              on_event) -> None:
+        """One chunk the clock handed on (``gap``: samples missing before it)."""
+        fs = self.settings.sample_rate_hz
+        self.end_stamp_s = stamp_s
         # The sample clock counts whole samples (a gap advances it by the samples lost), and
         # every analysis time is (whole samples) / fs: the same floating-point times however
         # the signal is cut into chunks.  (Accumulated as floats they differed in the last
@@ -628,7 +643,7 @@ class ChatterDetector:
             self.state = replace(self.state, t_s=t_end_s, status=WAITING, indicator_db=None,
                                  reason="non-finite samples in the chunk (treated as a gap)",
                                  gaps=self.clock.gaps)
-            return self.state
+            return
         self.samples_in += x.size
         # analyse at every hop boundary inside this chunk (decision times are exact)
         speed = self.latest_speed()
@@ -651,7 +666,6 @@ class ChatterDetector:
                 hop = self._hop(speed)
         if gap is not None:
             self.state = replace(self.state, gaps=self.clock.gaps)
-        return self.state
 
     def _hop(self, speed: float | None) -> int:
         s = self.settings

@@ -179,8 +179,9 @@ SETTINGS: tuple[Setting, ...] = (
             "Minimum duration of a decision (s); the longer of this and 3 spindle "
             "revolutions.", lo=0.0, hi=10.0, read_only=True),
     Setting("vibration_gap_tolerance_s", 0.02, "double",
-            "A chunk later than its samples allow by more than this (s) means samples were "
-            "lost: a gap, reported, and the analysis restarts.", lo=1e-4, hi=10.0,
+            "A chunk later than its samples allow by more than this (s) is held until the "
+            "next shows whether samples were lost: if so, a gap, reported, and the analysis "
+            "restarts; if not, a late chunk, analysed in order.", lo=1e-4, hi=10.0,
             read_only=True),
     Setting("vibration_mismatch_time_s", 2.0, "double",
             "model_mismatch when the signal stays clean this long (s) while the map predicts "

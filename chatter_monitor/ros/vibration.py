@@ -19,7 +19,9 @@ time) against the sample count, and a chunk lost on the way also from the gap
 in the DDS publication sequence numbers (one publisher on the topic; any
 length, shorter than ``vibration_gap_tolerance_s`` too); reported on the
 vibration status (``gaps``, ``missing_s``) and never stitched: the analysis
-restarts after it.
+restarts after it.  A late chunk is held until the next one shows whether
+samples were lost (:mod:`chatter_monitor.detection.buffer`): if not, the two
+are analysed as one stream (``late_chunks``).
 
 QoS (chosen on purpose): BEST_EFFORT, VOLATILE, KEEP_LAST 100.  A best-effort
 reader matches both SensorDataQoS DAQ drivers and reliable publishers (bag
@@ -168,7 +170,6 @@ class VibrationInput:
         self.processed = 0                      # chunks analysed (by the analysis thread)
         self._first = True
         self._last_speed = None
-        self._chunk_source_s: float | None = None   # (analysis thread) the last chunk's end
         self._speed_t = 0.0                     # (analysis thread) the last reading's signal time
         self._queue: queue.Queue = queue.Queue()
         self._last_sequence: int | None = None  # the last chunk's publication sequence number
@@ -365,9 +366,10 @@ class VibrationInput:
         a source time, before the first chunk, or more than ``SPEED_DATING_MAX_S`` from the
         chunks' clock (two clocks that disagree)."""
         t = self.detector.signal_end_s
-        if source_s is not None and self._chunk_source_s is not None \
-                and abs(source_s - self._chunk_source_s) <= SPEED_DATING_MAX_S:
-            t += source_s - self._chunk_source_s
+        end_source_s = self.detector.end_stamp_s     # the signal's end, on the source clock
+        if source_s is not None and end_source_s is not None \
+                and abs(source_s - end_source_s) <= SPEED_DATING_MAX_S:
+            t += source_s - end_source_s
         self._speed_t = t = max(t, self._speed_t)          # the readings stay in order
         self.detector.set_speed(speed, t)
 
@@ -482,10 +484,11 @@ class VibrationInput:
         early: list = []
 
         def source_times(events) -> dict[float, float]:
-            # a decision at signal time t_s lies (chunk end - t_s) before the chunk's stamp
+            # a decision at signal time t_s lies (chunk end - t_s) before the stamp of the
+            # chunk analysed (a late chunk held by the clock is analysed after the next came)
             # (handed to the executor with the note: no state shared between the threads)
-            end = self.detector.signal_end_s
-            return {e.t_s: stamp_s - (end - e.t_s) for e in events}
+            end, end_stamp = self.detector.signal_end_s, self.detector.end_stamp_s
+            return {e.t_s: end_stamp - (end - e.t_s) for e in events}
 
         def on_event():
             # a decision inside the chunk: to the executor now, not after the chunk's
@@ -499,7 +502,6 @@ class VibrationInput:
             self._trigger()
         st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event,
                                      lost_before=lost_before)
-        self._chunk_source_s = stamp_s          # the signal's end so far, on the source clock
         self.processed += 1
         before = noted[0]
         verdict_changed = st.chatter != before.chatter
