@@ -9,6 +9,7 @@ ground truth, not from pinned numbers.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -358,6 +359,51 @@ def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file)
     finally:
         feeder.destroy_node()
         node.destroy_node()
+
+
+def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(context, map_file):
+    """Real DDS, the node spun: its executor blocked for 0.4 s while a DAQ publishes on its
+    schedule.  The chunks taken after the block are stamped with the publisher's DDS source
+    timestamps (its write times), so they are on time -- no late chunk, no gap -- and their
+    publication sequence numbers reach the node.  (The callback once had ``info=None`` as a
+    default: rclpy then passed no message info at all, every chunk was stamped on taking,
+    a busy executor made chunks look late, and a lost one was never counted from its
+    sequence number -- the node tests called the callback directly and did not see it.)"""
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0)
+    try:
+        f = Feeder(h)
+        f.value(h.pub_speed, 2000.0)
+        vib = h.monitor.vibration
+        x = np.random.default_rng(4).normal(size=1024 * 24).astype(np.float32)
+        period = 1024 / 20000.0
+        gate, blocked = threading.Event(), threading.Event()
+
+        def block():
+            timer.cancel()
+            blocked.set()
+            gate.wait(10.0)
+        sent = []
+        start = time.monotonic()
+        for k in range(24):
+            while time.monotonic() < start + (k + 1) * period:
+                time.sleep(0.0005)
+            if k == 8:
+                timer = h.tester.create_timer(0.001, block)
+                assert blocked.wait(5.0), "the executor never ran the blocking timer"
+                unblock_at = time.monotonic() + 0.4
+            if k > 8 and time.monotonic() >= unblock_at:
+                gate.set()
+            f.pub_vib.publish(Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist()))
+            sent.append(time.time())
+        gate.set()
+        wait_for(lambda: vib.processed >= 24, what="every chunk analysed")
+        clock = vib.detector.clock
+        assert clock.gaps == 0 and clock.late == 0 and clock.held == 0, vib.detector.gap_log
+        assert vib.detector.end_stamp_s == pytest.approx(sent[-1], abs=0.005)
+        assert vib._last_sequence == 24                     # this publisher's 24th message
+    finally:
+        gate.set()
+        h.close()
 
 
 def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):

@@ -421,8 +421,11 @@ class VibrationInput:
         return None if then is None else then[1] * self.node._depth_factor
 
     # ------------------------------------------------------------------ chunks
-    def _on_chunk(self, msg, info=None) -> None:
-        """The subscription callback: record the chunk and hand it to the analysis thread."""
+    def _on_chunk(self, msg, info) -> None:
+        """The subscription callback: record the chunk and hand it to the analysis thread.
+        (Two parameters, neither with a default: rclpy passes the message info -- the DDS
+        source timestamp and publication sequence number -- only to a callback that cannot
+        be called with the message alone.)"""
         node = self.node
         if not node.active:
             return
