@@ -131,6 +131,12 @@
     # the analysis restarts; if not, a late chunk, analysed in order. Range:
     # [0.0001, 10]. Default: 0.02. Start-up only.
     vibration_gap_tolerance_s: 0.02
+    # The longest a chunk waits for the analysis (s): when the analysis cannot
+    # keep up (a slow machine, a high speed), chunks older than this are
+    # skipped -- a gap, reported -- so that decisions come at most about this
+    # late instead of later and later. Range: [0.05, 60]. Default: 0.5. Start-
+    # up only.
+    vibration_max_backlog_s: 0.5
     # model_mismatch when the signal stays clean this long (s) while the map
     # predicts chatter with the depth 10 % past the limit. Range: [0, 3600].
     # Default: 2.0. Start-up only.

@@ -406,6 +406,53 @@ def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(cont
         h.close()
 
 
+def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(context, map_file):
+    """Each chunk's analysis made to take 0.1 s, twice the 51 ms the chunk lasts (the
+    bundled vibration bag at 23 000 rpm takes 26-46 ms per chunk on this 2-core machine,
+    and a decision in the four-bag demo came 3.7 s after its sample): 2 s of signal
+    published in real time.  The node skips the chunks that waited more than
+    ``vibration_max_backlog_s`` (0.3 s here) for the analysis, reports them as a gap and on
+    its status, and the last chunk is analysed within about that of its publication --
+    not 2 s later."""
+    from rclpy.parameter import Parameter
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(map_file)),
+        Parameter("vibration_sample_rate_hz", value=20000.0),
+        Parameter("vibration_max_backlog_s", value=0.3)])
+    try:
+        vib = node.vibration
+        add_chunk = vib.detector.add_chunk
+
+        def slow(*a, **k):
+            time.sleep(0.1)
+            return add_chunk(*a, **k)
+        vib.detector.add_chunk = slow
+        x = np.random.default_rng(5).normal(size=1024 * 40).astype(np.float32)
+        dt = 1024 / 20000.0
+        start, t0 = time.monotonic(), time.time()
+        for k in range(40):
+            while time.monotonic() < start + (k + 1) * dt:
+                time.sleep(0.0005)
+            vib._on_chunk(Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist()),
+                          {"source_timestamp": int((t0 + dt * (k + 1)) * 1e9),
+                           "received_timestamp": time.time_ns(),
+                           "publication_sequence_number": k + 1})
+        last_sent = time.monotonic()
+        wait_for(lambda: vib.processed >= 40, what="every chunk taken", timeout=10.0)
+        behind = time.monotonic() - last_sent
+        assert behind < 0.3 + 0.25, behind                  # unbounded: ~2 s
+        assert vib.skipped >= 10                            # about half of them
+        assert vib.detector.clock.gaps >= 1
+        assert all(g.lost_chunks >= 1 for g in vib.detector.gap_log)
+        assert sum(g.lost_chunks for g in vib.detector.gap_log) <= vib.skipped
+        level, msg, values = vib.status()
+        assert level >= 1 and "cannot keep up" in msg, msg
+        assert values_of(values)["skipped_chunks"] == str(vib.skipped)
+    finally:
+        node.destroy_node()
+
+
 def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
     """The forced-vibration bag's clean chunks while the depth sent is 3x the map's limit:
     after vibration_mismatch_time_s the status says model_mismatch and a warning goes out."""
@@ -436,6 +483,10 @@ def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
         wait_for(lambda: any("model mismatch" in w for w in h.warnings), what="mismatch warning")
     finally:
         h.close()
+
+
+def values_of(pairs):
+    return dict(pairs)
 
 
 def _observation(path, speed, depth):

@@ -249,6 +249,7 @@ Units: s, Hz, rad/s; the signal in any unit (only ratios are used).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, replace
 
@@ -503,7 +504,9 @@ class ChatterDetector:
         self.spectrum: Spectrum | None = None
         self.analyses = 0
         self.samples_in = 0
-        self._speeds: list[tuple[float, float]] = []
+        self._speeds: list[tuple[float, float]] = []   # (signal s, rad/s) in time order
+        self._speed_times: list[float] = []            # ... their times, for bisection
+        self._latest_speed: float | None = None
         self._since_analysis = 0
         self._t_end: float | None = None
         self._offline_t = 0.0
@@ -550,24 +553,41 @@ class ChatterDetector:
         t = self._offline_t if t_s is None else float(t_s)
         if not math.isfinite(speed_rad_s):
             return
-        self._speeds.append((t, float(speed_rad_s)))
+        # kept in time order (a reading dated before the latest goes where it belongs), so
+        # a window's readings are found by bisection: scanning 4096 readings in every
+        # analysis was a tenth of the detector's time at 100 Hz of speed readings
+        i = bisect.bisect_right(self._speed_times, t)
+        self._speed_times.insert(i, t)
+        self._speeds.insert(i, (t, float(speed_rad_s)))
+        self._latest_speed = float(speed_rad_s)
         if len(self._speeds) > 4096:
             del self._speeds[:2048]
+            del self._speed_times[:2048]
+
+    def _speed_values(self, t0: float, t1: float, right_closed: bool = True) -> list[float]:
+        """The readings (rad/s) dated in [t0, t1] ([t0, t1) unless ``right_closed``)."""
+        times = self._speed_times
+        i0 = bisect.bisect_left(times, t0)
+        i1 = (bisect.bisect_right if right_closed else bisect.bisect_left)(times, t1)
+        return [v for _, v in self._speeds[i0:i1]]
 
     def _speed_range(self, t0: float, t1: float) -> tuple[float, float] | None:
+        """The lowest and highest speed (rad/s) in [t0, t1], the reading before it
+        included (the speed at t0); only readings after it: the first."""
         sp = self._speeds
         if not sp:
             return None
-        inside = [v for t, v in sp if t0 <= t <= t1]
-        before = [v for t, v in sp if t < t0]
-        if before:
-            inside.append(before[-1])
+        inside = self._speed_values(t0, t1)
+        i0 = bisect.bisect_left(self._speed_times, t0)
+        if i0 > 0:
+            inside.append(sp[i0 - 1][1])
         if not inside:        # only readings after the window: take the first
             inside.append(sp[0][1])
         return min(inside), max(inside)
 
     def latest_speed(self) -> float | None:
-        return self._speeds[-1][1] if self._speeds else None
+        """The latest reading received (rad/s), None before the first."""
+        return self._latest_speed
 
     def speed_readings(self) -> list[tuple[float, float]]:
         """The speed readings kept: (signal time s, rad/s), oldest first."""
@@ -1157,8 +1177,8 @@ class ChatterDetector:
         if hi - lo > spread * tol * hi:
             return False
         mid = 0.5 * (t0 + t1)
-        first = [v for t, v in self._speeds if t0 <= t < mid]
-        second = [v for t, v in self._speeds if mid <= t <= t1]
+        first = self._speed_values(t0, mid, right_closed=False)
+        second = self._speed_values(mid, t1)
         if len(first) < 3 or len(second) < 3:
             return False
         return abs(sum(first) / len(first) - sum(second) / len(second)) <= tol * hi

@@ -183,6 +183,12 @@ SETTINGS: tuple[Setting, ...] = (
             "next shows whether samples were lost: if so, a gap, reported, and the analysis "
             "restarts; if not, a late chunk, analysed in order.", lo=1e-4, hi=10.0,
             read_only=True),
+    Setting("vibration_max_backlog_s", 0.5, "double",
+            "The longest a chunk waits for the analysis (s): when the analysis cannot keep "
+            "up (a slow machine, a high speed), chunks older than this are skipped -- a gap, "
+            "reported -- so that decisions come at most about this late instead of later "
+            "and later.",
+            lo=0.05, hi=60.0, read_only=True),
     Setting("vibration_mismatch_time_s", 2.0, "double",
             "model_mismatch when the signal stays clean this long (s) while the map predicts "
             "chatter with the depth 10 % past the limit.", lo=0.0, hi=3600.0, read_only=True),

@@ -167,7 +167,12 @@ class VibrationInput:
         self._drawn: list = []                  # onsets on the Rerun map view (speed, depth, Hz)
         if self.correction_width > 0:
             self._corrections_from_file()
-        self.processed = 0                      # chunks analysed (by the analysis thread)
+        self.processed = 0                      # chunks taken by the analysis thread
+        self.max_backlog_s = float(s.get("vibration_max_backlog_s", 0.5))
+        self.skipped = 0                        # chunks skipped to catch up (analysis thread)
+        self._skipping = 0                      # ... since the last chunk analysed
+        self.behind_s = 0.0                     # how long the latest chunk taken waited (s)
+        self._last_skip_mono: float | None = None
         self._first = True
         self._last_speed = None
         self._speed_t = 0.0                     # (analysis thread) the last reading's signal time
@@ -443,8 +448,8 @@ class VibrationInput:
                 stamp)
             src = source_time_s(info)
             self._feed_speed()
-            self._queue.put(("chunk", data, src if src is not None else time.time(), stamp,
-                             self._lost_before(info)))
+            self._queue.put(("chunk", time.monotonic(), data, src if src is not None else time.time(),
+                             stamp, self._lost_before(info)))
         except Exception as exc:
             node._callback_failed("vibration", exc)
 
@@ -470,11 +475,25 @@ class VibrationInput:
             try:
                 if item[0] == "speed":
                     self._set_speed(item[1], item[2])
-                else:
-                    self._analyse(*item[1:])
+                elif not self._skip(item[1]):
+                    self._analyse(*item[2:])
             except Exception as exc:        # reported on the executor
                 self._notes.append(("error", exc))
                 self._trigger()
+
+    def _skip(self, received_mono: float) -> bool:
+        """(analysis thread) Skip a chunk that has waited more than
+        ``vibration_max_backlog_s`` since it arrived: an analysis that cannot keep up (each
+        chunk analysed in more time than it lasts) would otherwise decide later and later
+        -- seconds late within a minute of cutting.  The skipped chunks are a gap before the
+        next chunk analysed (the analysis restarts on recent signal) and are counted."""
+        self.behind_s = time.monotonic() - received_mono
+        if self.behind_s <= self.max_backlog_s:
+            return False
+        self.processed += 1
+        self.skipped += 1
+        self._skipping += 1
+        return True
 
     def _trigger(self) -> None:
         try:
@@ -501,10 +520,11 @@ class VibrationInput:
             early.extend(new)
             noted[0] = self.detector.state
             self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen,
-                                source_times(new)))
+                                source_times(new), 0))
             self._trigger()
+        skipped, self._skipping = self._skipping, 0
         st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event,
-                                     lost_before=lost_before)
+                                     lost_before=lost_before + skipped)
         self.processed += 1
         before = noted[0]
         verdict_changed = st.chatter != before.chatter
@@ -516,6 +536,8 @@ class VibrationInput:
         if gaps > self._gaps_seen:
             gap = self.detector.gap_log[-1]
             self._last_gap_mono = time.monotonic()
+            if skipped:
+                self._last_skip_mono = self._last_gap_mono
             changed = True
         elif gaps < self._gaps_seen:             # it was only late: nothing lost
             self._last_gap_mono = None
@@ -531,7 +553,7 @@ class VibrationInput:
         self._first = False
         if changed or new_events or first:
             self._notes.append(("chunk", stamp, verdict_changed or first or bool(new_events),
-                                new_events, gap, gaps, source_times(new_events)))
+                                new_events, gap, gaps, source_times(new_events), skipped))
             self._trigger()
 
     def _on_notes(self) -> None:
@@ -547,10 +569,16 @@ class VibrationInput:
                 if note[0] == "correction":
                     self._install_correction(*note[1])
                     continue
-                _, stamp, reevaluate, new_events, gap, gaps, decided = note
+                _, stamp, reevaluate, new_events, gap, gaps, decided, skipped = note
                 if not node.active:
                     continue
-                if gap is not None and gap.lost_chunks:
+                if gap is not None and skipped:
+                    node._log.warning(f"vibration: the analysis cannot keep up with the signal: "
+                                      f"{skipped} chunk(s) skipped (~{gap.missing_s * 1e3:.0f} ms) "
+                                      f"to stay within vibration_max_backlog_s "
+                                      f"{self.max_backlog_s:g} s; the analysis restarts (skipped "
+                                      f"so far: {self.skipped})", throttle_duration_sec=2.0)
+                elif gap is not None and gap.lost_chunks:
                     node._log.warning(f"vibration: {gap.lost_chunks} chunk(s) lost before this "
                                       f"one (DDS publication sequence), ~{gap.missing_samples} "
                                       f"samples; the analysis restarts (gaps so far: {gaps})",
@@ -649,6 +677,10 @@ class VibrationInput:
         if self._last_gap_mono is not None and now - self._last_gap_mono < GAP_WARN_S:
             level = max(level, WARN)
             msg += f"; {self._gaps_seen} gap(s) in the signal, the last {now - self._last_gap_mono:.0f} s ago"
+        if self._last_skip_mono is not None and now - self._last_skip_mono < GAP_WARN_S:
+            level = max(level, WARN)
+            msg += (f"; the analysis cannot keep up: {self.skipped} chunk(s) skipped so far, "
+                    f"the last {now - self._last_skip_mono:.0f} s ago")
         if fused is not None and fused.model_mismatch:
             msg += f"; model mismatch ({fused.mismatch})"
         if self.observed_error:
@@ -671,6 +703,8 @@ class VibrationInput:
             ("gaps", str(self.detector.clock.gaps)),
             ("late_chunks", str(self.detector.clock.late)),
             ("missing_s", fmt(self.detector.clock.missing_s)),
+            ("skipped_chunks", str(self.skipped)),
+            ("analysis_behind_s", fmt(self.behind_s)),
             ("last_gap_s", fmt(None if gap is None else gap.missing_s)),
             ("model_verdict", "none" if fused is None else fused.model.verdict),
             ("model_mismatch", "true" if fused is not None and fused.model_mismatch else "false"),
