@@ -888,7 +888,7 @@ def test_minimum_data_rule():
 
 def _admit(clock, n, stamp, lost_before=0, exact=False):
     """The chunks ``clock`` hands on for one of ``n`` samples stamped ``stamp``: their gaps."""
-    return [g for _, g in clock.admit(None, n, stamp, lost_before, exact=exact)]
+    return [g for _, g, _ in clock.admit(None, n, stamp, lost_before, exact=exact)]
 
 
 def test_a_chunk_known_lost_is_a_gap_however_short():
@@ -959,7 +959,7 @@ def test_gap_detection_chunk_clock():
     for k in range(1, 21):
         _admit(burst, n, dt * k)
     out = [_admit(burst, n, dt * 24 + 1e-3 * (k - 20)) for k in range(21, 25)]
-    assert out == [[], [], [], [None] * 4] and burst.gaps == 0 and burst.late == 1
+    assert out == [[], [], [], [None] * 4] and burst.gaps == 0 and burst.late == 3
     # ... and one that lost 0.1 s of samples in the stall (its chunks stay 0.1 s late)
     lossy = ChunkClock(FS, tolerance_s=0.02)
     for k in range(1, 21):
@@ -979,29 +979,67 @@ def test_gap_detection_chunk_clock():
 
 
 def test_a_late_chunk_is_analysed_with_the_next_not_restarted():
-    """The detector behind the clock: a 40 ms late chunk (the demo's replay delivers a few
-    per run) is held and then analysed in order -- the same analyses and decision times as
-    the signal on time, no gap and no restart; a chunk lost on the way restarts it."""
+    """The detector behind the clock: a 40 ms late chunk (a stalled publisher) is held and
+    then analysed in order -- the same analyses and decision times as the signal on time,
+    no gap and no restart, and a decision inside it dated (on the stamps' clock) when its
+    samples were taken, not when it came; a late last chunk is analysed on ``flush``; a
+    chunk lost on the way restarts it."""
     x = _line_signal([(0.8, 2.0)], duration=2.0)            # a line from 0.8 s on
     n = 1024
     dt = n / FS
 
-    def run(stamp_of, drop=None):
+    def run(stamp_of, drop=None, chunks=None):
         det = ChatterDetector(DetectorSettings(FS, 8))
         det.set_speed(3000.0, 0.0)
-        for k in range(x.size // n):
+        det.decided = []          # (kind, signal s, stamp s) of each event as it is decided
+
+        def on_event():
+            e = det.events[-1]
+            det.decided.append((e.kind, e.t_s, det.end_stamp_s - (det.signal_end_s - e.t_s)))
+        for k in range(chunks or x.size // n):
             if k != drop:
-                det.add_chunk(x[k * n:(k + 1) * n], stamp_s=stamp_of(k))
+                det.add_chunk(x[k * n:(k + 1) * n], stamp_s=stamp_of(k), on_event=on_event)
         return det
     on_time = run(lambda k: 100.0 + dt * (k + 1))
-    late = run(lambda k: 100.0 + dt * (k + 1) + (0.04 if k == 10 else 0.0))
+    (onset,) = [k for k in range(x.size // n) if on_time.decided and
+                (k + 1) * dt >= on_time.decided[0][1] > k * dt]    # the chunk that decides
+    late = run(lambda k: 100.0 + dt * (k + 1) + (0.04 if k == onset else 0.0))
     assert on_time.events and on_time.clock.gaps == 0
     assert late.clock.gaps == 0 and late.clock.late == 1
     assert [(e.kind, e.t_s) for e in late.events] == [(e.kind, e.t_s) for e in on_time.events]
     assert late.analyses == on_time.analyses
+    assert late.decided[0][2] == pytest.approx(on_time.decided[0][2], abs=1e-9)   # not +40 ms
+    # the last chunk late, nothing after it: held until flushed, then analysed
+    last = x.size // n - 1
+    tail = run(lambda k: 100.0 + dt * (k + 1) + (0.04 if k == last else 0.0))
+    assert tail.clock.held == 1 and tail.samples_in == last * n
+    tail.flush()
+    assert tail.clock.held == 0 and tail.samples_in == (last + 1) * n
+    assert tail.analyses == on_time.analyses and tail.clock.gaps == 0
     lost = run(lambda k: 100.0 + dt * (k + 1), drop=10)
     assert lost.clock.gaps == 1 and lost.gap_log[0].missing_s == pytest.approx(dt, abs=1e-6)
     assert lost.analyses < on_time.analyses
+
+
+def test_a_late_chunk_then_a_lost_one_is_one_gap_the_loss():
+    """A chunk 40 ms late (held), the next lost on the way, the one after on time with the
+    loss counted from its sequence number: the lag is the lost chunk's, so the held chunk
+    was only late -- handed on contiguous -- and the loss is the one gap, of its length."""
+    n = 1024
+    dt = n / FS
+    clock = ChunkClock(FS, tolerance_s=0.02)
+    for k in range(1, 21):
+        _admit(clock, n, dt * k)
+    assert _admit(clock, n, dt * 21 + 0.04) == []                 # held
+    out = clock.admit("23", n, dt * 23, lost_before=1)            # chunk 22 lost
+    assert [c for c, _, _ in out] == [None, "23"]                 # the held one, then it
+    (_, held_gap, held_stamp), (_, gap, _) = out
+    assert held_gap is None and held_stamp == pytest.approx(dt * 21)     # dated on time
+    assert gap is not None and gap.lost_chunks == 1 and gap.missing_s == pytest.approx(dt)
+    assert clock.gaps == 1 and clock.late == 1 and clock.missing_s == pytest.approx(dt)
+    for k in range(24, 60):
+        _admit(clock, n, dt * k)
+    assert clock.gaps == 1                                        # and it stays one gap
 
 
 def test_detector_restarts_after_gap():

@@ -269,7 +269,7 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         vib = h.monitor.vibration
         wait_for(lambda: vib.processed >= len(msgs), what="every chunk analysed")
         replica = ChunkClock(20000.0, tolerance_s=vib.detector.settings.gap_tolerance_s)
-        expected = [g for k in sorted(sent) for _, g in replica.admit(k, 1024, sent[k])
+        expected = [g for k in sorted(sent) for _, g, _ in replica.admit(k, 1024, sent[k])
                     if g is not None]
         assert vib.detector.clock.gaps == replica.gaps >= 1
         got = vib.detector.gap_log
@@ -327,7 +327,8 @@ def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file)
     late.  The node holds it until the next chunk shows that, then analyses both as one
     stream -- no gap, no restart of the analysis (it restarted at once before, and a
     fresh-clone demo once missed its final clearing by it).  The same chunk 40 ms late
-    with one lost before it (sequence number skipped): a gap."""
+    late, then one lost before the next (sequence number skipped): the loss is the one
+    gap.  A late last chunk is analysed once the stream has stopped for HELD_FLUSH_S."""
     from rclpy.parameter import Parameter
     from chatter_monitor.ros.monitor_node import MonitorNode
     node = MonitorNode(context=context, parameter_overrides=[
@@ -352,10 +353,20 @@ def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file)
         clock = vib.detector.clock
         assert clock.gaps == 0 and vib.detector.gap_log == [] and clock.late == 1
         assert vib.detector.samples_in == 20 * 1024 and len(vib.detector.ring) == 20 * 1024
-        send(21, late_s=0.04, number=22)                     # chunk 20 (number 21) lost
-        wait_for(lambda: vib.processed >= 21, what="the chunk after the loss")
+        # a late chunk held, then one lost on the way (its number skipped) before one on
+        # time: the lag is the lost chunk's, so the held one was only late; one gap, the loss
+        send(20, late_s=0.04)
+        send(22, number=23)                                  # chunk 21 (number 22) lost
+        wait_for(lambda: vib.processed >= 22, what="the chunk after the loss")
         (gap,) = vib.detector.gap_log
-        assert gap.lost_chunks == 1 and clock.held == 0 and len(vib.detector.ring) == 1024
+        assert gap.lost_chunks == 1 and gap.missing_samples == 1024 and clock.late == 2
+        assert clock.held == 0 and len(vib.detector.ring) == 1024
+        # a late chunk with nothing after it (the stream stops): analysed after HELD_FLUSH_S
+        send(23, late_s=0.04)
+        wait_for(lambda: vib.processed >= 23, what="the last chunk taken")
+        assert clock.held == 1
+        wait_for(lambda: clock.held == 0, what="the held chunk flushed", timeout=2.0)
+        assert len(vib.detector.ring) == 2 * 1024 and clock.late == 3 and clock.gaps == 1
     finally:
         feeder.destroy_node()
         node.destroy_node()
@@ -379,9 +390,9 @@ def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(cont
         gate, blocked = threading.Event(), threading.Event()
 
         def block():
-            timer.cancel()
-            blocked.set()
-            gate.wait(10.0)
+            if not blocked.is_set():         # (once: the timer is cancelled after it ran)
+                blocked.set()
+                gate.wait(10.0)
         sent = []
         start = time.monotonic()
         for k in range(24):
@@ -390,6 +401,7 @@ def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(cont
             if k == 8:
                 timer = h.tester.create_timer(0.001, block)
                 assert blocked.wait(5.0), "the executor never ran the blocking timer"
+                timer.cancel()
                 unblock_at = time.monotonic() + 0.4
             if k > 8 and time.monotonic() >= unblock_at:
                 gate.set()

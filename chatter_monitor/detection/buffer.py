@@ -20,14 +20,19 @@ last sample should have, counted from the first chunk of the stream.
 - a late chunk is **held**, not analysed, until the chunks after it tell:
   one on time by the stream's clock means nothing was lost (a publisher or
   transport that stalled and caught up): the held chunks are handed on as
-  contiguous and counted ``late``.  One as late as the one before (the lag
+  contiguous and counted ``late`` (each stamped when it would have come on
+  time).  One as late as the one before (the lag
   stays: samples are missing) means a gap before the first held chunk.  A
   burst catching up (each chunk less late by at least half its length) is
   held up to ``hold_s`` of stamps.  So a late chunk costs the analysis the
   wait for the next chunk instead of a restart (a whole analysis window of
   signal before the next decision), and a real gap is reported one chunk later than it would be
-  without the hold.  Stamps that are the sample times themselves (``exact``:
-  a file, a bag's log times) have no delivery delay: a lag is a gap at once.
+  without the hold.  A chunk known lost after held ones (``lost_before``)
+  leaves the lag it explains: the held ones were only late, and the loss is
+  a gap of its own.  With nothing after them (the stream stopped or paused),
+  the caller releases the held chunks (:meth:`ChunkClock.release_held`).
+  Stamps that are the sample times themselves (``exact``: a file, a bag's
+  log times) have no delivery delay: a lag is a gap at once.
 - a gap that later chunks show was a stall longer than the hold (on time by
   the old clock within ``confirm_s``) is taken back and counted ``late``; the
   analysis restarted anyway.
@@ -99,15 +104,17 @@ class ChunkClock:
         return len(self._held)
 
     def admit(self, chunk, n_samples: int, stamp_s: float, lost_before: int = 0,
-              exact: bool = False) -> list[tuple[object, Gap | None]]:
+              exact: bool = False) -> list[tuple[object, Gap | None, float]]:
         """Account for ``chunk`` (any object: it is handed back) of ``n_samples`` whose
         last sample was stamped ``stamp_s`` (s), ``lost_before`` chunks known lost just
         before it.  ``exact``: the stamp is the sample time itself (a file, a bag's
         log times), so a lag is samples missing, at once.
 
         Returns the chunks to analyse now, in order, each with the gap before it (None:
-        contiguous with the one before): ``[]`` while a late chunk is held, several
-        when the held ones are released."""
+        contiguous with the one before) and its stamp (s): ``[]`` while a late chunk is
+        held, several when the held ones are released -- each then with the stamp it
+        would have had on time (counted back from the chunk that showed them late), so
+        a decision inside one is dated when its samples were taken."""
         self._follow_pending(n_samples, stamp_s)
         return self._admit(_Held(chunk, int(n_samples), float(stamp_s), 0.0),
                            int(lost_before), exact)
@@ -123,26 +130,31 @@ class ChunkClock:
             return self._after_held(c, lost_before, exact)
         if self._origin is None:
             self._open(c)
-            return [(c.chunk, None)]
+            return [(c.chunk, None, c.stamp)]
         if lost_before > 0:
             lag = self._lag(c.n, c.stamp)
-            missing = lag if lag > self.tolerance_s else lost_before * c.n / self.fs
-            gap = self._gap(c.stamp, missing, lost_chunks=lost_before)
+            gap = self._gap(c.stamp, self._known_loss(lag, lost_before, c.n),
+                            lost_chunks=lost_before)
             self._pending = None
             self.reset()
             self._open(c)
-            return [(c.chunk, gap)]
+            return [(c.chunk, gap, c.stamp)]
         lag = self._lag(c.n, c.stamp)
         if lag > self.tolerance_s:
             if exact:
                 gap = self._gap(c.stamp, lag)
                 self._restart(gap, c.n)
                 self._open(c)
-                return [(c.chunk, gap)]
+                return [(c.chunk, gap, c.stamp)]
             self._held = [_Held(c.chunk, c.n, c.stamp, lag)]
             return []
         self._advance(c.n, c.stamp, lag)
-        return [(c.chunk, None)]
+        return [(c.chunk, None, c.stamp)]
+
+    def _known_loss(self, lag: float, lost_before: int, n_samples: int) -> float:
+        """The length (s) of ``lost_before`` chunks known lost: the lag when it shows
+        them, else that many chunks of ``n_samples``."""
+        return lag if lag > self.tolerance_s else lost_before * n_samples / self.fs
 
     def _after_held(self, c: "_Held", lost_before: int, exact: bool) -> list:
         """A chunk after held late ones: on time by the stream's clock, they were only
@@ -153,12 +165,16 @@ class ChunkClock:
         held_n = sum(h.n for h in self._held)
         lag = self._lag(held_n + c.n, c.stamp)
         if lost_before == 0 and not exact and lag <= self.tolerance_s:
-            self.late += 1
-            out = [(h.chunk, None) for h in self._held]
-            self._count += held_n
-            self._held = []
+            out = self._release(c.stamp - c.n / self.fs)
             self._advance(c.n, c.stamp, lag)
-            return out + [(c.chunk, None)]
+            return out + [(c.chunk, None, c.stamp)]
+        if lost_before > 0 and not exact:
+            # chunks lost just before this one: the held ones were only late when the lag
+            # is the lost chunks' (the loss gets its own gap, below)
+            lost_s = lost_before * c.n / self.fs
+            if lag - lost_s <= self.tolerance_s:
+                out = self._release(c.stamp - c.n / self.fs - self._known_loss(lag, lost_before, c.n))
+                return out + self._admit(c, lost_before, exact)
         first = self._held[0]
         catching_up = lag < self._held[-1].lag - 0.5 * c.n / self.fs
         if lost_before == 0 and not exact and catching_up \
@@ -170,10 +186,31 @@ class ChunkClock:
         gap = self._gap(first.stamp, max(min(lags), self.tolerance_s))
         self._restart(gap, held_n + c.n)
         self._open(first)
-        out = [(first.chunk, gap)]
+        out = [(first.chunk, gap, first.stamp)]
         for h in held[1:]:
             out += self._admit(h, 0, exact)
         return out + self._admit(c, lost_before, exact)
+
+    def release_held(self) -> list[tuple[object, None, float]]:
+        """The held chunks, handed on as contiguous with the stream (nothing came after
+        them to tell: the stream stopped or paused; their DDS sequence showed no loss),
+        each stamped on the stream's clock; counted ``late``."""
+        if not self._held:
+            return []
+        held_n = sum(h.n for h in self._held)
+        return self._release(self._origin + (self._count + held_n) / self.fs)
+
+    def _release(self, end_s: float) -> list[tuple[object, None, float]]:
+        """Hand on the held chunks as contiguous, the last ending at ``end_s`` (s): each
+        stamped that far back from it; counted ``late``, one per chunk."""
+        held, self._held = self._held, []
+        self.late += len(held)
+        self._count += sum(h.n for h in held)
+        out, after = [], 0
+        for h in reversed(held):
+            out.append((h.chunk, None, end_s - after / self.fs))
+            after += h.n
+        return out[::-1]
 
     def _gap(self, at_s: float, missing_s: float, lost_chunks: int = 0) -> Gap:
         self.gaps += 1

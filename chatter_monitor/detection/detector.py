@@ -618,8 +618,15 @@ class ChatterDetector:
         exact = stamp_s is None          # no delivery stamp: the times are the samples' own
         if stamp_s is None:
             stamp_s = self._offline_t + x.size / fs if t_end_s is None else t_end_s
-        for (x, t_end, stamp), gap in self.clock.admit((x, t_end_s, stamp_s), x.size, stamp_s,
-                                                      lost_before, exact=exact):
+        for (x, t_end, _), gap, stamp in self.clock.admit((x, t_end_s, stamp_s), x.size,
+                                                         stamp_s, lost_before, exact=exact):
+            self._take(x, t_end, stamp, gap, on_event)
+        return self.state
+
+    def flush(self, on_event=None) -> Detection:
+        """Analyse the late chunks the clock holds (no chunk came after them to show
+        whether samples were lost: the stream stopped or paused) as contiguous."""
+        for (x, t_end, _), gap, stamp in self.clock.release_held():
             self._take(x, t_end, stamp, gap, on_event)
         return self.state
 

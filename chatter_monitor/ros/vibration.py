@@ -92,6 +92,7 @@ EXTRA_KEYS = ("model_verdict", "model_mismatch", "mismatch", "measured_chatter_f
               "chatter_indicator_db")
 GAP_WARN_S = 10.0          # the vibration status stays WARN this long after a gap
 SPEED_DATING_MAX_S = 2.0   # a speed reading this far from the chunks' source clock is not dated
+HELD_FLUSH_S = 0.5         # a late chunk held this long with no chunk after it is analysed
 
 
 def _event_text(e) -> str:
@@ -173,6 +174,8 @@ class VibrationInput:
         self._skipping = 0                      # ... since the last chunk analysed
         self.behind_s = 0.0                     # how long the latest chunk taken waited (s)
         self._last_skip_mono: float | None = None
+        self._taken_mono = 0.0                  # when the analysis thread took the last chunk
+        self._last_stamp = 0                    # ... and its node stamp (ns)
         self._first = True
         self._last_speed = None
         self._speed_t = 0.0                     # (analysis thread) the last reading's signal time
@@ -469,14 +472,25 @@ class VibrationInput:
         """The analysis, off the executor: a chunk's spectra take a few ms, and inputs
         queued behind a callback that long would be skipped by the node's keep-latest rule."""
         while True:
-            item = self._queue.get()
+            try:    # (a late chunk held by the detector's clock waits for the next one)
+                item = self._queue.get(timeout=HELD_FLUSH_S / 2 if self.detector.clock.held else None)
+            except queue.Empty:
+                item = ("idle",)
             if item is None:
                 return
             try:
                 if item[0] == "speed":
                     self._set_speed(item[1], item[2])
-                elif not self._skip(item[1]):
-                    self._analyse(*item[2:])
+                elif item[0] == "chunk":
+                    self._taken_mono = time.monotonic()
+                    self._last_stamp = item[4]
+                    if not self._skip(item[1]):
+                        self._analyse(*item[2:])
+                if self.detector.clock.held and time.monotonic() - self._taken_mono > HELD_FLUSH_S:
+                    # no chunk came after it (the stream stopped or paused): nothing showed
+                    # a loss, so it is analysed as it is (a bag's last chunk, late, would
+                    # otherwise never be, nor the clearing it holds)
+                    self._analyse(None, None, self._last_stamp, flush=True)
             except Exception as exc:        # reported on the executor
                 self._notes.append(("error", exc))
                 self._trigger()
@@ -501,7 +515,10 @@ class VibrationInput:
         except Exception:
             pass
 
-    def _analyse(self, data, stamp_s: float, stamp: int, lost_before: int = 0) -> None:
+    def _analyse(self, data, stamp_s: float | None, stamp: int, lost_before: int = 0,
+                 flush: bool = False) -> None:
+        """(analysis thread) Chunk ``data`` to the detector (``flush``: instead, the late
+        chunks its clock holds) and what it found to the executor as a note."""
         noted = [self.detector.state]       # the state the executor last heard of
         early: list = []
 
@@ -522,10 +539,14 @@ class VibrationInput:
             self._notes.append(("chunk", stamp, True, new, None, self._gaps_seen,
                                 source_times(new), 0))
             self._trigger()
-        skipped, self._skipping = self._skipping, 0
-        st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event,
-                                     lost_before=lost_before + skipped)
-        self.processed += 1
+        if flush:
+            skipped = 0
+            st = self.detector.flush(on_event=on_event)
+        else:
+            skipped, self._skipping = self._skipping, 0
+            st = self.detector.add_chunk(data, stamp_s=stamp_s, on_event=on_event,
+                                         lost_before=lost_before + skipped)
+            self.processed += 1
         before = noted[0]
         verdict_changed = st.chatter != before.chatter
         changed = verdict_changed or (st.status == WAITING) != (before.status == WAITING)
@@ -702,6 +723,7 @@ class VibrationInput:
             ("chunks", str(self.chunks)), ("samples", str(self.samples)),
             ("gaps", str(self.detector.clock.gaps)),
             ("late_chunks", str(self.detector.clock.late)),
+            ("held_chunks", str(self.detector.clock.held)),
             ("missing_s", fmt(self.detector.clock.missing_s)),
             ("skipped_chunks", str(self.skipped)),
             ("analysis_behind_s", fmt(self.behind_s)),
