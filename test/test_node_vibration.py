@@ -322,8 +322,8 @@ def test_a_short_chunk_lost_on_the_way_is_a_gap(context, map_file):
 
 
 def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file):
-    """A chunk published 40 ms late (the demo's own replay delivers a few 21-40 ms late ones
-    per run), its sequence number unbroken and the chunks after it on time: it was only
+    """A chunk published 40 ms late (a DAQ driver or replay that stalled), its sequence
+    number unbroken and the chunks after it on time: it was only
     late.  The node holds it until the next chunk shows that, then analyses both as one
     stream -- no gap, no restart of the analysis (it restarted at once before, and a
     fresh-clone demo once missed its final clearing by it).  The same chunk 40 ms late
