@@ -326,9 +326,8 @@ def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file)
     number unbroken and the chunks after it on time: it was only
     late.  The node holds it until the next chunk shows that, then analyses both as one
     stream -- no gap, no restart of the analysis (it restarted at once before, and a
-    fresh-clone demo once missed its final clearing by it).  The same chunk 40 ms late
-    late, then one lost before the next (sequence number skipped): the loss is the one
-    gap.  A late last chunk is analysed once the stream has stopped for HELD_FLUSH_S."""
+    fresh-clone demo once missed its final clearing by it).  A chunk late, then one lost
+    before the next (sequence number skipped): the loss is the one gap.  A late last chunk is analysed once the stream has stopped for HELD_FLUSH_S."""
     from rclpy.parameter import Parameter
     from chatter_monitor.ros.monitor_node import MonitorNode
     node = MonitorNode(context=context, parameter_overrides=[
