@@ -460,6 +460,19 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
         level, msg, values = vib.status()
         assert level >= 1 and "cannot keep up" in msg, msg
         assert values_of(values)["skipped_chunks"] == str(vib.skipped)
+
+        class Log:                     # the node's logger, to read what the notes say
+            def __init__(self):
+                self.lines = []
+
+            def warning(self, text, **_):
+                self.lines.append(text)
+            info = error = debug = warning
+        node._log = log = Log()
+        vib._on_notes()                # (what the executor runs on the analysis's notes)
+        assert node.callback_errors == 0
+        assert any("cannot keep up with the signal" in line and "chunk(s) skipped" in line
+                   for line in log.lines), log.lines
     finally:
         node.destroy_node()
 
