@@ -331,8 +331,9 @@ def test_a_fresh_depth_beside_a_speed_backlog_longer_than_the_budget_goes_after_
 
 def test_an_input_left_in_the_merge_does_not_outlive_a_deactivation(context, maps):
     """A depth the merge took from its reader but had not handed on when the budget ran out
-    is dropped at deactivation: after activation it must not be evaluated as if received
-    then (found in review: a 2.5 mm depth published 2.3 s earlier was evaluated as chatter)."""
+    is dropped at deactivation, counted in ``inputs_skipped``: after activation it must not
+    be evaluated as if received then (found in review: a 2.5 mm depth published 2.3 s
+    earlier was evaluated as chatter)."""
     from chatter_monitor.ros.monitor_node import MonitorNode
     node = MonitorNode(context=context, parameter_overrides=[
         Parameter("stability_map", value=str(maps / "a.json")),
@@ -348,8 +349,11 @@ def test_an_input_left_in_the_merge_does_not_outlive_a_deactivation(context, map
         time.sleep(0.5)
         _deliver(node, "spindle_speed")
         assert node._merge.pending == 1 and node.inputs.values["depth_of_cut"] is None
+        skipped = int(node.recording_status()["values"]["inputs_skipped"])
         node._deactivate()
         assert node._merge.pending == 0
+        # ... and counted, never silently: with the inputs taken but never evaluated
+        assert int(node.recording_status()["values"]["inputs_skipped"]) == skipped + 1
         node._activate()
         pub_speed.publish(Float64(data=500.0))
         time.sleep(0.3)

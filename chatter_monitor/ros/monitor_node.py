@@ -396,7 +396,8 @@ class MonitorCore:
     def _deactivate(self) -> None:
         self.active = False
         if getattr(self, "_merge", None) is not None:
-            self._merge.clear()               # received while active, never evaluated now
+            # received while active, never evaluated now: counted with the skipped inputs
+            self.keep_latest.skipped += self._merge.clear()
 
     def _cleanup(self) -> None:
         """Finalise the recordings and remove every entity created by :meth:`_configure`."""
