@@ -914,6 +914,11 @@ def test_a_chunk_known_lost_is_a_gap_however_short():
     # a long loss: the lag gives its length, at once (no hold: the count says it is lost)
     [g] = _admit(clock, n, 10.0 + dt * 65, lost_before=5)
     assert g.missing_s == pytest.approx(5 * dt, abs=1e-9) and clock.gaps == 2
+    # chunks known lost before the first of a stream (the node skipped them): reported
+    first = ChunkClock(FS, tolerance_s=0.02)
+    [g] = _admit(first, n, 10.0, lost_before=3)
+    assert g is not None and g.lost_chunks == 3 and g.missing_samples == 3 * n and first.gaps == 1
+    assert _admit(first, n, 10.0 + dt) == [None]
     # through the detector: the ring restarts
     det = ChatterDetector(DetectorSettings(FS, 4))
     x = np.random.default_rng(1).normal(size=n * 40)

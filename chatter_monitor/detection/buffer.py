@@ -129,8 +129,11 @@ class ChunkClock:
         if self._held:
             return self._after_held(c, lost_before, exact)
         if self._origin is None:
+            # chunks known lost (or skipped) before the first of a stream: reported too
+            gap = self._gap(c.stamp, lost_before * c.n / self.fs,
+                            lost_chunks=lost_before) if lost_before > 0 else None
             self._open(c)
-            return [(c.chunk, None, c.stamp)]
+            return [(c.chunk, gap, c.stamp)]
         if lost_before > 0:
             lag = self._lag(c.n, c.stamp)
             gap = self._gap(c.stamp, self._known_loss(lag, lost_before, c.n),
