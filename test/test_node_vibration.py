@@ -8,6 +8,7 @@ ground truth, not from pinned numbers.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -287,65 +288,74 @@ def test_gap_in_the_chunks_is_reported(context, map_file):
         h.close()
 
 
+@contextlib.contextmanager
+def _node_not_spun(context, map_file, *, daq: bool = True, **params):
+    """A monitor node with the vibration input at 20 kHz, not spun: its chunk callback is
+    called directly with the message info rclpy gives (:func:`_give_chunk`), so stamps and
+    sequence numbers are exact.  With ``daq``, one real publisher on its vibration topic
+    (the sequence-number rule needs exactly one)."""
+    from rclpy.parameter import Parameter
+    from chatter_monitor.ros.monitor_node import MonitorNode
+    node = MonitorNode(context=context, parameter_overrides=[
+        Parameter("stability_map", value=str(map_file)),
+        Parameter("vibration_sample_rate_hz", value=20000.0),
+        *(Parameter(k, value=v) for k, v in params.items())])
+    feeder = rclpy.create_node("daq", context=context) if daq else None
+    try:
+        if feeder is not None:
+            feeder.create_publisher(Float32MultiArray, "vibration", 10)
+            wait_for(lambda: node.vibration.sub.get_publisher_count() == 1, what="discovery")
+        yield node
+    finally:
+        if feeder is not None:
+            feeder.destroy_node()
+        node.destroy_node()
+
+
+def _give_chunk(vib, data: np.ndarray, source_s: float, number: int) -> None:
+    """Chunk ``data`` to the vibration callback as published at ``source_s`` (s) with
+    publication sequence number ``number``."""
+    vib._on_chunk(Float32MultiArray(data=data.tolist()),
+                  {"source_timestamp": int(source_s * 1e9), "received_timestamp": time.time_ns(),
+                   "publication_sequence_number": number})
+
+
 def test_a_short_chunk_lost_on_the_way_is_a_gap(context, map_file):
     """256-sample chunks (12.8 ms at 20 kHz, the README's advice where latency matters): a
     lost one leaves a lag inside the 20 ms tolerance, so only the gap in the publisher's
     DDS sequence numbers shows it -- a gap of one chunk, the analysis restarted.  (A node
     not spun: its chunk callback called with the message info rclpy gives, so the loss is
     exact; one real publisher on the topic, which the rule needs.)"""
-    from rclpy.parameter import Parameter
-    from chatter_monitor.ros.monitor_node import MonitorNode
-    node = MonitorNode(context=context, parameter_overrides=[
-        Parameter("stability_map", value=str(map_file)),
-        Parameter("vibration_sample_rate_hz", value=20000.0)])
-    feeder = rclpy.create_node("daq", context=context)
-    try:
-        feeder.create_publisher(Float32MultiArray, "vibration", 10)
+    with _node_not_spun(context, map_file) as node:
         vib = node.vibration
-        wait_for(lambda: vib.sub.get_publisher_count() == 1, what="discovery")
         x = np.random.default_rng(2).normal(size=256 * 30).astype(np.float32)
         t0, dt = time.time(), 256 / 20000.0
         sent = [k for k in range(30) if k != 20]             # chunk 20 lost
         for k in sent:
-            vib._on_chunk(Float32MultiArray(data=x[k * 256:(k + 1) * 256].tolist()),
-                          {"source_timestamp": int((t0 + dt * (k + 1)) * 1e9),
-                           "received_timestamp": time.time_ns(),
-                           "publication_sequence_number": k + 1})
+            _give_chunk(vib, x[k * 256:(k + 1) * 256], t0 + dt * (k + 1), k + 1)
         wait_for(lambda: vib.processed >= len(sent), what="every chunk analysed")
         assert vib.detector.clock.gaps == 1, vib.detector.gap_log
         (gap,) = vib.detector.gap_log
         assert gap.lost_chunks == 1 and gap.missing_samples == 256
         assert gap.at_s == pytest.approx(t0 + dt * 22, abs=1e-6)   # at chunk 21 (0-based)
-    finally:
-        feeder.destroy_node()
-        node.destroy_node()
 
 
 def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file):
     """A chunk published 40 ms late (a DAQ driver or replay that stalled), its sequence
-    number unbroken and the chunks after it on time: it was only
-    late.  The node holds it until the next chunk shows that, then analyses both as one
-    stream -- no gap, no restart of the analysis (it restarted at once before, and a
-    fresh-clone demo once missed its final clearing by it).  A chunk late, then one lost
-    before the next (sequence number skipped): the loss is the one gap.  A late last chunk is analysed once the stream has stopped for HELD_FLUSH_S."""
-    from rclpy.parameter import Parameter
-    from chatter_monitor.ros.monitor_node import MonitorNode
-    node = MonitorNode(context=context, parameter_overrides=[
-        Parameter("stability_map", value=str(map_file)),
-        Parameter("vibration_sample_rate_hz", value=20000.0)])
-    feeder = rclpy.create_node("daq", context=context)
-    try:
-        feeder.create_publisher(Float32MultiArray, "vibration", 10)
+    number unbroken and the chunks after it on time: it was only late.  The node holds it
+    until the next chunk shows that, then analyses both as one stream -- no gap, no
+    restart of the analysis (it restarted at once before, and a fresh-clone demo once
+    missed its final clearing by it).  A chunk late, then one lost before the next
+    (sequence number skipped): the loss is the one gap.  A late last chunk is analysed
+    once the stream has stopped for HELD_FLUSH_S."""
+    with _node_not_spun(context, map_file) as node:
         vib = node.vibration
-        wait_for(lambda: vib.sub.get_publisher_count() == 1, what="discovery")
         x = np.random.default_rng(2).normal(size=1024 * 30).astype(np.float32)
         t0, dt = time.time(), 1024 / 20000.0
 
         def send(k, late_s=0.0, number=None):
-            vib._on_chunk(Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist()),
-                          {"source_timestamp": int((t0 + dt * (k + 1) + late_s) * 1e9),
-                           "received_timestamp": time.time_ns(),
-                           "publication_sequence_number": number or k + 1})
+            _give_chunk(vib, x[k * 1024:(k + 1) * 1024], t0 + dt * (k + 1) + late_s,
+                        number or k + 1)
         for k in range(20):
             send(k, late_s=0.04 if k == 10 else 0.0)
         wait_for(lambda: vib.processed >= 20, what="every chunk analysed")
@@ -366,9 +376,6 @@ def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file)
         assert clock.held == 1
         wait_for(lambda: clock.held == 0, what="the held chunk flushed", timeout=2.0)
         assert len(vib.detector.ring) == 2 * 1024 and clock.late == 3 and clock.gaps == 1
-    finally:
-        feeder.destroy_node()
-        node.destroy_node()
 
 
 def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(context, map_file):
@@ -425,13 +432,7 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
     ``vibration_max_backlog_s`` (0.3 s here) for the analysis, reports them as a gap and on
     its status, and the last chunk is analysed within about that of its publication --
     not 2 s later."""
-    from rclpy.parameter import Parameter
-    from chatter_monitor.ros.monitor_node import MonitorNode
-    node = MonitorNode(context=context, parameter_overrides=[
-        Parameter("stability_map", value=str(map_file)),
-        Parameter("vibration_sample_rate_hz", value=20000.0),
-        Parameter("vibration_max_backlog_s", value=0.3)])
-    try:
+    with _node_not_spun(context, map_file, daq=False, vibration_max_backlog_s=0.3) as node:
         vib = node.vibration
         add_chunk = vib.detector.add_chunk
 
@@ -445,10 +446,7 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
         for k in range(40):
             while time.monotonic() < start + (k + 1) * dt:
                 time.sleep(0.0005)
-            vib._on_chunk(Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist()),
-                          {"source_timestamp": int((t0 + dt * (k + 1)) * 1e9),
-                           "received_timestamp": time.time_ns(),
-                           "publication_sequence_number": k + 1})
+            _give_chunk(vib, x[k * 1024:(k + 1) * 1024], t0 + dt * (k + 1), k + 1)
         last_sent = time.monotonic()
         wait_for(lambda: vib.processed >= 40, what="every chunk taken", timeout=10.0)
         behind = time.monotonic() - last_sent
@@ -459,7 +457,7 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
         assert sum(g.lost_chunks for g in vib.detector.gap_log) <= vib.skipped
         level, msg, values = vib.status()
         assert level >= 1 and "cannot keep up" in msg, msg
-        assert values_of(values)["skipped_chunks"] == str(vib.skipped)
+        assert dict(values)["skipped_chunks"] == str(vib.skipped)
 
         class Log:                     # the node's logger, to read what the notes say
             def __init__(self):
@@ -473,8 +471,6 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
         assert node.callback_errors == 0
         assert any("cannot keep up with the signal" in line and "chunk(s) skipped" in line
                    for line in log.lines), log.lines
-    finally:
-        node.destroy_node()
 
 
 def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
@@ -507,10 +503,6 @@ def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
         wait_for(lambda: any("model mismatch" in w for w in h.warnings), what="mismatch warning")
     finally:
         h.close()
-
-
-def values_of(pairs):
-    return dict(pairs)
 
 
 def _observation(path, speed, depth):

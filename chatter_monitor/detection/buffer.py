@@ -93,7 +93,6 @@ class ChunkClock:
         """Start a new stream (the next chunk opens it)."""
         self._origin: float | None = None
         self._count = 0
-        self._first_n = 0
         self._first_stamp = 0.0
         self._shift = 0.0
         self._ref = None
@@ -130,7 +129,7 @@ class ChunkClock:
             return self._after_held(c, lost_before, exact)
         if self._origin is None:
             # chunks known lost (or skipped) before the first of a stream: reported too
-            gap = self._gap(c.stamp, lost_before * c.n / self.fs,
+            gap = self._gap(c.stamp, self._known_loss(0.0, lost_before, c.n),
                             lost_chunks=lost_before) if lost_before > 0 else None
             self._open(c)
             return [(c.chunk, gap, c.stamp)]
@@ -231,7 +230,6 @@ class ChunkClock:
     def _open(self, c: "_Held") -> None:
         self._origin = c.stamp - c.n / self.fs
         self._first_stamp = c.stamp
-        self._first_n = c.n
         self._count = c.n
 
     def _advance(self, n_samples: int, stamp_s: float, lag: float) -> None:
