@@ -1243,6 +1243,74 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
     assert rings and abs(float(rings[-1].split("the line at ")[1].split(" Hz")[0]) - f_ring) < 5.0
 
 
+def test_the_ringing_check_blocks_stay_where_they_were_placed():
+    """ring_block_ends: the newest block and earlier analyses' ends (every hop) -- all of
+    them up to 12 blocks, as before the blocks were kept; beyond, every 2nd, 4th, ... of
+    the stream's analyses, so that at the next analysis every block but the newest is one
+    already placed, and they still spread over the whole time since the step."""
+    from chatter_monitor.detection.detector import ring_block_ends
+    hop = 310
+    for reach in range(2 * hop, 12 * hop):                     # up to 12: every hop
+        back = ring_block_ends(100 * hop, hop, reach)
+        assert list(back) == [m * hop for m in range(reach // hop, -1, -1)]
+    placed_before = None
+    for q in range(40, 400):                # an analysis every hop, the step at q = 30
+        total, reach = q * hop, (q - 30) * hop - 600
+        if reach < 2 * hop:
+            continue
+        back = ring_block_ends(total, hop, reach)
+        ends = set(int(x) for x in total - back)
+        assert 3 <= back.size <= 12 and back[-1] == 0 and back[0] <= reach
+        assert np.all(np.diff(back) < 0)
+        if back.size > 6:
+            assert back[0] > reach / 2                       # spread back to the step
+        if placed_before is not None:
+            assert ends - {total} <= placed_before, q       # only the newest is new
+        placed_before = ends
+
+
+def test_the_ringing_check_cleans_each_block_once(model, monkeypatch):
+    """The decay check's blocks (harmonics removed, 0.7 ms each at 2427 rad/s) are kept
+    between analyses: a block with the same samples and the same speed reading as one an
+    earlier analysis cleaned is taken as it was.  The ringing step above gives the same
+    reason at every analysis with the kept blocks as with every block cleaned afresh, for
+    a small part of the work."""
+    import chatter_monitor.detection.detector as D
+    m, cfg, st, freqs, cache = model
+    speed = 1112.0
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=3000, step_ringing=True)
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    cleaned = [0]
+    remove = D.remove_harmonics
+
+    def counted(*a, **k):
+        cleaned[0] += 1
+        return remove(*a, **k)
+    monkeypatch.setattr(D, "remove_harmonics", counted)
+    det, with_kept = _reasons(sig, freqs)
+    n_kept = cleaned[0]
+    ringing = D.ChatterDetector._ringing
+
+    def afresh(self, *a):
+        self._ring_blocks = {}
+        return ringing(self, *a)
+    monkeypatch.setattr(D.ChatterDetector, "_ringing", afresh)
+    cleaned[0] = 0
+    det, reasons = _reasons(sig, freqs)
+
+    def rate(r):
+        return float(r.split("decays at ")[1].split(" 1/s")[0]) if "decays at " in r else None
+    assert [(t, rate(r) is None) for t, r in reasons] == [(t, rate(r) is None) for t, r in with_kept]
+    rates = [(rate(a), rate(b)) for (_, a), (_, b) in zip(reasons, with_kept) if rate(a) is not None]
+    print(rates)
+    assert len(rates) >= 5 and max(abs(a - b) for a, b in rates) <= 0.15, rates
+    # (the rest of each reason is the same)
+    assert [r.split("decays at ")[0] for t, r in reasons] == [r.split("decays at ")[0] for t, r in with_kept]
+    assert cleaned[0] >= 100 and n_kept < 0.3 * cleaned[0], (n_kept, cleaned[0])
+
+
 def test_a_mode_ringing_under_a_speed_ripple_is_not_chatter(model):
     """The same ringing step with the spindle speed rippling 0.3 % at 40 Hz: the ripple's
     sidebands of harmonic 2 (314 and 394 Hz) and the harmonic's leftover share the decay

@@ -385,8 +385,11 @@ def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(cont
     publication sequence numbers reach the node.  (The callback once had ``info=None`` as a
     default: rclpy then passed no message info at all, every chunk was stamped on taking,
     a busy executor made chunks look late, and a lost one was never counted from its
-    sequence number -- the node tests called the callback directly and did not see it.)"""
-    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0)
+    sequence number -- the node tests called the callback directly and did not see it.)
+    (No chunk is skipped for an analysis that cannot keep up, ``vibration_max_backlog_s``:
+    on a machine loaded by other work the chunks queued behind the block waited more than
+    the default 0.5 s, and their skip is a gap too.)"""
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_max_backlog_s=60.0)
     try:
         f = Feeder(h)
         f.value(h.pub_speed, 2000.0)
@@ -416,6 +419,7 @@ def test_chunks_are_stamped_when_published_not_when_the_executor_takes_them(cont
         gate.set()
         wait_for(lambda: vib.processed >= 24, what="every chunk analysed")
         clock = vib.detector.clock
+        assert vib.skipped == 0
         assert clock.gaps == 0 and clock.late == 0 and clock.held == 0, vib.detector.gap_log
         assert vib.detector.end_stamp_s == pytest.approx(sent[-1], abs=0.005)
         assert vib._last_sequence == 24                     # this publisher's 24th message
@@ -448,9 +452,15 @@ def test_an_analysis_that_cannot_keep_up_skips_chunks_instead_of_falling_behind(
                 time.sleep(0.0005)
             _give_chunk(vib, x[k * 1024:(k + 1) * 1024], t0 + dt * (k + 1), k + 1)
         last_sent = time.monotonic()
+        # the status says how far behind the analysis is while it is (the oldest chunk
+        # still waiting: about the backlog bound), not only when it takes a chunk
+        waiting = dict(vib.status()[2])["analysis_behind_s"]
+        assert 0.05 < float(waiting) < 0.3 + 0.25, waiting
         wait_for(lambda: vib.processed >= 40, what="every chunk taken", timeout=10.0)
         behind = time.monotonic() - last_sent
         assert behind < 0.3 + 0.25, behind                  # unbounded: ~2 s
+        wait_for(lambda: dict(vib.status()[2])["analysis_behind_s"] == "0.0", what="nothing waiting",
+                 timeout=2.0)
         assert vib.skipped >= 10                            # about half of them
         assert vib.detector.clock.gaps >= 1
         assert all(g.lost_chunks >= 1 for g in vib.detector.gap_log)

@@ -286,10 +286,12 @@ class SampleRing:
         self._buf = np.zeros(self.capacity)
         self._n = 0            # samples stored (<= capacity)
         self.total = 0         # samples appended since the last clear
+        self.epoch = 0         # clears so far (with ``total``, names a sample for good)
 
     def clear(self) -> None:
         self._n = 0
         self.total = 0
+        self.epoch += 1
 
     def __len__(self) -> int:
         return self._n

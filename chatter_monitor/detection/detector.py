@@ -480,6 +480,29 @@ class Event:
 LINE, PERIOD_DOUBLING = "line", "period_doubling"
 
 
+def ring_block_ends(total: int, hop: int, reach: int, most: int = 12) -> np.ndarray:
+    """Where the ringing check's blocks end, in samples back from the newest (``total``
+    samples so far in the stream; oldest first): the newest, and earlier analyses' ends
+    (every ``hop``) at most ``reach`` back -- all of them while they are ``most`` or fewer,
+    else every 2nd, 4th, ... analysis', counted from the start of the stream, the
+    smallest such step that leaves ``most`` in all.  So the blocks spread over the whole
+    time since the step (a ringing that has died into the noise in the newest blocks
+    still shows its decay -- the 4x longer window can hold it after the newest quarter
+    segments have lost it), and a block, once placed, stays where it is at the later
+    analyses: its samples are cleaned of their harmonics once (``_ring_blocks``).  (Before,
+    12 blocks spread evenly, each analysis moving them all: 12 blocks cleaned a check, 0.4
+    of a 1024-sample chunk's budget at 2427 rad/s in strong chatter.)"""
+    m = np.arange(1, reach // hop + 1)                  # earlier analyses, hops back
+    q = total // hop
+    step = 1
+    while True:
+        older = m[(q - m) % step == 0]
+        if older.size <= most - 1:
+            break
+        step *= 2
+    return np.concatenate([older[::-1] * hop, [0]]).astype(int)
+
+
 class ChatterDetector:
     """Feeds on signal chunks and spindle speeds, decides chatter / clean.
 
@@ -525,6 +548,7 @@ class ChatterDetector:
         self._step_from = -math.inf           # ... the earliest it can have happened
         self._pending_run = 0                 # consecutive analyses with a step under way
         self._residuals: dict = {}            # segments' harmonics-removed spectra (harmonics.py)
+        self._ring_blocks: dict = {}          # the ringing check's harmonics-removed blocks
         self._step_db = 0.0
         self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
@@ -860,8 +884,8 @@ class ChatterDetector:
         """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``
         decays -- its power at ``peak`` in blocks after the step (Kaiser, long enough to
         hold the nearest spindle harmonic off its main lobe, at least half a segment;
-        ending every quarter segment back from t, or 12 spread over the time since the
-        step; three or more) falls faster than
+        ending at t and at earlier analyses since the step, at most 12 spread over that
+        time: :func:`ring_block_ends`; three or more) falls faster than
         ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
         ringing, not chatter; else None."""
         s = self.settings
@@ -880,27 +904,34 @@ class ChatterDetector:
             block = int(max(seg // 2, 256))
         hop = max(64, seg // 4)
         span = min(int((t - self._step_at) * fs), len(self.ring))   # samples since the step
-        count = (span - block) // hop + 1
-        if count < 3:
-            return None
-        # (at most 12 blocks, spread over the whole time since the step: a ringing that has
-        # died into the noise in the newest blocks still shows its decay -- the 4x longer
-        # window can hold it after the newest quarter segments have lost it)
-        stride = hop if count <= 12 else (span - block) // 11
-        count = min(count, 12)
-        x = self.ring.last(block + (count - 1) * stride)
+        if span - block < 2 * hop:
+            return None                                  # three blocks at least
+        back = ring_block_ends(self.ring.total, hop, span - block)
+        x = self.ring.last(block + int(back[0]))
         w = kaiser_window(block)
         e = np.exp(-2j * math.pi * peak / fs * np.arange(block))
         lv = []
         k_max = int(s.max_frequency_fraction * fs / f_spin)
-        for j in range(count):
-            b = x[j * stride:j * stride + block]
+        kept = {}
+        for o in back:
+            b = x[back[0] - o:back[0] - o + block]
             b = b - b.mean()
             if removal:
-                f_b = spindle_frequency_hz(b, fs, f_spin, s.speed_tolerance, k_max)
-                b = remove_harmonics(b, fs, f_b, k_max)[0]
+                # (a block an earlier analysis cleaned -- the same samples -- is taken as it
+                # was: all but the newest, mostly; 0.7 ms each at 2427 rad/s, up to 12 a
+                # check.  As for residual_spectrum's segments, the frequency refined from
+                # the block does not depend on the reading it started from, within the
+                # tolerance, so a newer reading does not clean it again)
+                key = (self.ring.epoch, self.ring.total - int(o), block, k_max)
+                clean = self._ring_blocks.get(key)
+                if clean is None:
+                    f_b = spindle_frequency_hz(b, fs, f_spin, s.speed_tolerance, k_max)
+                    clean = remove_harmonics(b, fs, f_b, k_max)[0]
+                kept[key] = b = clean
             lv.append(10 * math.log10(max(abs(np.dot(w * b, e)) ** 2, 1e-300)))
-        ts = t - (count - 1 - np.arange(count)) * stride / fs
+        self._ring_blocks = kept
+        count = back.size
+        ts = t - back / fs
         vs = np.array(lv)
         coef = np.polyfit(ts, vs, 1)
         resid = vs - np.polyval(coef, ts)

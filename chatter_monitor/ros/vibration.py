@@ -173,6 +173,8 @@ class VibrationInput:
         self.skipped = 0                        # chunks skipped to catch up (analysis thread)
         self._skipping = 0                      # ... since the last chunk analysed
         self.behind_s = 0.0                     # how long the latest chunk taken waited (s)
+        self._waiting: collections.deque = collections.deque()   # arrival (monotonic s) of the
+        #                                         chunks given to the analysis and not done
         self._last_skip_mono: float | None = None
         self._taken_mono = 0.0                  # when the analysis thread took the last chunk
         self._last_stamp = 0                    # ... and its node stamp (ns)
@@ -451,7 +453,9 @@ class VibrationInput:
                 stamp)
             src = source_time_s(info)
             self._feed_speed()
-            self._queue.put(("chunk", time.monotonic(), data, src if src is not None else time.time(),
+            arrived = time.monotonic()
+            self._waiting.append(arrived)
+            self._queue.put(("chunk", arrived, data, src if src is not None else time.time(),
                              stamp, self._lost_before(info)))
         except Exception as exc:
             node._callback_failed("vibration", exc)
@@ -484,8 +488,11 @@ class VibrationInput:
                 elif item[0] == "chunk":
                     self._taken_mono = time.monotonic()
                     self._last_stamp = item[4]
-                    if not self._skip(item[1]):
-                        self._analyse(*item[2:])
+                    try:
+                        if not self._skip(item[1]):
+                            self._analyse(*item[2:])
+                    finally:
+                        self._waiting.popleft()
                 if self.detector.clock.held and time.monotonic() - self._taken_mono > HELD_FLUSH_S:
                     # no chunk came after it (the stream stopped or paused): nothing showed
                     # a loss, so it is analysed as it is (a bag's last chunk, late, would
@@ -726,7 +733,7 @@ class VibrationInput:
             ("held_chunks", str(self.detector.clock.held)),
             ("missing_s", fmt(self.detector.clock.missing_s)),
             ("skipped_chunks", str(self.skipped)),
-            ("analysis_behind_s", fmt(self.behind_s)),
+            ("analysis_behind_s", fmt(self.analysis_behind_s(now))),
             ("last_gap_s", fmt(None if gap is None else gap.missing_s)),
             ("model_verdict", "none" if fused is None else fused.model.verdict),
             ("model_mismatch", "true" if fused is not None and fused.model_mismatch else "false"),
@@ -739,6 +746,15 @@ class VibrationInput:
             level = max(level, WARN)
             msg += "; " + self.detector.clock.rate_warning
         return level, msg, values
+
+    def analysis_behind_s(self, now: float) -> float:
+        """How long (s) the oldest chunk not yet analysed has waited (0: none waits): so a
+        status published while the analysis is stuck says so, not how long the chunk
+        taken before it had waited."""
+        try:
+            return max(0.0, now - self._waiting[0])
+        except IndexError:
+            return 0.0
 
     def _publish_status(self, stamp: int, force: bool = False) -> None:
         node = self.node
