@@ -1243,27 +1243,84 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
     assert rings and abs(float(rings[-1].split("the line at ")[1].split(" Hz")[0]) - f_ring) < 5.0
 
 
+@pytest.mark.parametrize("growth_per_s, blocks, told", [
+    (0.0, 3, "too early to tell a stable mode ringing from chatter (3 of 5 blocks)"),      # neither grows nor decays: held
+    (0.0, 4, "too early to tell a stable mode ringing from chatter (4 of 5 blocks)"),
+    (0.0, 6, None),                                 # enough blocks: no decay, so not ringing
+    (-4.0, 6, "a stable mode ringing, not chatter"),
+    (20.0, 3, None),                                # grows as chatter does: never held
+])
+def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, blocks, told):
+    """A line after a depth step, its amplitude growing at ``growth_per_s`` (1/s; negative:
+    a ringing decaying): with fewer than RING_MIN_BLOCKS blocks since the step the check
+    cannot tell a ringing (a speed ripple scatters the levels by 1-2 dB) -- a line that
+    does not grow at RING_DECAY_PER_S is held undecided, a growing one is not; with
+    enough blocks the regression tells (3 false alarms in 708 ringing steps under a 0.3 %
+    ripple at 40 Hz before, 0 after: bench_detection.py)."""
+    from chatter_monitor.detection.detector import RING_MIN_BLOCKS
+    assert RING_MIN_BLOCKS == 5
+    m, cfg, st, freqs, cache = model
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    speed = 2427.0
+    seg = det.settings.segment(speed)
+    hop, block = max(64, seg // 4), seg // 2
+    span = block + (blocks - 1) * hop + hop // 2       # samples since the step
+    n = 4 * span
+    t = np.arange(n) / FS
+    since = np.clip(t - t[n - span], 0.0, None)
+    x = np.random.default_rng(1).normal(size=n) * 1e-3 \
+        + np.exp(growth_per_s * since) * np.sin(2 * math.pi * 1352.0 * t)
+    det.ring.resize(n)
+    det.ring.append(x)
+    det._step_at = t[n - span]
+    out = det._ringing(t[-1], 1352.0, speed, seg)       # (between harmonics 3 and 4)
+    if told is None:
+        assert out is None, out
+    else:
+        assert out is not None and told in out, out
+
+
+def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow(model):
+    """A single ringing step (10 % -> 90 % at the resonant 1112 rad/s) under a 0.3 % speed
+    ripple at 40 Hz: the check told the decay at 3 and 4 blocks (59.2, 58.7, 57.8, 57.1
+    dB), then the ripple scattered a level up (58.2 dB), the regression over 5 and 6
+    blocks confirmed nothing, the pencil over the later half gave 0.9 1/s -- and the two
+    analyses over the threshold were a false alarm at 0.70 s.  A line whose decay since
+    this step was told stays a ringing while it does not grow: no onset."""
+    m, cfg, st, freqs, cache = model
+    speed = 1111.7530107760967                 # (the benchmark's first resonant speed)
+    lim = float(m.intervals_at(speed)[:, 0].min())
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=3198, step_ringing=True, speed_ripple=(0.003, 40.0))
+    sig = synthesise(cut, st, cfg.cutting, cache)
+    assert not sig.chatters
+    det, reasons = _reasons(sig, freqs)
+    assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]
+    still = [t for t, r in reasons if "decayed after the depth step and is not growing" in r]
+    assert still and 0.65 < still[0] < 0.72, still
+
+
 def test_the_ringing_check_blocks_stay_where_they_were_placed():
     """ring_block_ends: the newest block and earlier analyses' ends (every hop) -- all of
-    them up to 12 blocks, as before the blocks were kept; beyond, every 2nd, 4th, ... of
-    the stream's analyses, so that at the next analysis every block but the newest is one
-    already placed, and they still spread over the whole time since the step."""
+    them up to 24 blocks; beyond, every 2nd, 4th, ... of the stream's analyses (12-24
+    blocks), so that at the next analysis every block but the newest is one already
+    placed, and they still spread over the whole time since the step."""
     from chatter_monitor.detection.detector import ring_block_ends
     hop = 310
-    for reach in range(2 * hop, 12 * hop):                     # up to 12: every hop
+    for reach in range(2 * hop, 24 * hop):                     # up to 24: every hop
         back = ring_block_ends(100 * hop, hop, reach)
         assert list(back) == [m * hop for m in range(reach // hop, -1, -1)]
     placed_before = None
-    for q in range(40, 400):                # an analysis every hop, the step at q = 30
+    for q in range(40, 800):                # an analysis every hop, the step at q = 30
         total, reach = q * hop, (q - 30) * hop - 600
         if reach < 2 * hop:
             continue
         back = ring_block_ends(total, hop, reach)
         ends = set(int(x) for x in total - back)
-        assert 3 <= back.size <= 12 and back[-1] == 0 and back[0] <= reach
+        assert 3 <= back.size <= 24 and back[-1] == 0 and back[0] <= reach
         assert np.all(np.diff(back) < 0)
-        if back.size > 6:
-            assert back[0] > reach / 2                       # spread back to the step
+        if reach > 24 * hop:
+            assert back.size >= 12 and back[0] > 0.8 * reach   # spread back to the step
         if placed_before is not None:
             assert ends - {total} <= placed_before, q       # only the newest is new
         placed_before = ends

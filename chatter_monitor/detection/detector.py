@@ -281,6 +281,14 @@ RING_DECAY_PER_S = 1.0
 #: its later half, for a line whose levels fall without the regression confirming it
 PENCIL_DECAY_PER_S = 1.2
 RING_WATCH_S = 1.0
+#: fewer blocks than this since the step cannot tell a ringing from chatter: the regression
+#: over 3-4 blocks (45-70 ms at 1112 rad/s) under a speed ripple's 1-2 dB scatter confirms
+#: no decay, and a line whose levels do not grow (at RING_DECAY_PER_S) is held undecided
+#: until there are this many (3 false alarms in 708 ringing steps under a 0.3 % ripple at
+#: 40 Hz, each a hop before the fifth block confirmed the decay)
+RING_MIN_BLOCKS = 5
+#: a line within this (Hz) of one whose decay since the same step was told is that line
+RING_SAME_HZ = 5.0
 #: the tooth-passing harmonics' levels in the newest half segment this far (dB, median of
 #: their changes) from the one before, that one agreeing with its own predecessor, is a
 #: step noted at once (``ChatterDetector._abrupt_step``)
@@ -480,18 +488,21 @@ class Event:
 LINE, PERIOD_DOUBLING = "line", "period_doubling"
 
 
-def ring_block_ends(total: int, hop: int, reach: int, most: int = 12) -> np.ndarray:
+def ring_block_ends(total: int, hop: int, reach: int, most: int = 24) -> np.ndarray:
     """Where the ringing check's blocks end, in samples back from the newest (``total``
     samples so far in the stream; oldest first): the newest, and earlier analyses' ends
     (every ``hop``) at most ``reach`` back -- all of them while they are ``most`` or fewer,
     else every 2nd, 4th, ... analysis', counted from the start of the stream, the
-    smallest such step that leaves ``most`` in all.  So the blocks spread over the whole
-    time since the step (a ringing that has died into the noise in the newest blocks
-    still shows its decay -- the 4x longer window can hold it after the newest quarter
-    segments have lost it), and a block, once placed, stays where it is at the later
-    analyses: its samples are cleaned of their harmonics once (``_ring_blocks``).  (Before,
-    12 blocks spread evenly, each analysis moving them all: 12 blocks cleaned a check, 0.4
-    of a 1024-sample chunk's budget at 2427 rad/s in strong chatter.)"""
+    smallest such step that leaves ``most`` in all (so 12-24 blocks).  They spread over
+    the whole time since the step (a ringing that has died into the noise in the newest
+    blocks still shows its decay -- the 4x longer window can hold it after the newest
+    quarter segments have lost it), and a block, once placed, stays where it is at the
+    later analyses: its samples are cleaned of their harmonics once (``_ring_blocks``).
+    Before, 12 blocks were spread evenly and every analysis moved them all (12 blocks
+    cleaned a check: 37 ms of a 1024-sample chunk's 51 ms at 2427 rad/s in the bundled
+    bag's strongest chatter); a grid of at most 12 (6-12 blocks) lost decays the even 12
+    had told (3 false alarms the even 12 did not give in 520 single ringing steps under a
+    0.3 % ripple at 40 Hz; none of them with 12-24)."""
     m = np.arange(1, reach // hop + 1)                  # earlier analyses, hops back
     q = total // hop
     step = 1
@@ -549,6 +560,7 @@ class ChatterDetector:
         self._pending_run = 0                 # consecutive analyses with a step under way
         self._residuals: dict = {}            # segments' harmonics-removed spectra (harmonics.py)
         self._ring_blocks: dict = {}          # the ringing check's harmonics-removed blocks
+        self._ring_told = None                # (step s, line Hz) whose decay it last told
         self._step_db = 0.0
         self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
@@ -887,7 +899,10 @@ class ChatterDetector:
         ending at t and at earlier analyses since the step, at most 12 spread over that
         time: :func:`ring_block_ends`; three or more) falls faster than
         ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
-        ringing, not chatter; else None."""
+        ringing, not chatter.  With fewer than ``RING_MIN_BLOCKS`` blocks, a line that
+        does not grow at ``RING_DECAY_PER_S`` is not told yet, and one whose decay since
+        this step was told stays a ringing while it does not grow: texts too (held
+        undecided).  Else None."""
         s = self.settings
         fs = s.sample_rate_hz
         if not math.isfinite(self._step_at) or t - self._step_at > RING_WATCH_S:
@@ -939,6 +954,22 @@ class ChatterDetector:
                        / max(float(np.sum((ts - ts.mean()) ** 2)), 1e-18))
         per_np = 20 * math.log10(math.e)               # dB of the power per neper of amplitude
         rate = -coef[0] / per_np
+        # a line that does not grow as chatter does is held (the text makes it so: neither
+        # an onset nor a clearing) while too few blocks tell, and once its decay since this
+        # step was told: a level the ripple scatters up breaks the regression for a hop or
+        # two, and the pencil over the later half may not tell then either (a false alarm
+        # at 0.70 s in a single ringing step under a 0.3 % ripple at 40 Hz: 59.2, 58.7,
+        # 57.8, 57.1 dB told, then 58.2)
+        told = self._ring_told
+        undecided = None
+        if coef[0] < per_np * RING_DECAY_PER_S:
+            if count < RING_MIN_BLOCKS:
+                undecided = (f"the line at {peak:.0f} Hz is not growing since the depth step: "
+                             f"too early to tell a stable mode ringing from chatter ({count} of "
+                             f"{RING_MIN_BLOCKS} blocks)")
+            elif told is not None and told[0] == self._step_at and abs(told[1] - peak) <= RING_SAME_HZ:
+                undecided = (f"the line at {peak:.0f} Hz decayed after the depth step and is "
+                             f"not growing: still a stable mode ringing, not chatter")
         if coef[0] + 2 * se >= -per_np * RING_DECAY_PER_S:
             # not confirmed; the levels falling all the same, stationary lines in the blocks'
             # main lobe may be what scatters them (a harmonic's leftover, a speed ripple's
@@ -947,13 +978,14 @@ class ChatterDetector:
             # step and over its later half alike; chatter grows (0 of the 45 latency cases'
             # analyses, 10 of the ripple-and-ringing ones', each after its case's onset)
             if coef[0] >= 0:
-                return None
+                return undecided
             since = self.ring.last(span)
             whole = decay_rate(since, fs, peak)
             later = decay_rate(since[since.size // 2:], fs, peak)
             if whole is None or later is None or min(whole, later) < PENCIL_DECAY_PER_S:
-                return None
+                return undecided
             rate = min(whole, later)
+        self._ring_told = (self._step_at, peak)
         return (f"the line at {peak:.0f} Hz decays at {rate:.1f} 1/s since the "
                 f"depth step: a stable mode ringing, not chatter")
 
