@@ -90,6 +90,17 @@ def _reasons(sig, freqs):
     return det, reasons
 
 
+def _ringing_step(model, speed, seed, ripple=(0.0, 0.0)):
+    """A stable cut stepping hard from 10 % to 90 % of the map's limit at ``speed`` (rad/s)
+    at 0.5 s, the step ringing the least-damped mode (runout 10 %, 40 dB SNR, 1.2 s;
+    ``ripple``: the spindle speed's (fraction, Hz)), as bench_detection's steps."""
+    m, cfg, st, freqs, cache = model
+    lim = float(m.intervals_at(speed)[:, 0].min())        # the map's limit there (bench_detection's)
+    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
+                       snr_db=40.0, runout=0.1, seed=seed, step_ringing=True, speed_ripple=ripple)
+    return synthesise(cut, st, cfg.cutting, cache)
+
+
 def _detect(sig, freqs, **kw):
     settings = DetectorSettings(FS, 8, **kw)
     return detect_signal(sig.x, settings, sig.speed_readings, freqs,
@@ -1201,10 +1212,7 @@ def test_a_step_that_rings_a_stable_mode_is_not_chatter(model):
     levels at its frequency) says it is a stable mode ringing -- at the generator's rate."""
     m, cfg, st, freqs, cache = model
     speed = 800.0
-    lim = float(m.intervals_at(speed)[:, 0].min())        # the map's limit there (bench_detection's)
-    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
-                       snr_db=40.0, runout=0.1, seed=5, step_ringing=True)
-    sig = synthesise(cut, st, cfg.cutting, cache)
+    sig = _ringing_step(model, speed, 5)
     assert not sig.chatters
     i = int(np.searchsorted(sig.control_t, 0.52))
     sigma = float(sig.growth_rate[i])
@@ -1229,10 +1237,7 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
     half a segment is enough: no onset, and the reason names the decay."""
     m, cfg, st, freqs, cache = model
     speed = 1112.0
-    lim = float(m.intervals_at(speed)[:, 0].min())
-    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
-                       snr_db=40.0, runout=0.1, seed=3000, step_ringing=True)
-    sig = synthesise(cut, st, cfg.cutting, cache)
+    sig = _ringing_step(model, speed, 3000)
     assert not sig.chatters
     f_ring = 337.0
     harmonic = 2 * speed / (2 * math.pi)
@@ -1289,10 +1294,7 @@ def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow(model):
     this step was told stays a ringing while it does not grow: no onset."""
     m, cfg, st, freqs, cache = model
     speed = 1111.7530107760967                 # (the benchmark's first resonant speed)
-    lim = float(m.intervals_at(speed)[:, 0].min())
-    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
-                       snr_db=40.0, runout=0.1, seed=3198, step_ringing=True, speed_ripple=(0.003, 40.0))
-    sig = synthesise(cut, st, cfg.cutting, cache)
+    sig = _ringing_step(model, speed, 3198, ripple=(0.003, 40.0))
     assert not sig.chatters
     det, reasons = _reasons(sig, freqs)
     assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]
@@ -1328,17 +1330,14 @@ def test_the_ringing_check_blocks_stay_where_they_were_placed():
 
 def test_the_ringing_check_cleans_each_block_once(model, monkeypatch):
     """The decay check's blocks (harmonics removed, 0.7 ms each at 2427 rad/s) are kept
-    between analyses: a block with the same samples and the same speed reading as one an
-    earlier analysis cleaned is taken as it was.  The ringing step above gives the same
+    between analyses: a block with the same samples as one an earlier analysis cleaned is
+    taken as it was (the frequency refined from it does not depend on the reading).  The ringing step above gives the same
     reason at every analysis with the kept blocks as with every block cleaned afresh, for
     a small part of the work."""
     import chatter_monitor.detection.detector as D
     m, cfg, st, freqs, cache = model
     speed = 1112.0
-    lim = float(m.intervals_at(speed)[:, 0].min())
-    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
-                       snr_db=40.0, runout=0.1, seed=3000, step_ringing=True)
-    sig = synthesise(cut, st, cfg.cutting, cache)
+    sig = _ringing_step(model, speed, 3000)
     cleaned = [0]
     remove = D.remove_harmonics
 
@@ -1378,11 +1377,7 @@ def test_a_mode_ringing_under_a_speed_ripple_is_not_chatter(model):
     the neighbours poles of their own and the ringing its decay: no onset."""
     m, cfg, st, freqs, cache = model
     speed = 1112.0
-    lim = float(m.intervals_at(speed)[:, 0].min())
-    cut = SyntheticCut(FS, 1.2, [(0.0, speed)], [(0.0, 0.1 * lim), (0.5, 0.1 * lim), (0.5005, 0.9 * lim)],
-                       snr_db=40.0, runout=0.1, seed=3008, step_ringing=True,
-                       speed_ripple=(0.003, 40.0))
-    sig = synthesise(cut, st, cfg.cutting, cache)
+    sig = _ringing_step(model, speed, 3008, ripple=(0.003, 40.0))
     assert not sig.chatters
     det, reasons = _reasons(sig, freqs)
     assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]

@@ -896,8 +896,8 @@ class ChatterDetector:
         """Within ``RING_WATCH_S`` of a forced-level step: a text when the line at ``peak``
         decays -- its power at ``peak`` in blocks after the step (Kaiser, long enough to
         hold the nearest spindle harmonic off its main lobe, at least half a segment;
-        ending at t and at earlier analyses since the step, at most 12 spread over that
-        time: :func:`ring_block_ends`; three or more) falls faster than
+        ending at t and at earlier analyses since the step, 12-24 spread over that time:
+        :func:`ring_block_ends`; three or more) falls faster than
         ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
         ringing, not chatter.  With fewer than ``RING_MIN_BLOCKS`` blocks, a line that
         does not grow at ``RING_DECAY_PER_S`` is not told yet, and one whose decay since
@@ -933,7 +933,7 @@ class ChatterDetector:
             b = b - b.mean()
             if removal:
                 # (a block an earlier analysis cleaned -- the same samples -- is taken as it
-                # was: all but the newest, mostly; 0.7 ms each at 2427 rad/s, up to 12 a
+                # was: all but the newest, mostly; 0.7 ms each at 2427 rad/s, up to 24 a
                 # check.  As for residual_spectrum's segments, the frequency refined from
                 # the block does not depend on the reading it started from, within the
                 # tolerance, so a newer reading does not clean it again)

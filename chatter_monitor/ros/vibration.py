@@ -172,7 +172,6 @@ class VibrationInput:
         self.max_backlog_s = float(s.get("vibration_max_backlog_s", 0.5))
         self.skipped = 0                        # chunks skipped to catch up (analysis thread)
         self._skipping = 0                      # ... since the last chunk analysed
-        self.behind_s = 0.0                     # how long the latest chunk taken waited (s)
         self._waiting: collections.deque = collections.deque()   # arrival (monotonic s) of the
         #                                         chunks given to the analysis and not done
         self._last_skip_mono: float | None = None
@@ -508,8 +507,7 @@ class VibrationInput:
         chunk analysed in more time than it lasts) would otherwise decide later and later
         -- seconds late within a minute of cutting.  The skipped chunks are a gap before the
         next chunk analysed (the analysis restarts on recent signal) and are counted."""
-        self.behind_s = time.monotonic() - received_mono
-        if self.behind_s <= self.max_backlog_s:
+        if time.monotonic() - received_mono <= self.max_backlog_s:
             return False
         self.processed += 1
         self.skipped += 1
