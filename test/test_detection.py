@@ -417,12 +417,55 @@ def test_chatter_growing_beside_a_residue_class_of_harmonics_is_decided_after_on
         assert 0 < late <= (seg + 4 * hop) / FS + settings.min_duration(speed), (snr, late)
 
 
+@pytest.mark.parametrize("speed, factor, seed", [(800.0, 3.0, 1), (1442.0, 3.0, 2)])
+def test_chatter_after_a_step_is_decided_by_the_first_whole_segment_after_it(model, speed, factor,
+                                                                               seed):
+    """A depth step into the lobe (20 dB SNR): the analyses from 8 revolutions after the
+    step's bound until a whole segment lies after it listen to the samples since the step
+    alone -- the line is over the threshold there, which starts the minimum-duration timer,
+    but they decide nothing (the ringing check needs a segment) -- and the first analysis
+    with a whole segment after the step decides.  Before: the timer started only there,
+    every later sighting of the same step restarted it, and the analyses, a quarter segment
+    apart rounded down, fell 2 samples short of a segment after four hops, so the decision
+    came 1.25-1.5 segments after the step's bound (800 rad/s: 202 instead of 171 ms after
+    the onset)."""
+    m, cfg, st, freqs, cache = model
+    lim = _limit(m, speed)
+    settings = DetectorSettings(FS, 8)
+    seg = settings.segment(speed)
+    sig = synthesise(SyntheticCut(FS, 0.9, [(0.0, speed)],
+                                  [(0.0, 0.5 * lim), (0.3, 0.5 * lim), (0.3005, factor * lim)],
+                                  snr_db=20.0, seed=seed), st, cfg.cutting, cache)
+    assert sig.chatters
+    det = ChatterDetector(settings, freqs, keep_spectrum=False)
+    rows = []
+    orig = det._analyse
+
+    def spy(t):
+        out = orig(t)
+        rows.append((t, det._step_at, out))
+        return out
+    det._analyse = spy
+    feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
+    on = det.first_onset()
+    assert on is not None and abs(on.chatter_frequency_hz - sig.points[-1].frequency_hz) < 15
+    i = next(j for j, r in enumerate(rows) if r[0] == on.t_s)
+    t, step_at, _ = rows[i]
+    assert 0.3 <= step_at < t and (t - step_at) * FS == pytest.approx(seg, abs=5)
+    alone = [out for _, _, out in rows[:i] if "alone" in out.reason]
+    assert alone and not any(out.chatter for out in alone)
+    assert alone[-1].indicator_db >= settings.threshold_db and alone[-1].status == CLEAN
+    assert alone[-1].t_s >= on.t_s - settings.min_duration(speed) - seg / 4 / FS
+
+
 def test_a_step_seen_again_at_a_later_windows_start_keeps_its_tighter_time_bound():
     """forced_step_db bounds a step late by a hop; the step lies within three hops (a
     quarter segment each) before the bound.  A later window that sees the same step at
     its start bounds it later: overlapping spans are one step and the tighter bound
     holds.  A jump in a window's newest blocks is a step of its own, even when its span
-    overlaps (a change that goes on moves the bound on)."""
+    overlaps (a change that goes on moves the bound on).  The same step seen again keeps
+    the minimum-duration timer an analysis after its bound started (it used to restart
+    it, and the decision came a hop later); a step bounded later restarts it."""
     det = ChatterDetector(DetectorSettings(FS, 8))
     seg, hop = 2514, 628                      # 800 rad/s: 16 revolutions, a quarter of it
     win = window_samples(seg, 2)
@@ -433,10 +476,14 @@ def test_a_step_seen_again_at_a_later_windows_start_keeps_its_tighter_time_bound
 
     first = note(0.128, win - 3 * hop)        # the largest jump between the first blocks
     assert first == pytest.approx(0.128 - (win - 3 * hop) / FS)
+    det._above_since = 0.3                    # a line over the threshold since 0.3 s
     assert note(0.159, win - 3 * hop) == first              # the same step, later window
+    assert det._above_since == 0.3                          # ... keeps the timer
     assert note(0.5, 0) == pytest.approx(0.5)               # a new step, newest blocks
+    assert det._above_since is None                         # ... restarts it
     assert note(0.53, 0) == pytest.approx(0.53)             # going on: the bound moves on
     assert note(0.55, 2 * hop) == pytest.approx(0.53)       # older, inside: kept
+
 
 def test_a_chatter_line_beside_a_half_tooth_harmonic_is_not_called_a_period_doubling(model):
     """The bundled chatter bag's cut: 2427 rad/s (f_spin 386 Hz, 8 teeth), the depth
@@ -1248,20 +1295,26 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
     assert rings and abs(float(rings[-1].split("the line at ")[1].split(" Hz")[0]) - f_ring) < 5.0
 
 
-@pytest.mark.parametrize("growth_per_s, blocks, told", [
-    (0.0, 3, "too early to tell a stable mode ringing from chatter (3 of 5 blocks)"),      # neither grows nor decays: held
-    (0.0, 4, "too early to tell a stable mode ringing from chatter (4 of 5 blocks)"),
-    (0.0, 6, None),                                 # enough blocks: no decay, so not ringing
-    (-4.0, 6, "a stable mode ringing, not chatter"),
-    (20.0, 3, None),                                # grows as chatter does: never held
+@pytest.mark.parametrize("growth_per_s, blocks, wobble, told", [
+    (0.0, 3, 0.0, "too early to tell a stable mode ringing from chatter (3 of 5 blocks)"),  # neither grows nor decays: held
+    (0.0, 4, 0.0, "too early to tell a stable mode ringing from chatter (4 of 5 blocks)"),
+    (0.0, 2, 0.0, "too early to tell a stable mode ringing from chatter (fewer than 3 of 5 blocks)"),
+    (0.0, 6, 0.0, None),                            # enough blocks: no decay, so not ringing
+    (-4.0, 6, 0.0, "a stable mode ringing, not chatter"),
+    (20.0, 3, 0.0, None),                           # grows as chatter does: not held
+    (20.0, 3, 0.1, None),
 ])
-def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, blocks, told):
+def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, blocks, wobble,
+                                                           told):
     """A line after a depth step, its amplitude growing at ``growth_per_s`` (1/s; negative:
-    a ringing decaying): with fewer than RING_MIN_BLOCKS blocks since the step the check
-    cannot tell a ringing (a speed ripple scatters the levels by 1-2 dB) -- a line that
-    does not grow at RING_DECAY_PER_S is held undecided, a growing one is not; with
-    enough blocks the regression tells (3 false alarms in 708 ringing steps under a 0.3 %
-    ripple at 40 Hz before, 0 after: bench_detection.py)."""
+    a ringing decaying; ``wobble``: modulated by that fraction at 40 Hz, as a speed ripple
+    scatters the levels): with fewer than RING_MIN_BLOCKS blocks since the step the check
+    cannot tell a ringing -- a line that does not grow at RING_DECAY_PER_S is held
+    undecided, one growing as chatter does is not, through the wobble too; with fewer than
+    3 blocks every line is held (the first analysis with a whole segment after the step
+    has 3, and a line over the threshold since the samples after the step alone can be
+    decided there); with enough blocks the regression tells (3 false alarms in 708
+    ringing steps under a 0.3 % ripple at 40 Hz before, 0 after: bench_detection.py)."""
     from chatter_monitor.detection.detector import RING_MIN_BLOCKS
     assert RING_MIN_BLOCKS == 5
     m, cfg, st, freqs, cache = model
@@ -1273,8 +1326,8 @@ def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, 
     n = 4 * span
     t = np.arange(n) / FS
     since = np.clip(t - t[n - span], 0.0, None)
-    x = np.random.default_rng(1).normal(size=n) * 1e-3 \
-        + np.exp(growth_per_s * since) * np.sin(2 * math.pi * 1352.0 * t)
+    x = np.random.default_rng(1).normal(size=n) * 1e-3 + np.exp(growth_per_s * since) \
+        * (1.0 + wobble * np.sin(2 * math.pi * 40.0 * t)) * np.sin(2 * math.pi * 1352.0 * t)
     det.ring.resize(n)
     det.ring.append(x)
     det._step_at = t[n - span]
@@ -1506,7 +1559,7 @@ def test_an_engagement_step_beside_a_resonant_line_is_not_chatter(model, monkeyp
     assert not sig.chatters
     det, reasons = _reasons(sig, freqs)
     assert det.events == []
-    assert any(r.startswith("a strong forced line stepped inside the window (its leakage")
+    assert any("a strong forced line stepped inside the window (its leakage" in r
                for _, r in reasons)
     # (the masked spectrum without the leakage term: the step's leakage is chatter -- and
     # without the ripple check, which now takes a leakage shoulder on the line's flank,

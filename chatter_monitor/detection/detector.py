@@ -87,15 +87,21 @@ those harmonics stay out of the median); over ``transient_db`` (0.5 dB), and ove
 ``STEP_NOISE_SIGMAS`` (4) times what the noise alone moves that history by (a lone
 line 35-40 dB over the floor scatters by 0.5-1.1 dB), the window holds a step.
 No decision either way (status 'waiting', timers restarted) while a window
-holds a step; once a whole segment lies after it the newest segment alone
-decides, after 1.5 segments the usual window again (and the fine analysis
-likewise with its own segments).  So the minimum data after a step is one
-segment (16 revolutions, at least 40 ms) plus the minimum duration.  A later
-window that sees the same step at its start keeps the tighter time bound
-(``ChatterDetector._note_step``).  Lines under 40 dB over the floor (low SNR) are
-not checked: their leakage stays under the threshold.  (Chatter at 800 rad/s, 44 Hz
-from harmonics 3, 11 and 27 -- half the strong lines -- moved their median by 2.3 dB
-and was read as a step, and that step was re-timed a hop later: 35-45 dB of chatter
+holds a step.  From ``POST_STEP_REVOLUTIONS`` (8) revolutions after it (and at least
+``min_segment_s``) the samples since the step alone are listened to: their line starts or
+stops the minimum-duration timer but decides nothing (the ringing check below needs a
+segment after the step).  Once a whole segment lies after it (``STEP_EDGE_SAMPLES``) the
+newest segment alone decides, after 1.5 segments the usual window again (and the fine
+analysis likewise with its own segments).  So the minimum data after a step is one
+segment (16 revolutions, at least 40 ms), and the minimum duration may have run in its
+second half: 800 rad/s, 2x and 3x the limit, 20 and 30 dB, 222 -> 159 ms in the latency
+table (the timer started a hop later, and the analyses, a quarter segment apart rounded
+down, fell 2 samples short of a segment after four hops).  A later window that sees the
+same step at its start keeps the tighter time bound (``ChatterDetector._note_step``), and
+a sighting that does not move the bound later keeps the timers.  Lines under 40 dB over
+the floor (low SNR) are not checked: their leakage stays under the threshold.  (Chatter
+at 800 rad/s, 44 Hz from harmonics 3, 11 and 27 -- half the strong lines -- moved their
+median by 2.3 dB and was read as a step, and that step was re-timed a hop later: 35-45 dB of chatter
 waited 60-190 ms.  Since: latency median 144 -> 126 ms, the same 16/45 in target.)
 
 An **engagement** step (the arc widening at a corner) reshapes the lines instead of
@@ -289,6 +295,19 @@ RING_WATCH_S = 1.0
 RING_MIN_BLOCKS = 5
 #: a line within this (Hz) of one whose decay since the same step was told is that line
 RING_SAME_HZ = 5.0
+#: from this many revolutions after a step (and ``min_segment_s``) until a whole segment
+#: lies after it, the samples since the step alone are listened to: they start (or stop)
+#: the minimum-duration timer, and the first analysis with a whole segment after the step
+#: decides -- a hop earlier than when the timer started there (at 800 rad/s a segment is
+#: 126 ms, a hop 31 ms)
+POST_STEP_REVOLUTIONS = 8.0
+#: a segment that starts this few samples (or fewer) before a step's time bound lies after
+#: it: the Kaiser window weighs them under 4e-4 (4 such samples against the ~1000 of full
+#: weight: a 75 dB line's step leaks ~40 dB under the noise).  The analyses are a quarter
+#: segment apart, rounded down, so four hops fall up to 3 samples short of a segment (and a
+#: step timed at mid-block half a sample more): without it the newest segment alone waited
+#: a fifth hop -- 31 ms at 800 rad/s
+STEP_EDGE_SAMPLES = 4
 #: the tooth-passing harmonics' levels in the newest half segment this far (dB, median of
 #: their changes) from the one before, that one agreeing with its own predecessor, is a
 #: step noted at once (``ChatterDetector._abrupt_step``)
@@ -791,14 +810,24 @@ class ChatterDetector:
             and short[3][3] >= LEAK_DB
         flip = self._flip_rise(t, speed, need, looks, half, pending)
         self._pending_run = self._pending_run + 1 if pending else 0
+        post = 0
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
-            if t - seg / fs >= self._step_at:
+            if self._since_step(t) + STEP_EDGE_SAMPLES >= seg:
                 short = self._line(t, speed, seg, predicted, 1, keep=self.keep_spectrum)
                 if short is not None and self._transient(short[3]):
                     self._note_step(t, short, seg, 1)
-            if t - seg / fs < self._step_at:
+            waiting = self._since_step(t) + STEP_EDGE_SAMPLES < seg
+            if waiting:
+                post = self._post_step_samples(t, speed, seg)
+                if post:
+                    short = self._line(t, speed, post, predicted, 1, keep=self.keep_spectrum)
+                    if short is not None and self._transient(short[3]):
+                        self._note_step(t, short, post, 1)
+                        short = None
+                    waiting = short is None
+            if waiting:
                 self._fine = None
                 # the half-tooth ratio does not move with a depth step: its newest half
                 # segment decides as soon as it lies after the step (the line waits)
@@ -846,7 +875,10 @@ class ChatterDetector:
                                         "(speed changing too fast for a spectrum)")
         indicator, peak, from_model, _, modulation_hz = best
         rise, flip_hz, _ = flip if flip is not None else (None, None, None)
-        ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db else None
+        # (an analysis of the samples since a step alone decides nothing: the first with a
+        # whole segment after it tells a ringing)
+        ringing = self._ringing(t, peak, speed, seg) if indicator >= s.release_db and not post \
+            else None
         # a step's ringing over the release neither starts nor ends an episode
         indicator_used = min(indicator, s.threshold_db - 1e-9) if ringing else indicator
         if pending and self._pending_run <= PENDING_HOLDS:
@@ -872,12 +904,38 @@ class ChatterDetector:
             # the episode's line is where this analysis cannot see: no evidence it ended
             # (the hysteresis band: the release timer restarts)
             indicator_used = s.release_db
+        # (after a step the half-tooth rise decides as soon as its half segment lies after
+        # it, as while the line waits: its looks have checks of their own)
         self._decide(t, indicator_used, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise,
-                     kind)
+                     kind, final=not post or kind == PERIOD_DOUBLING)
         if self.chatter and kind == LINE and indicator >= s.release_db:
             self._episode_hz, self._episode_seen_s = peak, t
+        note = self._step_text(seg, post) if post else ""
         return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind,
-                             ringing=ringing)
+                             ringing=ringing, note=note)
+
+    def _since_step(self, t: float) -> float:
+        """Whole samples from the latest step (``_step_at``) to t (inf: none noted).
+        (Both are whole samples / fs in floating point: a segment after the step could
+        come out a few 1e-17 s short of it, and the analysis waited a hop more.)"""
+        if not math.isfinite(self._step_at):
+            return math.inf
+        return round((t - self._step_at) * self.settings.sample_rate_hz)
+
+    def _post_step_samples(self, t: float, speed: float, seg: int) -> int:
+        """Samples since the step (``_step_at``) when at least ``POST_STEP_REVOLUTIONS``
+        revolutions, ``min_segment_s`` and 256 samples but under a segment lie after it,
+        else 0.  Such an analysis decides nothing: the ringing check needs three blocks of
+        half a segment (a segment after the step) to tell a stable mode the step rang --
+        up to 56 dB over the noise in these analyses in the benchmark's ringing steps
+        under a ripple -- from chatter.  (With the minimum duration at 0 instead, the first
+        analysis after a step's wait decided such a ringing as chatter: 2 false alarms in
+        118 ringing steps, a 33 dB line at 1112 rad/s.)"""
+        fs = self.settings.sample_rate_hz
+        n = self._since_step(t)
+        f = speed / (2 * math.pi)
+        least = max(POST_STEP_REVOLUTIONS * fs / f, self.settings.min_segment_s * fs, 256)
+        return n if least <= n < seg - STEP_EDGE_SAMPLES else 0
 
     def _blind_to_episode(self, t: float, need: int) -> bool:
         """True when the episode's line (``_episode_hz``, seen within
@@ -918,9 +976,14 @@ class ChatterDetector:
         if removal:
             block = int(max(seg // 2, 256))
         hop = max(64, seg // 4)
-        span = min(int((t - self._step_at) * fs), len(self.ring))   # samples since the step
+        # (samples since the step: a whole segment's analysis can start STEP_EDGE_SAMPLES
+        # before it, and so can its blocks)
+        span = min(self._since_step(t) + STEP_EDGE_SAMPLES, len(self.ring))
         if span - block < 2 * hop:
-            return None                                  # three blocks at least
+            # three blocks at least: fewer tell nothing, and the line is held undecided
+            return (f"the line at {peak:.0f} Hz since the depth step: too early to tell a "
+                    f"stable mode ringing from chatter (fewer than 3 of {RING_MIN_BLOCKS} "
+                    f"blocks)")
         back = ring_block_ends(self.ring.total, hop, span - block)
         x = self.ring.last(block + int(back[0]))
         w = kaiser_window(block)
@@ -989,8 +1052,13 @@ class ChatterDetector:
         return (f"the line at {peak:.0f} Hz decays at {rate:.1f} 1/s since the "
                 f"depth step: a stable mode ringing, not chatter")
 
-    def _step_text(self, seg: int) -> str:
-        wait = f"waiting for {seg / self.settings.sample_rate_hz * 1e3:.0f} ms of steady cutting after it"
+    def _step_text(self, seg: int, post: int = 0) -> str:
+        """Why the line waits after a step (``post``: the samples since it, listened to
+        alone)."""
+        fs = self.settings.sample_rate_hz
+        wait = (f"heard in the {post / fs * 1e3:.0f} ms since it alone, decided once "
+                f"{seg / fs * 1e3:.0f} ms lie after it") if post else \
+            f"waiting for {seg / fs * 1e3:.0f} ms of steady cutting after it"
         cause = ("the spindle speed changing (its harmonics sweep through the modes) or a "
                  "depth or engagement step") if self._step_while_ramp else \
             "a depth or engagement step"
@@ -1001,9 +1069,10 @@ class ChatterDetector:
 
     def _publish(self, t: float, speed: float, indicator: float | None, peak: float | None,
                  from_model: bool, modulation_hz: float | None, flip, kind: str,
-                 waiting: str = "", ringing: str | None = None) -> Detection:
+                 waiting: str = "", ringing: str | None = None, note: str = "") -> Detection:
         """The state after a decision: ``indicator``/``peak`` the line's (None while the
-        line waits after a step, ``waiting`` saying why), ``flip`` the half-tooth rise."""
+        line waits after a step, ``waiting`` saying why), ``flip`` the half-tooth rise,
+        ``note`` a clause after the line's."""
         s = self.settings
         rise, flip_hz, flip_k = flip if flip is not None else (None, None, None)
         by_flip = kind == PERIOD_DOUBLING
@@ -1015,6 +1084,8 @@ class ChatterDetector:
                             f"ignored (spindle speed ripple)" if modulation_hz else ""))
         else:
             parts.append(f"line: {waiting}")
+        if note:
+            parts.append(note)
         if ringing:
             parts.append(ringing)
         if rise is not None and (by_flip or rise >= s.flip_release_db):
@@ -1282,6 +1353,7 @@ class ChatterDetector:
         latest = t - ago_samples / fs
         earliest = latest - 3 * hop / fs
         at_start = earliest <= t - (window_samples(seg, segments) - 0.5 * hop) / fs
+        before = self._step_at
         if at_start and earliest <= self._step_at and latest >= self._step_from:
             self._step_at = min(self._step_at, latest)
             self._step_from = max(self._step_from, earliest)
@@ -1297,7 +1369,8 @@ class ChatterDetector:
         speed = self.latest_speed()
         span = self.settings.needed_s(speed) if speed else 0.0
         self._step_while_ramp = span > 0 and not self._steady(t - span, t)
-        self._above_since = self._below_since = None
+        if self._step_at > before:
+            self._above_since = self._below_since = None
         self._fine = None
 
     def _line(self, t: float, speed: float, seg: int, predicted: np.ndarray, segments: int,
@@ -1423,7 +1496,7 @@ class ChatterDetector:
         return indicator, peak, from_model, step, modulation_hz
 
     def _decide(self, t: float, indicator: float, peak: float, speed: float,
-                rise: float | None = None, heard: str = LINE) -> None:
+                rise: float | None = None, heard: str = LINE, final: bool = True) -> None:
         """Hysteresis and minimum duration.  Above: the indicator at or over
         ``threshold_db``, or the half-tooth rise at or over ``flip_rise_db``; below: the
         indicator under ``release_db`` and the rise (when watched) under ``flip_release_db``."""
@@ -1454,6 +1527,8 @@ class ChatterDetector:
 
         def held(since: float | None) -> bool:
             return since is not None and round((t - since) * fs) >= hold_samples
+        if not final:
+            return
         if not self.chatter and held(self._above_since):
             self.chatter = True
             self.onset_s = t

@@ -398,8 +398,10 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         # harmonic -- counts only with what reaches the nominal one)
         dens = np.maximum(np.interp(mid, floor[0], floor[1]), 1e-300)
         over = 2 * np.abs(z) ** 2 / (sample_rate_hz * np.sum(w ** 2)) / dens
-        pred = 10 * np.log10(over[1:1 + frac.shape[0]] * np.maximum(frac, 1e-30) ** 2
-                             / (math.pi * LEAK_BINS) ** 2)
+        # (a line without power in a block, or without change, predicts 1e-300: not a log of
+        # 0, which an underflow of the product gave)
+        pred = 10 * np.log10(np.maximum(over[1:1 + frac.shape[0]] * np.maximum(frac, 1e-30) ** 2,
+                                        1e-300) / (math.pi * LEAK_BINS) ** 2)
         leak = float(pred.max())
         # the newest hop cannot show yet whether the evolution comes back: its change
         # alone, as a step that may be under way
@@ -407,8 +409,8 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         earlier = change[1:max(change.shape[0] - 3, 1)]
         if earlier.shape[0]:            # (a change like it three or more hops back: a wobble)
             newest = np.where(earlier.max(axis=0) < 0.5 * newest, newest, 0.0)
-        pending = float(np.max(10 * np.log10(over[-1] * np.maximum(newest, 1e-30) ** 2
-                                             / (math.pi * LEAK_BINS) ** 2)))
+        pending = float(np.max(10 * np.log10(np.maximum(over[-1] * np.maximum(newest, 1e-30) ** 2,
+                                                        1e-300) / (math.pi * LEAK_BINS) ** 2)))
         if leak >= LEAK_DB:              # timed by the line that leaks most
             jump = np.abs(np.diff(np.log(np.abs(z[:, int(np.argmax(pred.max(axis=0)))]))))
     i = int(np.argmax(jump))
