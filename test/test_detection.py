@@ -485,6 +485,20 @@ def test_a_step_seen_again_at_a_later_windows_start_keeps_its_tighter_time_bound
     assert note(0.55, 2 * hop) == pytest.approx(0.53)       # older, inside: kept
 
 
+def test_a_timer_the_samples_since_a_step_started_is_no_period_doubling_evidence():
+    """An analysis of the samples since a step alone decides nothing and does not check a
+    ringing, but its line can start the minimum-duration timer: a period doubling heard
+    next must start a timer of its own (else one look of a half-tooth rise, after a
+    ringing over the threshold, was an onset); a timer a checked analysis started stays."""
+    det = ChatterDetector(DetectorSettings(FS, 8))
+    det._above_since = det._post_since = 0.3
+    det._drop_post_timer()
+    assert det._above_since is None
+    det._above_since, det._post_since = 0.35, 0.3
+    det._drop_post_timer()
+    assert det._above_since == 0.35
+
+
 def test_a_chatter_line_beside_a_half_tooth_harmonic_is_not_called_a_period_doubling(model):
     """The bundled chatter bag's cut: 2427 rad/s (f_spin 386 Hz, 8 teeth), the depth
     stepped from half to 3x the limit; the chatter line at 1416 Hz is 129 Hz (2.7 bins
@@ -1298,7 +1312,6 @@ def test_a_mode_ringing_beside_a_harmonic_is_not_chatter_with_the_harmonics_remo
 @pytest.mark.parametrize("growth_per_s, blocks, wobble, told", [
     (0.0, 3, 0.0, "too early to tell a stable mode ringing from chatter (3 of 5 blocks)"),  # neither grows nor decays: held
     (0.0, 4, 0.0, "too early to tell a stable mode ringing from chatter (4 of 5 blocks)"),
-    (0.0, 2, 0.0, "too early to tell a stable mode ringing from chatter (fewer than 3 of 5 blocks)"),
     (0.0, 6, 0.0, None),                            # enough blocks: no decay, so not ringing
     (-4.0, 6, 0.0, "a stable mode ringing, not chatter"),
     (20.0, 3, 0.0, None),                           # grows as chatter does: not held
@@ -1310,11 +1323,11 @@ def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, 
     a ringing decaying; ``wobble``: modulated by that fraction at 40 Hz, as a speed ripple
     scatters the levels): with fewer than RING_MIN_BLOCKS blocks since the step the check
     cannot tell a ringing -- a line that does not grow at RING_DECAY_PER_S is held
-    undecided, one growing as chatter does is not, through the wobble too; with fewer than
-    3 blocks every line is held (the first analysis with a whole segment after the step
-    has 3, and a line over the threshold since the samples after the step alone can be
-    decided there); with enough blocks the regression tells (3 false alarms in 708
-    ringing steps under a 0.3 % ripple at 40 Hz before, 0 after: bench_detection.py)."""
+    undecided, one growing as chatter does is not, through the wobble too; with enough
+    blocks the regression tells (3 false alarms in 708 ringing steps under a 0.3 % ripple
+    at 40 Hz before, 0 after: bench_detection.py).  The first analysis with a whole
+    segment after the step has 3 blocks (``STEP_EDGE_SAMPLES``), and a line over the
+    threshold since the samples after the step alone can be decided there."""
     from chatter_monitor.detection.detector import RING_MIN_BLOCKS
     assert RING_MIN_BLOCKS == 5
     m, cfg, st, freqs, cache = model

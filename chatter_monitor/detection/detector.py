@@ -580,6 +580,7 @@ class ChatterDetector:
         self._residuals: dict = {}            # segments' harmonics-removed spectra (harmonics.py)
         self._ring_blocks: dict = {}          # the ringing check's harmonics-removed blocks
         self._ring_told = None                # (step s, line Hz) whose decay it last told
+        self._post_since = None               # the timer a post-step line started (s)
         self._step_db = 0.0
         self._step_leak: float | None = None
         self._flip_base: dict[int, float] = {}   # half-tooth order -> lowest power / reference
@@ -819,7 +820,8 @@ class ChatterDetector:
                 if short is not None and self._transient(short[3]):
                     self._note_step(t, short, seg, 1)
             waiting = self._since_step(t) + STEP_EDGE_SAMPLES < seg
-            if waiting:
+            # (a half-tooth rise over its threshold decides as while the line waits, below)
+            if waiting and not (flip is not None and flip[0] >= s.flip_rise_db):
                 post = self._post_step_samples(t, speed, seg)
                 if post:
                     short = self._line(t, speed, post, predicted, 1, keep=self.keep_spectrum)
@@ -834,6 +836,7 @@ class ChatterDetector:
                 if flip is not None and flip[0] >= s.flip_rise_db \
                         and t - half / fs >= self._step_at:
                     self._below_since = None
+                    self._drop_post_timer()
                     self._decide(t, -math.inf, flip[1], speed, flip[0], PERIOD_DOUBLING)
                     if self.chatter:
                         return self._publish(t, speed, None, None, False, None, flip,
@@ -906,13 +909,24 @@ class ChatterDetector:
             indicator_used = s.release_db
         # (after a step the half-tooth rise decides as soon as its half segment lies after
         # it, as while the line waits: its looks have checks of their own)
+        if kind == PERIOD_DOUBLING:
+            self._drop_post_timer()
         self._decide(t, indicator_used, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise,
-                     kind, final=not post or kind == PERIOD_DOUBLING)
-        if self.chatter and kind == LINE and indicator >= s.release_db:
+                     kind, final=not post)
+        if post:
+            self._post_since = self._above_since
+        elif self.chatter and kind == LINE and indicator >= s.release_db:
             self._episode_hz, self._episode_seen_s = peak, t
         note = self._step_text(seg, post) if post else ""
         return self._publish(t, speed, indicator, peak, from_model, modulation_hz, flip, kind,
                              ringing=ringing, note=note)
+
+    def _drop_post_timer(self) -> None:
+        """A minimum-duration timer that an analysis of the samples since a step alone
+        started on its line (unchecked for a ringing) is no evidence for a period doubling:
+        that starts its own."""
+        if self._above_since is not None and self._above_since == self._post_since:
+            self._above_since = None
 
     def _since_step(self, t: float) -> float:
         """Whole samples from the latest step (``_step_at``) to t (inf: none noted).
@@ -980,10 +994,11 @@ class ChatterDetector:
         # before it, and so can its blocks)
         span = min(self._since_step(t) + STEP_EDGE_SAMPLES, len(self.ring))
         if span - block < 2 * hop:
-            # three blocks at least: fewer tell nothing, and the line is held undecided
-            return (f"the line at {peak:.0f} Hz since the depth step: too early to tell a "
-                    f"stable mode ringing from chatter (fewer than 3 of {RING_MIN_BLOCKS} "
-                    f"blocks)")
+            # three blocks at least.  (With the defaults the first analysis with a whole
+            # segment after the step has them; with harmonic_removal off a line a few Hz from
+            # a harmonic needs blocks of up to a second, and holding it would deafen the
+            # detector there for RING_WATCH_S after every step)
+            return None
         back = ring_block_ends(self.ring.total, hop, span - block)
         x = self.ring.last(block + int(back[0]))
         w = kaiser_window(block)
