@@ -101,8 +101,9 @@ same step at its start keeps the tighter time bound (``ChatterDetector._note_ste
 a sighting that does not move the bound later keeps the timers.  Lines under 40 dB over
 the floor (low SNR) are not checked: their leakage stays under the threshold.  (Chatter
 at 800 rad/s, 44 Hz from harmonics 3, 11 and 27 -- half the strong lines -- moved their
-median by 2.3 dB and was read as a step, and that step was re-timed a hop later: 35-45 dB of chatter
-waited 60-190 ms.  Since: latency median 144 -> 126 ms, the same 16/45 in target.)
+median by 2.3 dB and was read as a step, and that step was re-timed a hop later: 35-45
+dB of chatter waited 60-190 ms.  Since: latency median 144 -> 126 ms, the same 16/45 in
+target.)
 
 An **engagement** step (the arc widening at a corner) reshapes the lines instead of
 scaling them -- one tooth's force pulse changes, in level and in phase -- and a
@@ -907,8 +908,8 @@ class ChatterDetector:
             # the episode's line is where this analysis cannot see: no evidence it ended
             # (the hysteresis band: the release timer restarts)
             indicator_used = s.release_db
-        # (after a step the half-tooth rise decides as soon as its half segment lies after
-        # it, as while the line waits: its looks have checks of their own)
+        # (a timer that a post-step line, unchecked for a ringing, started is no evidence
+        # for a period doubling)
         if kind == PERIOD_DOUBLING:
             self._drop_post_timer()
         self._decide(t, indicator_used, flip_hz if kind == PERIOD_DOUBLING else peak, speed, rise,
