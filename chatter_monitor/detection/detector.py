@@ -816,14 +816,14 @@ class ChatterDetector:
         if t - need / fs < self._step_at:
             # a depth or engagement step inside the window: its leakage is everywhere.
             # Once a whole segment lies after it, the newest segment alone decides
-            if self._since_step(t) + STEP_EDGE_SAMPLES >= seg:
+            if self._segment_after_step(t, seg):
                 short = self._line(t, speed, seg, predicted, 1, keep=self.keep_spectrum)
                 if short is not None and self._transient(short[3]):
                     self._note_step(t, short, seg, 1)
-            waiting = self._since_step(t) + STEP_EDGE_SAMPLES < seg
+            waiting = not self._segment_after_step(t, seg)      # (the bound may have moved)
             # (a half-tooth rise over its threshold decides as while the line waits, below)
             if waiting and not (flip is not None and flip[0] >= s.flip_rise_db):
-                post = self._post_step_samples(t, speed, seg)
+                post = self._post_step_samples(t, speed)
                 if post:
                     short = self._line(t, speed, post, predicted, 1, keep=self.keep_spectrum)
                     if short is not None and self._transient(short[3]):
@@ -937,20 +937,25 @@ class ChatterDetector:
             return math.inf
         return round((t - self._step_at) * self.settings.sample_rate_hz)
 
-    def _post_step_samples(self, t: float, speed: float, seg: int) -> int:
+    def _segment_after_step(self, t: float, seg: int) -> bool:
+        """A whole ``seg``-sample segment ending at t lies after the latest step (up to
+        ``STEP_EDGE_SAMPLES`` before its bound)."""
+        return self._since_step(t) + STEP_EDGE_SAMPLES >= seg
+
+    def _post_step_samples(self, t: float, speed: float) -> int:
         """Samples since the step (``_step_at``) when at least ``POST_STEP_REVOLUTIONS``
-        revolutions, ``min_segment_s`` and 256 samples but under a segment lie after it,
-        else 0.  Such an analysis decides nothing: the ringing check needs three blocks of
-        half a segment (a segment after the step) to tell a stable mode the step rang --
-        up to 56 dB over the noise in these analyses in the benchmark's ringing steps
-        under a ripple -- from chatter.  (With the minimum duration at 0 instead, the first
+        revolutions, ``min_segment_s`` and 256 samples lie after it, else 0 (called while
+        no whole segment does: :meth:`_segment_after_step`).  Such an analysis decides
+        nothing: the ringing check needs three blocks of half a segment (a segment after
+        the step) to tell a stable mode the step rang -- up to 56 dB over the noise in
+        these analyses in the benchmark's ringing steps under a ripple -- from chatter.  (With the minimum duration at 0 instead, the first
         analysis after a step's wait decided such a ringing as chatter: 2 false alarms in
         118 ringing steps, a 33 dB line at 1112 rad/s.)"""
         fs = self.settings.sample_rate_hz
         n = self._since_step(t)
         f = speed / (2 * math.pi)
         least = max(POST_STEP_REVOLUTIONS * fs / f, self.settings.min_segment_s * fs, 256)
-        return n if least <= n < seg - STEP_EDGE_SAMPLES else 0
+        return n if n >= least else 0
 
     def _blind_to_episode(self, t: float, need: int) -> bool:
         """True when the episode's line (``_episode_hz``, seen within
