@@ -458,6 +458,38 @@ def test_chatter_after_a_step_is_decided_by_the_first_whole_segment_after_it(mod
     assert alone[-1].t_s >= on.t_s - settings.min_duration(speed) - seg / 4 / FS
 
 
+def test_a_window_whose_every_candidate_is_a_sideband_says_so(model):
+    """1442 rad/s, a depth step to 2x the limit at 30 dB SNR (the latency benchmark's
+    case, no ripple): in the short window after the step the ripple check takes every
+    candidate out as a sideband family (+-134 Hz: the growing chatter at 364 Hz sits
+    134 Hz from harmonic 1).  The status says there is no line outside them and gives
+    the noise floor's level as the indicator.  Before: "line at 0 Hz, -301.2 dB over the
+    noise" (the index of an all-zero ratio, and log10 of its floor)."""
+    m, cfg, st, freqs, cache = model
+    speed = 1441.5508054453035
+    lim = _limit(m, speed)
+    sig = synthesise(SyntheticCut(FS, 1.5, [(0.0, speed)],
+                                  [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, 2.0 * lim)],
+                                  snr_db=30.0, seed=int(speed) * 7 + 30 + 20), st, cfg.cutting, cache)
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    rows = []
+    orig = det._analyse
+
+    def spy(t):
+        out = orig(t)
+        rows.append(out)
+        return out
+    det._analyse = spy
+    n = int(0.7 * FS)
+    feed_signal(det, sig.x[:n], sig.speed_readings, 1024, sig.speed_times_s)
+    masked = [r for r in rows if r.reason.startswith("no line outside the sidebands")]
+    assert masked, [r.reason[:80] for r in rows if 0.55 < r.t_s < 0.6]
+    assert all(-3.0 < r.indicator_db < 0.0 and r.chatter_frequency_hz is None for r in masked)
+    assert not any("line at 0 Hz" in r.reason or r.indicator_db is not None and r.indicator_db < -100
+                   for r in rows)
+    assert det.first_onset() is not None and det.first_onset().t_s < 0.65     # decided as before
+
+
 def test_a_step_seen_again_at_a_later_windows_start_keeps_its_tighter_time_bound():
     """forced_step_db bounds a step late by a hop; the step lies within three hops (a
     quarter segment each) before the bound.  A later window that sees the same step at

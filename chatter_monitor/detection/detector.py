@@ -1098,7 +1098,12 @@ class ChatterDetector:
         rise, flip_hz, flip_k = flip if flip is not None else (None, None, None)
         by_flip = kind == PERIOD_DOUBLING
         parts = []
-        if indicator is not None:
+        if indicator is not None and peak is None:
+            parts.append(f"no line outside the sidebands +-{modulation_hz:.0f} Hz about the "
+                         f"spindle harmonics (spindle speed ripple, ignored): the noise floor, "
+                         f"{indicator:.1f} dB in {s.reference_bandwidth_hz:g} Hz (threshold "
+                         f"{s.threshold_db:g} dB)")
+        elif indicator is not None:
             parts.append(f"line at {peak:.0f} Hz, {indicator:.1f} dB over the noise in "
                          f"{s.reference_bandwidth_hz:g} Hz (threshold {s.threshold_db:g} dB)"
                          + (f"; sidebands +-{modulation_hz:.0f} Hz about the spindle harmonics "
@@ -1116,7 +1121,7 @@ class ChatterDetector:
                         f"{rise:.1f} dB over the level the stable cut gives there (threshold "
                         f"{s.flip_rise_db:g} dB)")
             parts.insert(0 if by_flip else 1, doubling)
-        heard = flip_hz if by_flip else peak
+        heard = flip_hz if by_flip else (peak if peak is not None else self._episode_hz)
         loud = (indicator is not None and indicator >= s.threshold_db and not ringing) or \
             (rise is not None and rise >= s.flip_rise_db)
         self.state = Detection(
@@ -1492,8 +1497,14 @@ class ChatterDetector:
                 modulation_hz = mod.offset_bins * float(freqs[1] - freqs[0])
                 ratio[modulation_mask(mod_psd, mod_floor, comb, mod)] = 0.0
                 i = int(np.argmax(ratio))
-        indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
-        peak = peak_frequency(freqs, lines_psd, i)
+        if modulation_hz is not None and ratio[i] <= 0.0:
+            # every candidate was taken out as a ripple's sideband: no line outside them
+            # (the indicator is the noise floor's own level, ratio 1; there is no peak) --
+            # it read "line at 0 Hz, -301.2 dB over the noise" in a short post-step window
+            indicator, peak = -reference_db, None
+        else:
+            indicator = 10.0 * math.log10(max(ratio[i], 1e-30)) - reference_db
+            peak = peak_frequency(freqs, lines_psd, i)
         step = None
         if k is not None:
             # (a candidate that could count brings its family of lines beside whole

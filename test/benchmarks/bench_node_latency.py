@@ -267,8 +267,10 @@ def start_target(kind: str, domain_id: int, map_path: Path, mcap_dir: Path) -> s
                 "-p", f"stability_map:={map_path}", "-p", "stale_timeout_s:=10.0"]
         if kind == "monitor+mcap":
             args += ["-p", f"mcap_dir:={mcap_dir}"]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    # (cwd: ``python -m`` puts the working directory first on sys.path, before
+    # PYTHONPATH -- run from another checkout, the target imported that one's package)
+    return subprocess.Popen(args, env=env, cwd=str(ROOT), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def run_case(driver, kind, rate, args, map_path, mcap_dir, run_id):

@@ -116,8 +116,10 @@ def start_target(kind: str, domain_id: int, map_path: Path) -> subprocess.Popen:
                 "-p", "observed_points_file:=none"]
         if kind == "monitor+vibration":
             args += ["-p", f"vibration_sample_rate_hz:={FS}"]
-    return subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True)
+    # (cwd: ``python -m`` puts the working directory first on sys.path, before
+    # PYTHONPATH -- run from another checkout, the target imported that one's package)
+    return subprocess.Popen(args, env=env, cwd=str(ROOT), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def run_case(driver, vib, kind, rate, seconds, map_path, domain_id, run_id):
