@@ -74,18 +74,25 @@ def _chatter_cut(model, speeds=(2600.0, 3900.0, 1450.0, 5700.0), snr_db=20.0, se
     pytest.fail("no speed where the time-domain model chatters clear of the harmonics")
 
 
-def _reasons(sig, freqs):
-    """The default detector fed ``sig`` in 1024-sample chunks, and the (time s, reason)
-    of every analysis it made."""
-    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-    reasons = []
+def _analyses(det, row=lambda t, out: out) -> list:
+    """The list that ``row(t, detection)`` of every analysis ``det`` makes from now on
+    goes to (its ``_analyse`` wrapped)."""
+    rows = []
     orig = det._analyse
 
     def spy(t):
         out = orig(t)
-        reasons.append((t, out.reason))
+        rows.append(row(t, out))
         return out
     det._analyse = spy
+    return rows
+
+
+def _reasons(sig, freqs):
+    """The default detector fed ``sig`` in 1024-sample chunks, and the (time s, reason)
+    of every analysis it made."""
+    det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
+    reasons = _analyses(det, lambda t, out: (t, out.reason))
     feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
     return det, reasons
 
@@ -438,14 +445,7 @@ def test_chatter_after_a_step_is_decided_by_the_first_whole_segment_after_it(mod
                                   snr_db=20.0, seed=seed), st, cfg.cutting, cache)
     assert sig.chatters
     det = ChatterDetector(settings, freqs, keep_spectrum=False)
-    rows = []
-    orig = det._analyse
-
-    def spy(t):
-        out = orig(t)
-        rows.append((t, det._step_at, out))
-        return out
-    det._analyse = spy
+    rows = _analyses(det, lambda t, out: (t, det._step_at, out))
     feed_signal(det, sig.x, sig.speed_readings, 1024, sig.speed_times_s)
     on = det.first_onset()
     assert on is not None and abs(on.chatter_frequency_hz - sig.points[-1].frequency_hz) < 15
@@ -472,14 +472,7 @@ def test_a_window_whose_every_candidate_is_a_sideband_says_so(model):
                                   [(0.0, 0.5 * lim), (0.5, 0.5 * lim), (0.5005, 2.0 * lim)],
                                   snr_db=30.0, seed=int(speed) * 7 + 30 + 20), st, cfg.cutting, cache)
     det = ChatterDetector(DetectorSettings(FS, 8), freqs, keep_spectrum=False)
-    rows = []
-    orig = det._analyse
-
-    def spy(t):
-        out = orig(t)
-        rows.append(out)
-        return out
-    det._analyse = spy
+    rows = _analyses(det)
     n = int(0.7 * FS)
     feed_signal(det, sig.x[:n], sig.speed_readings, 1024, sig.speed_times_s)
     masked = [r for r in rows if r.reason.startswith("no line outside the sidebands")]
@@ -951,14 +944,7 @@ def test_a_line_over_the_threshold_for_the_minimum_duration_is_decided_then():
     late = []
     for start in np.arange(1.0, 1.2, 0.0137):
         det = ChatterDetector(settings)
-        times = []
-        orig = det._analyse
-
-        def spy(t, orig=orig, times=times):
-            out = orig(t)
-            times.append((t, out.indicator_db))
-            return out
-        det._analyse = spy
+        times = _analyses(det, lambda t, out: (t, out.indicator_db))
         feed_signal(det, _line_signal([(start, 1.6)], amp=2.0, duration=1.7),
                     speed)
         first = next(t for t, ind in times if ind is not None and ind >= settings.threshold_db)
