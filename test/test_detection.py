@@ -1369,21 +1369,63 @@ def test_the_ringing_check_holds_a_line_it_cannot_tell_yet(model, growth_per_s, 
         assert out is not None and told in out, out
 
 
-def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow(model):
+def test_a_ringing_step_under_a_speed_ripple_is_a_ringing_all_along(model):
     """A single ringing step (10 % -> 90 % at the resonant 1112 rad/s) under a 0.3 % speed
-    ripple at 40 Hz: the check told the decay at 3 and 4 blocks (59.2, 58.7, 57.8, 57.1
-    dB), then the ripple scattered a level up (58.2 dB), the regression over 5 and 6
-    blocks confirmed nothing, the pencil over the later half gave 0.9 1/s -- and the two
-    analyses over the threshold were a false alarm at 0.70 s.  A line whose decay since
-    this step was told stays a ringing while it does not grow: no onset."""
+    ripple at 40 Hz: the mode's line stands 29-34 dB over the noise for the 0.3 s after the
+    step's guard, and every analysis tells it a stable mode ringing, none an onset.  (Two
+    analyses over the threshold were a false alarm at 0.70 s before a line whose decay was
+    told stayed a ringing while it did not grow: :func:`test_a_ringing_told_stays_a_ringing_while_it_does_not_grow`.)"""
     m, cfg, st, freqs, cache = model
     speed = 1111.7530107760967                 # (the benchmark's first resonant speed)
     sig = _ringing_step(model, speed, 3198, ripple=(0.003, 40.0))
     assert not sig.chatters
     det, reasons = _reasons(sig, freqs)
     assert det.events == [], [(e.kind, round(e.t_s, 3), e.chatter_frequency_hz) for e in det.events]
-    still = [t for t, r in reasons if "decayed after the depth step and is not growing" in r]
-    assert still and 0.65 < still[0] < 0.72, still
+    heard = [(t, r) for t, r in reasons if 0.6 <= t <= 0.8 and r.startswith("line at 33")]
+    assert len(heard) >= 8, reasons
+    assert all("a stable mode ringing, not chatter" in r for t, r in heard), heard
+
+
+def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow():
+    """ring_verdict, the ringing check's decision from a line's levels in the blocks since
+    a step (one every 22.6 ms, as at 1112 rad/s): 59.2, 58.7, 57.8 (, 57.1) dB decay at 3.6
+    1/s, told by the regression; then a level the ripple scatters up (58.2 dB) leaves the
+    regression unconfirmed and the pencil without a decay -- a line told before since this
+    step stays a ringing (held undecided), one never told is nothing told; a line rising,
+    slower than chatter grows, stays a ringing without the pencil; one that grows at 28 dB/s
+    is not held whatever was told."""
+    from chatter_monitor.detection.detector import (EARLY, RING_MIN_BLOCKS, STILL,
+                                                    ring_verdict)
+    ts = 0.6 + 0.0226 * np.arange(6)
+    asked = []
+
+    def no_decay():
+        asked.append(1)
+        return None
+
+    def verdict(levels, told):
+        asked.clear()
+        return ring_verdict(ts[:len(levels)], np.array(levels, dtype=float), told, no_decay)
+
+    kind, rate = verdict([59.2, 58.7, 57.8], False)
+    assert kind == "decays" and rate == pytest.approx(3.57, abs=0.01) and not asked
+    kind, rate = verdict([59.2, 58.7, 57.8, 57.1], False)
+    assert kind == "decays" and rate == pytest.approx(3.67, abs=0.01)
+    scattered = [59.2, 58.7, 57.8, 57.1, 58.2]
+    assert len(scattered) >= RING_MIN_BLOCKS
+    assert verdict(scattered, True) == (STILL, None) and asked          # the pencil was asked
+    assert verdict(scattered, False) == (None, None)
+    assert verdict(scattered + [57.9], True) == (STILL, None)
+    # the pencil's decay, when it has one, is told
+    assert ring_verdict(ts[:5], np.array(scattered), True, lambda: 2.0) == ("decays", 2.0)
+    assert ring_verdict(ts[:5], np.array(scattered), True, lambda: 1.0) == (STILL, None)
+    # rising at 1.3 dB/s: not growing as chatter does (8.7 dB/s is 1 1/s), no pencil
+    assert verdict([57.1, 57.0, 57.3, 57.1, 57.2], True) == (STILL, None) and not asked
+    # fewer blocks than RING_MIN_BLOCKS, not confirmed, not growing: too early
+    assert verdict([57.1, 57.4, 57.0], False) == (EARLY, None)
+    # growing at 28 dB/s (3.3 1/s): nothing holds it
+    assert verdict([57.0, 57.5, 58.2, 58.9, 59.5], True) == (None, None)
+    assert verdict([57.0, 57.5, 58.2], False) == (None, None)
 
 
 def test_the_ringing_check_blocks_stay_where_they_were_placed():

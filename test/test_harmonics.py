@@ -54,6 +54,33 @@ def test_the_spindle_frequency_is_refined_from_the_strongest_harmonics():
     assert f == F_SPIN * (1 + 5e-3)
 
 
+def test_the_spindle_frequency_does_not_hang_on_the_last_bits_of_the_signal():
+    """Under a 0.3 % speed ripple at 40 Hz (1112 rad/s, 903-sample segments, as in the
+    ringing-step cases) the strongest harmonics' estimates disagree, and of four the two
+    middle ones lie at the same distance from their median: the estimate must not depend
+    on which of them the rounding of that distance makes the nearer.  A perturbation of
+    1e-13 of each sample (what a CPU's AVX2 and AVX-512 arithmetic differ by) moved it by
+    up to 3.6e-5 in 134 of 717 tries (up to the whole 2e-3 tolerance in the detector), and
+    moves it by rounding only."""
+    f0 = 1111.7530107760967 / (2 * math.pi)
+    n_seg = 903
+    t = np.arange(24000) / FS
+    phi = 2 * np.pi * f0 * (t - 0.003 / (2 * np.pi * 40.0) * np.cos(2 * np.pi * 40.0 * t))
+    rng = np.random.default_rng(1)
+    x = sum((1.0 if k % 8 == 0 else 0.1) * np.cos(k * phi + 0.7 * k)
+            for k in range(1, 50) if k % 8 in (0, 1, 7))
+    x = x + 1e-3 * rng.standard_normal(t.size)
+    moved = []
+    for s0 in range(0, t.size - n_seg, 97):
+        seg = x[s0:s0 + n_seg] - x[s0:s0 + n_seg].mean()
+        ref = spindle_frequency_hz(seg, FS, f0, 2e-3, 22)
+        assert abs(ref / f0 - 1) <= 2e-3
+        for _ in range(3):
+            nudged = seg * (1 + 1e-13 * rng.standard_normal(n_seg))
+            moved.append(abs(spindle_frequency_hz(nudged, FS, f0, 2e-3, 22) / ref - 1))
+    assert len(moved) > 700 and max(moved) < 1e-12, (max(moved), sum(m > 1e-12 for m in moved))
+
+
 def test_removing_the_harmonics_is_their_least_squares_fit():
     """remove_harmonics (closed-form normal equations, a Levinson solve) against the explicit
     least-squares solution with a cos/sin basis and a constant (numpy.linalg.lstsq): the same

@@ -534,6 +534,69 @@ def ring_block_ends(total: int, hop: int, reach: int, most: int = 24) -> np.ndar
     return np.concatenate([older[::-1] * hop, [0]]).astype(int)
 
 
+#: ring_verdict's answers besides a told decay
+EARLY = "early"
+STILL = "still"
+
+
+def ring_verdict(ts_s: np.ndarray, levels_db: np.ndarray, told_before: bool,
+                 pencil) -> tuple[str | None, float | None]:
+    """The ringing check's decision from a line's power (dB, any reference) in blocks ending
+    at ``ts_s`` (s) since a forced-level step:
+
+    * ``("decays", rate)`` (rate 1/s of the amplitude): it falls faster than
+      ``RING_DECAY_PER_S`` by a regression with two standard errors, or, falling but not
+      confirmed so, ``pencil()`` (the matrix pencil's decay rate over the whole time since
+      the step and over its later half, the smaller, or None: stationary lines in the
+      blocks' main lobe -- a harmonic's leftover, a speed ripple's sidebands -- scatter the
+      levels, and the pencil gives those poles of their own) is ``PENCIL_DECAY_PER_S`` or
+      faster.  A ringing decays so; chatter grows (0 of the 45 latency cases' analyses,
+      10 of the ripple-and-ringing ones', each after its case's onset);
+    * ``(EARLY, None)``: not confirmed, not growing at ``RING_DECAY_PER_S``, fewer than
+      ``RING_MIN_BLOCKS`` blocks;
+    * ``(STILL, None)``: not confirmed, not growing, and its decay since this step was told
+      before (``told_before``): a level the ripple scatters up breaks the regression for a
+      hop or two, and the pencil over the later half may not tell then either (a false
+      alarm at 0.70 s in a single ringing step under a 0.3 % ripple at 40 Hz: 59.2, 58.7,
+      57.8, 57.1 dB told, then 58.2);
+    * ``(None, None)``: nothing told (growing, or not confirmed with enough blocks).
+
+    The detector holds a line undecided (neither an onset nor a clearing) on EARLY and
+    STILL."""
+    count = ts_s.size
+    coef = np.polyfit(ts_s, levels_db, 1)
+    resid = levels_db - np.polyval(coef, ts_s)
+    se = math.sqrt(float(np.sum(resid ** 2)) / max(count - 2, 1)
+                   / max(float(np.sum((ts_s - ts_s.mean()) ** 2)), 1e-18))
+    per_np = 20 * math.log10(math.e)               # dB of the power per neper of amplitude
+    rate = -coef[0] / per_np
+    undecided = None
+    if coef[0] < per_np * RING_DECAY_PER_S:
+        if count < RING_MIN_BLOCKS:
+            undecided = EARLY
+        elif told_before:
+            undecided = STILL
+    if coef[0] + 2 * se >= -per_np * RING_DECAY_PER_S:
+        if coef[0] >= 0:
+            return undecided, None
+        pencil_rate = pencil()
+        if pencil_rate is None or pencil_rate < PENCIL_DECAY_PER_S:
+            return undecided, None
+        rate = pencil_rate
+    return "decays", float(rate)
+
+
+def _pencil_decay(since: np.ndarray, fs: float, peak_hz: float) -> float | None:
+    """The smaller of the matrix pencil's decay rates (1/s) of the line at ``peak_hz`` over
+    ``since`` (the samples since the step) and over its later half; None if either has
+    none (:func:`.decay.decay_rate`)."""
+    whole = decay_rate(since, fs, peak_hz)
+    later = decay_rate(since[since.size // 2:], fs, peak_hz)
+    if whole is None or later is None:
+        return None
+    return min(whole, later)
+
+
 class ChatterDetector:
     """Feeds on signal chunks and spindle speeds, decides chatter / clean.
 
@@ -976,11 +1039,10 @@ class ChatterDetector:
         hold the nearest spindle harmonic off its main lobe, at least half a segment;
         ending at t and at earlier analyses since the step, 12-24 spread over that time:
         :func:`ring_block_ends`; three or more) falls faster than
-        ``RING_DECAY_PER_S`` by a regression with two standard errors: a stable mode
-        ringing, not chatter.  With fewer than ``RING_MIN_BLOCKS`` blocks, a line that
-        does not grow at ``RING_DECAY_PER_S`` is not told yet, and one whose decay since
-        this step was told stays a ringing while it does not grow: texts too (held
-        undecided).  Else None."""
+        ``RING_DECAY_PER_S`` (:func:`ring_verdict`): a stable mode ringing, not chatter.
+        With fewer than ``RING_MIN_BLOCKS`` blocks, a line that does not grow at
+        ``RING_DECAY_PER_S`` is not told yet, and one whose decay since this step was told
+        stays a ringing while it does not grow: texts too (held undecided).  Else None."""
         s = self.settings
         fs = s.sample_rate_hz
         if not math.isfinite(self._step_at) or t - self._step_at > RING_WATCH_S:
@@ -1029,46 +1091,20 @@ class ChatterDetector:
                 kept[key] = b = clean
             lv.append(10 * math.log10(max(abs(np.dot(w * b, e)) ** 2, 1e-300)))
         self._ring_blocks = kept
-        count = back.size
-        ts = t - back / fs
-        vs = np.array(lv)
-        coef = np.polyfit(ts, vs, 1)
-        resid = vs - np.polyval(coef, ts)
-        se = math.sqrt(float(np.sum(resid ** 2)) / max(count - 2, 1)
-                       / max(float(np.sum((ts - ts.mean()) ** 2)), 1e-18))
-        per_np = 20 * math.log10(math.e)               # dB of the power per neper of amplitude
-        rate = -coef[0] / per_np
-        # a line that does not grow as chatter does is held (the text makes it so: neither
-        # an onset nor a clearing) while too few blocks tell, and once its decay since this
-        # step was told: a level the ripple scatters up breaks the regression for a hop or
-        # two, and the pencil over the later half may not tell then either (a false alarm
-        # at 0.70 s in a single ringing step under a 0.3 % ripple at 40 Hz: 59.2, 58.7,
-        # 57.8, 57.1 dB told, then 58.2)
         told = self._ring_told
-        undecided = None
-        if coef[0] < per_np * RING_DECAY_PER_S:
-            if count < RING_MIN_BLOCKS:
-                undecided = (f"the line at {peak:.0f} Hz is not growing since the depth step: "
-                             f"too early to tell a stable mode ringing from chatter ({count} of "
-                             f"{RING_MIN_BLOCKS} blocks)")
-            elif told is not None and told[0] == self._step_at and abs(told[1] - peak) <= RING_SAME_HZ:
-                undecided = (f"the line at {peak:.0f} Hz decayed after the depth step and is "
-                             f"not growing: still a stable mode ringing, not chatter")
-        if coef[0] + 2 * se >= -per_np * RING_DECAY_PER_S:
-            # not confirmed; the levels falling all the same, stationary lines in the blocks'
-            # main lobe may be what scatters them (a harmonic's leftover, a speed ripple's
-            # sidebands): the matrix pencil gives those poles of their own (decay.py).  A
-            # ringing decays at PENCIL_DECAY_PER_S or faster over the whole time since the
-            # step and over its later half alike; chatter grows (0 of the 45 latency cases'
-            # analyses, 10 of the ripple-and-ringing ones', each after its case's onset)
-            if coef[0] >= 0:
-                return undecided
-            since = self.ring.last(span)
-            whole = decay_rate(since, fs, peak)
-            later = decay_rate(since[since.size // 2:], fs, peak)
-            if whole is None or later is None or min(whole, later) < PENCIL_DECAY_PER_S:
-                return undecided
-            rate = min(whole, later)
+        verdict, rate = ring_verdict(
+            t - back / fs, np.array(lv),
+            told is not None and told[0] == self._step_at and abs(told[1] - peak) <= RING_SAME_HZ,
+            lambda: _pencil_decay(self.ring.last(span), fs, peak))
+        if verdict == EARLY:
+            return (f"the line at {peak:.0f} Hz is not growing since the depth step: too early "
+                    f"to tell a stable mode ringing from chatter ({back.size} of "
+                    f"{RING_MIN_BLOCKS} blocks)")
+        if verdict == STILL:
+            return (f"the line at {peak:.0f} Hz decayed after the depth step and is not "
+                    f"growing: still a stable mode ringing, not chatter")
+        if verdict is None:
+            return None
         self._ring_told = (self._step_at, peak)
         return (f"the line at {peak:.0f} Hz decays at {rate:.1f} 1/s since the "
                 f"depth step: a stable mode ringing, not chatter")

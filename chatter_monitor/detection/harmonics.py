@@ -90,10 +90,14 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     if not keep.any():
         return float(f0_hz)
     est, weight = f[keep] / k[keep], weight[keep]
-    # the estimates that agree with their median (one pulled line is left out)
+    # the estimates that agree with their median (one pulled line is left out); when none
+    # do, the nearest to it -- of an even number, the two middle ones, which lie at the
+    # same distance from their mean (taking one of them by the rounding of that distance
+    # moved the estimate by up to the whole tolerance between a CPU's AVX2 and AVX-512
+    # arithmetic, 2e-3 under a 0.3 % speed ripple)
     med = float(np.median(est))
     off = np.abs(est - med)
-    agree = off <= max(AGREE * med, float(off.min()))     # (two that disagree: the nearer)
+    agree = off <= max(AGREE * med, float(off.min()) + 1e-12 * med)
     f_hat = float(np.sum(est[agree] * weight[agree]) / np.sum(weight[agree]))
     return float(np.clip(f_hat, f0_hz * (1 - tolerance), f0_hz * (1 + tolerance)))
 
