@@ -1428,6 +1428,22 @@ def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow():
     assert verdict([57.0, 57.5, 58.2], False) == (None, None)
 
 
+def test_decisions_do_not_hang_on_the_last_bits_of_the_signal(model):
+    """The ringing step under a 0.3 % speed ripple at 40 Hz, and the same signal with every
+    sample changed by 1e-13 of itself (what a CPU's AVX2 and AVX-512 arithmetic differ
+    by): every analysis says the same.  (The spindle frequency took one of two tied
+    estimates by rounding; the levels of the ringing check then moved by 0.1 dB, and on an
+    AVX-512 machine the regression told a decay where on an AVX2 one it broke.)"""
+    m, cfg, st, freqs, cache = model
+    sig = _ringing_step(model, 1111.7530107760967, 3198, ripple=(0.003, 40.0))
+    rng = np.random.default_rng(5)
+    nudged = replace(sig, x=sig.x * (1 + 1e-13 * rng.standard_normal(sig.x.size)))
+    _, a = _reasons(sig, freqs)
+    _, b = _reasons(nudged, freqs)
+    assert len(a) > 40
+    assert [r for _, r in a] == [r for _, r in b], [(t, r) for (t, r), (_, q) in zip(a, b) if r != q][:3]
+
+
 def test_the_ringing_check_blocks_stay_where_they_were_placed():
     """ring_block_ends: the newest block and earlier analyses' ends (every hop) -- all of
     them up to 24 blocks; beyond, every 2nd, 4th, ... of the stream's analyses (12-24

@@ -263,6 +263,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.median import median
 from chatter_monitor.detection.buffer import ChunkClock, Gap, SampleRing
 from chatter_monitor.detection.decay import decay_rate
 from chatter_monitor.detection.harmonics import (remove_harmonics, residual_spectrum,
@@ -1231,8 +1232,8 @@ class ChatterDetector:
         # fall, and the median may not move) the median of the changes' sizes
         d_new = np.array([got[0][k] - got[1][k] for k in ks])
         d_old = np.array([got[1][k] - got[2][k] for k in ks])
-        new = max(abs(float(np.median(d_new))), float(np.median(np.abs(d_new))))
-        old = max(abs(float(np.median(d_old))), float(np.median(np.abs(d_old))))
+        new = max(abs(float(median(d_new))), float(median(np.abs(d_new))))
+        old = max(abs(float(median(d_old))), float(median(np.abs(d_old))))
         # (only while the jump is in the newest half segment and the two before agree:
         # noted once, not again as the step passes through the older ones)
         if old > 0.5 * ABRUPT_STEP_DB:

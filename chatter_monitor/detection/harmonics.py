@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_toeplitz
 
+from chatter_monitor.core.median import median
 from chatter_monitor.detection.spectrum import (LEAKAGE_ENVELOPE, kaiser_window, noise_floor,
                                                 range_mask, window_samples)
 
@@ -52,8 +53,9 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     segment ``frame`` (mean removed) shows: the ``REFINE_HARMONICS`` strongest harmonics
     (k <= ``k_max``) in its Kaiser spectrum, each line's frequency by Newton steps on the
     windowed DTFT's power |X(f)|^2 (started at k f0, steps at most half a bin), the
-    power-weighted mean of the f_k / k that agree with their median.  ``f0_hz`` when no
-    harmonic shows."""
+    power-weighted mean of the f_k / k that agree with their median (none agreeing: the
+    nearest to it, both middle ones of an even number).  ``f0_hz`` when no harmonic
+    shows."""
     n = frame.size
     if n < 16 or f0_hz <= 0 or k_max < 1:
         return float(f0_hz)
@@ -95,7 +97,7 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     # same distance from their mean (taking one of them by the rounding of that distance
     # moved the estimate by up to the whole tolerance between a CPU's AVX2 and AVX-512
     # arithmetic, 2e-3 under a 0.3 % speed ripple)
-    med = float(np.median(est))
+    med = float(median(est))
     off = np.abs(est - med)
     agree = off <= max(AGREE * med, float(off.min()) + 1e-12 * med)
     f_hat = float(np.sum(est[agree] * weight[agree]) / np.sum(weight[agree]))
@@ -309,12 +311,12 @@ def residual_spectrum(x: np.ndarray, sample_rate_hz: float, segment: int, segmen
         frac = excess[strong] / line[inside][strong]
         # the typical share left (k^2-scaled, x4 for its scatter) bounds every harmonic's;
         # a harmonic's own leftover counts where it is larger
-        left = 4.0 * float(np.median(frac / ks[inside][strong] ** 2))
+        left = 4.0 * float(median(frac / ks[inside][strong] ** 2))
         leftover = np.maximum(line * np.minimum(left * ks ** 2, 1.0), own)
         # the fit failed for this window (the strong lines left 1 % or more: a wrong
         # spindle frequency, a line stepping inside a segment): listen in the masked
         # spectrum instead
-        ok = float(np.median(frac)) < FAILED_SHARE
+        ok = float(median(frac)) < FAILED_SHARE
     over = (leftover / np.maximum(np.interp(centre, np.arange(psd.size), floor), 1e-300))[:, None] \
         * LEAKAGE_ENVELOPE[None, :] > 0.5
     reach = np.where(over.any(axis=1), over.shape[1] - over[:, ::-1].argmax(axis=1), 0.0)

@@ -29,6 +29,8 @@ import numpy as np
 from scipy.optimize import brentq
 from scipy.special import jv
 
+from chatter_monitor.core.median import median
+
 #: Kaiser window parameter: power 74 dB down 4 bins from a line, 82 dB at 5 (a forced
 #: line 75 dB above the noise floor leaks nothing beyond 5 bins); first null at 3.3 bins
 KAISER_BETA = 10.0
@@ -172,7 +174,7 @@ def harmonic_comb(freqs: np.ndarray, psd: np.ndarray, spindle_hz_lo: float, spin
     mask = (freqs < f_min_hz) | (freqs > f_max_hz)
     band = ~mask
     if floor_level is None:
-        floor_level = float(np.median(psd[band])) if band.any() else float(np.median(psd))
+        floor_level = float(median(psd[band])) if band.any() else float(median(psd))
     floor_level = max(floor_level, 1e-300)
     k_max = int(math.floor((f_max_hz + MAX_LEAKAGE_BINS * df) / spindle_hz_lo)) if spindle_hz_lo > 0 else 0
     ks = np.arange(1, k_max + 1)
@@ -338,7 +340,7 @@ def forced_step_db(x: np.ndarray, sample_rate_hz: float, segment: int, segments:
         inside = (m < v.size) & (v[np.minimum(m, v.size - 1)] <= b - 1 + MAIN_LOBE_BINS)
         if not inside.all():
             use = ~inside
-    level = np.median(lines[:, use], axis=1)
+    level = median(lines[:, use])
     # the largest jump, between blocks i and i + 1 (half-blocks of ``hop`` samples: block
     # i spans [i, i + 2) hop), is largest for a step between their centres, (i + 1) and
     # (i + 2) hop; bound it late by one hop more (the windows' tails)
@@ -751,7 +753,7 @@ def shape_moves(a: dict[int, float], b: dict[int, float]) -> dict[int, float]:
     if len(common) < 3:
         return {}
     d = np.array([a[k] - b[k] for k in common])
-    return dict(zip(common, (d - np.median(d)).tolist()))
+    return dict(zip(common, (d - median(d)).tolist()))
 
 
 def shape_change_db(a: dict[int, float], b: dict[int, float]) -> float | None:
@@ -808,7 +810,7 @@ def noise_floor(psd: np.ndarray, free: np.ndarray, block_bins: int = 48) -> np.n
     size = idx.size // nblocks
     use = idx[: nblocks * size].reshape(nblocks, size)     # (the few last free bins: last block's level)
     centres = use.mean(axis=1)
-    levels = np.median(psd[use], axis=1)
+    levels = median(psd[use])
     floor = np.interp(np.arange(n), centres, levels)
     return np.maximum(floor, 1e-300)
 
