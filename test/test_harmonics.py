@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -132,7 +133,7 @@ def test_a_line_beside_an_absent_harmonic_stands_clear_once_the_harmonics_are_go
 
 @pytest.fixture(scope="module")
 def model():
-    m = StabilityMap.load("bags/stability_map.json.gz")
+    m = StabilityMap.load(Path(__file__).resolve().parents[1] / "bags" / "stability_map.json.gz")
     cfg = reconstruct(m.config)
     return m, cfg, build_structure(cfg), ChatterFrequencies(m)
 
