@@ -1394,7 +1394,7 @@ def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow():
     step stays a ringing (held undecided), one never told is nothing told; a line rising,
     slower than chatter grows, stays a ringing without the pencil; one that grows at 28 dB/s
     is not held whatever was told."""
-    from chatter_monitor.detection.detector import (EARLY, RING_MIN_BLOCKS, STILL,
+    from chatter_monitor.detection.detector import (DECAYS, EARLY, RING_MIN_BLOCKS, STILL,
                                                     ring_verdict)
     ts = 0.6 + 0.0226 * np.arange(6)
     asked = []
@@ -1408,16 +1408,16 @@ def test_a_ringing_told_stays_a_ringing_while_it_does_not_grow():
         return ring_verdict(ts[:len(levels)], np.array(levels, dtype=float), told, no_decay)
 
     kind, rate = verdict([59.2, 58.7, 57.8], False)
-    assert kind == "decays" and rate == pytest.approx(3.57, abs=0.01) and not asked
+    assert kind == DECAYS and rate == pytest.approx(3.57, abs=0.01) and not asked
     kind, rate = verdict([59.2, 58.7, 57.8, 57.1], False)
-    assert kind == "decays" and rate == pytest.approx(3.67, abs=0.01)
+    assert kind == DECAYS and rate == pytest.approx(3.67, abs=0.01)
     scattered = [59.2, 58.7, 57.8, 57.1, 58.2]
     assert len(scattered) >= RING_MIN_BLOCKS
     assert verdict(scattered, True) == (STILL, None) and asked          # the pencil was asked
     assert verdict(scattered, False) == (None, None)
     assert verdict(scattered + [57.9], True) == (STILL, None)
     # the pencil's decay, when it has one, is told
-    assert ring_verdict(ts[:5], np.array(scattered), True, lambda: 2.0) == ("decays", 2.0)
+    assert ring_verdict(ts[:5], np.array(scattered), True, lambda: 2.0) == (DECAYS, 2.0)
     assert ring_verdict(ts[:5], np.array(scattered), True, lambda: 1.0) == (STILL, None)
     # rising at 1.3 dB/s: not growing as chatter does (8.7 dB/s is 1 1/s), no pencil
     assert verdict([57.1, 57.0, 57.3, 57.1, 57.2], True) == (STILL, None) and not asked

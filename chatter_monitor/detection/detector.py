@@ -535,7 +535,9 @@ def ring_block_ends(total: int, hop: int, reach: int, most: int = 24) -> np.ndar
     return np.concatenate([older[::-1] * hop, [0]]).astype(int)
 
 
-#: ring_verdict's answers besides a told decay
+#: ring_verdict's answers: a decay told; not growing, too early to tell; not growing after
+#: a decay told since this step
+DECAYS = "decays"
 EARLY = "early"
 STILL = "still"
 
@@ -545,7 +547,7 @@ def ring_verdict(ts_s: np.ndarray, levels_db: np.ndarray, told_before: bool,
     """The ringing check's decision from a line's power (dB, any reference) in blocks ending
     at ``ts_s`` (s) since a forced-level step:
 
-    * ``("decays", rate)`` (rate 1/s of the amplitude): it falls faster than
+    * ``(DECAYS, rate)`` (rate 1/s of the amplitude): it falls faster than
       ``RING_DECAY_PER_S`` by a regression with two standard errors, or, falling but not
       confirmed so, ``pencil()`` (the matrix pencil's decay rate over the whole time since
       the step and over its later half, the smaller, or None: stationary lines in the
@@ -584,7 +586,7 @@ def ring_verdict(ts_s: np.ndarray, levels_db: np.ndarray, told_before: bool,
         if pencil_rate is None or pencil_rate < PENCIL_DECAY_PER_S:
             return undecided, None
         rate = pencil_rate
-    return "decays", float(rate)
+    return DECAYS, float(rate)
 
 
 def _pencil_decay(since: np.ndarray, fs: float, peak_hz: float) -> float | None:
