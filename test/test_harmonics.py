@@ -82,6 +82,21 @@ def test_the_spindle_frequency_does_not_hang_on_the_last_bits_of_the_signal():
     assert len(moved) > 700 and max(moved) < 1e-12, (max(moved), sum(m > 1e-12 for m in moved))
 
 
+def test_phasors_are_the_exponentials():
+    """phasors(omega, n) (two short tables and a product) against np.exp(-1j omega m): the
+    same shape, within a few units in the last place of the phase omega m (which bounds
+    the direct exponential's own error), for lengths 0-5580 and frequencies 0 to Nyquist."""
+    from chatter_monitor.detection.harmonics import phasors
+    om = np.array([0.0, 1e-3, 0.0721, 0.5, 2.9, math.pi])
+    for n in (0, 1, 2, 3, 16, 17, 1395, 5580):
+        direct = np.exp(-1j * np.outer(om, np.arange(n)))
+        ours = phasors(om, n)
+        assert ours.shape == direct.shape == (om.size, n)
+        bound = 8 * np.finfo(float).eps * (1.0 + np.outer(om, np.arange(n)))
+        assert np.all(np.abs(ours - direct) <= bound), n
+    assert phasors(0.25, 4).shape == (1, 4)
+
+
 def test_removing_the_harmonics_is_their_least_squares_fit():
     """remove_harmonics (closed-form normal equations, a Levinson solve) against the explicit
     least-squares solution with a cos/sin basis and a constant (numpy.linalg.lstsq): the same

@@ -76,7 +76,7 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     f = k * f0_hz
     live = np.ones(k.size, dtype=bool)
     for _ in range(REFINE_STEPS):              # Newton on |X(f)|^2, all lines at once
-        e = xw[None, :] * np.exp(-1j * np.outer(f, wt))
+        e = xw[None, :] * phasors(2.0 * np.pi * f / sample_rate_hz, n)
         et = e * wt
         a = e.sum(axis=1)
         da = -1j * et.sum(axis=1)                       # d/df of sum x w e^(-i 2 pi f t)
@@ -104,35 +104,67 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     return float(np.clip(f_hat, f0_hz * (1 - tolerance), f0_hz * (1 + tolerance)))
 
 
-def _chirp_sum(values: np.ndarray, theta: float, p: int, q: int, m_out: int) -> np.ndarray:
+def phasors(omega: np.ndarray, n: int) -> np.ndarray:
+    """exp(-i omega_l m) for m = 0..n-1, (L, n), ``omega`` (L,) in rad per sample.
+
+    By two tables of ~sqrt(n) exponentials a row, exp(-i omega (q B + r)) = exp(-i omega q B)
+    exp(-i omega r), and one product each: numpy's complex exponential of an imaginary
+    argument is a scalar cos and sin per element (~30 ns); by the tables a 1395-sample
+    segment's spindle-frequency refinement took 180 instead of 613 us and its harmonic
+    fit 286 instead of 476 us.  The product is within a few units in the last place of
+    the phase (``test_phasors_are_the_exponentials``), as the direct exponential is."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    if n <= 0:
+        return np.ones((omega.size, 0), dtype=complex)
+    b = max(1, int(math.ceil(math.sqrt(n))))
+    q = -(-n // b)
+    low = np.exp(-1j * np.outer(omega, np.arange(b)))               # (L, B)
+    high = np.exp(-1j * np.outer(omega, b * np.arange(q)))          # (L, Q)
+    return (high[:, :, None] * low[:, None, :]).reshape(omega.size, q * b)[:, :n]
+
+
+def _chirp(theta: float, size: int) -> np.ndarray:
+    """W^(j^2 / 2) = exp(-i theta j^2 / 2), j = 0..size-1 (Bluestein's chirp)."""
+    j = np.arange(size, dtype=float)
+    return np.exp(-0.5j * theta * j * j)
+
+
+def _chirp_sum(values: np.ndarray, theta: float, p: int, q: int, m_out: int,
+               chirp: np.ndarray | None = None) -> np.ndarray:
     """sum_j values[j] W^((j + p)(m + q)) for m = 0..m_out-1, W = e^(-i theta): Bluestein's
-    chirp-z (j m = (j^2 + m^2 - (m - j)^2) / 2: one convolution, three FFTs)."""
+    chirp-z (j m = (j^2 + m^2 - (m - j)^2) / 2: one convolution, three FFTs).  ``chirp``:
+    :func:`_chirp` of (theta, max(len(values), m_out)) when the caller has it."""
     v = np.asarray(values, dtype=complex)
     n = v.size
     size = 1 << int(math.ceil(math.log2(n + m_out)))
-    j = np.arange(max(n, m_out), dtype=float)
-    chirp = np.exp(-0.5j * theta * j * j)                    # W^(j^2 / 2)
+    if chirp is None:
+        chirp = _chirp(theta, max(n, m_out))                     # W^(j^2 / 2)
     a = np.zeros(size, dtype=complex)
-    a[:n] = v * np.exp(-1j * theta * q * j[:n]) * chirp[:n]   # u_j W^(j^2 / 2), u_j = v_j W^(j q)
+    a[:n] = v * chirp[:n]
+    if q:
+        a[:n] *= phasors(theta * q, n)[0]                        # u_j = v_j W^(j q)
     b = np.zeros(size, dtype=complex)
     b[:m_out] = np.conj(chirp[:m_out])                       # W^(-(m - j)^2 / 2), m - j >= 0
     b[size - n + 1:] = np.conj(chirp[1:n][::-1])             # ... and m - j < 0
     conv = np.fft.ifft(np.fft.fft(a) * np.fft.fft(b))[:m_out]
-    m = np.arange(m_out)
-    return conv * chirp[:m_out] * np.exp(-1j * theta * (p * (m + q)))
+    out = conv * chirp[:m_out]
+    if p:
+        out *= np.exp(-1j * theta * p * q) * phasors(theta * p, m_out)[0]   # W^(p (m + q))
+    return out
 
 
-def harmonic_dtft(frame: np.ndarray, sample_rate_hz: float, f_hz: float, k_max: int) -> np.ndarray:
+def harmonic_dtft(frame: np.ndarray, sample_rate_hz: float, f_hz: float, k_max: int,
+                  chirp: np.ndarray | None = None) -> np.ndarray:
     """sum_n frame[n] exp(-2 pi i k f n / fs) for k = 1..k_max, (K,) (a chirp-z transform)."""
-    return _chirp_sum(frame, 2.0 * np.pi * f_hz / sample_rate_hz, 0, 1, k_max)
+    return _chirp_sum(frame, 2.0 * np.pi * f_hz / sample_rate_hz, 0, 1, k_max, chirp)
 
 
 def harmonic_synthesis(amplitudes: np.ndarray, sample_rate_hz: float, f_hz: float,
-                       n: int) -> np.ndarray:
+                       n: int, chirp: np.ndarray | None = None) -> np.ndarray:
     """Re sum_k amplitudes[k-1] exp(2 pi i k f t_n), t_n = n / fs, n = 0..n-1 (a chirp-z
     transform the other way)."""
     theta = 2.0 * np.pi * f_hz / sample_rate_hz
-    return np.real(np.conj(_chirp_sum(np.conj(amplitudes), theta, 1, 0, n)))
+    return np.real(np.conj(_chirp_sum(np.conj(amplitudes), theta, 1, 0, n, chirp)))
 
 
 def remove_harmonics(frame: np.ndarray, sample_rate_hz: float, f_hz: float,
@@ -160,13 +192,14 @@ def remove_harmonics(frame: np.ndarray, sample_rate_hz: float, f_hz: float,
     small = np.abs(sin_half) < 1e-12
     kernel = np.where(small, float(n), np.sin(n * half) / np.where(small, 1.0, sin_half)) \
         * np.exp(1j * half * (n - 1))                          # D(d) = sum_n e^(i d w1 n)
-    b = harmonic_dtft(r, sample_rate_hz, f_hz, k_max)         # <x, e^(i k w1 n)>, k > 0
+    chirp = _chirp(w1, max(n, k_max))              # (the same for the DTFT and the synthesis)
+    b = harmonic_dtft(r, sample_rate_hz, f_hz, k_max, chirp)  # <x, e^(i k w1 n)>, k > 0
     rhs = np.concatenate([np.conj(b[::-1]), [r.sum()], b])     # k = -K..K
     # G c = rhs, G[m, j] = <e^(i k_j w1 n), e^(i k_m w1 n)> = D(k_j - k_m): first column
     # D(-m), first row D(j)
     c = solve_toeplitz((kernel[2 * k_max::-1], kernel[2 * k_max:]), rhs, check_finite=False)
     amps = 2.0 * c[k_max + 1:]
-    r -= harmonic_synthesis(amps, sample_rate_hz, f_hz, n) + float(np.real(c[k_max]))
+    r -= harmonic_synthesis(amps, sample_rate_hz, f_hz, n, chirp) + float(np.real(c[k_max]))
     return r, amps
 
 
