@@ -5,7 +5,7 @@
 dozen values (the noise floor's blocks, the harmonics' estimates), ~7 % of its time.
 :func:`median` is the same partition and the same arithmetic -- the middle value, or
 (a + b) / 2 of the middle pair, as ``np.mean`` of two computes it -- so its result is
-bit-identical (``test_median_is_numpys_bit_for_bit``), in ~1.5 us.  Unlike numpy's it
+bit-identical (``test_median_is_numpys_bit_for_bit``), in 2-4 us.  Unlike numpy's it
 does not propagate a NaN: the detector takes non-finite samples out before any spectrum.
 """
 
@@ -22,15 +22,11 @@ def median(a: np.ndarray):
         return np.median(a, axis=-1 if a.ndim else None)
     n = a.shape[-1]
     k = n // 2
-    if a.ndim == 1:
-        if n % 2:
-            return np.partition(a, k)[k]
-        p = np.partition(a, (k - 1, k))
-        return (p[k - 1] + p[k]) / 2
+    # ([()]: a numpy scalar of a 1-D array's 0-d result, as np.median gives)
     if n % 2:
-        return np.partition(a, k, axis=-1)[..., k]
+        return np.partition(a, k, axis=-1)[..., k][()]
     p = np.partition(a, (k - 1, k), axis=-1)
-    return (p[..., k - 1] + p[..., k]) / 2
+    return ((p[..., k - 1] + p[..., k]) / 2)[()]
 
 
 __all__ = ["median"]
