@@ -257,7 +257,9 @@ class Driver:
         rclpy.try_shutdown(context=self.ctx)
 
 
-def start_target(kind: str, domain_id: int, map_path: Path, mcap_dir: Path) -> subprocess.Popen:
+def start_target(kind: str, domain_id: int, map_path: Path, params=()) -> subprocess.Popen:
+    """The target process: the bare relay (``kind`` "relay") or the node on ``map_path``
+    with ``params`` (``name:=value`` each) after the benchmarks' own."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     if kind == "relay":
@@ -265,17 +267,32 @@ def start_target(kind: str, domain_id: int, map_path: Path, mcap_dir: Path) -> s
     else:
         args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
                 "-p", f"stability_map:={map_path}", "-p", "stale_timeout_s:=10.0"]
-        if kind == "monitor+mcap":
-            args += ["-p", f"mcap_dir:={mcap_dir}"]
+        for p in params:
+            args += ["-p", p]
     # (cwd: ``python -m`` puts the working directory first on sys.path, before
     # PYTHONPATH -- run from another checkout, the target imported that one's package)
     return subprocess.Popen(args, env=env, cwd=str(ROOT), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
 
 
+def stop_target(proc: subprocess.Popen, driver) -> str:
+    """SIGINT the target (killed after 15 s), wait until its status publisher is gone (so
+    the next case's target is the only one); its stderr."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=15)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        _, err = proc.communicate()
+    while driver.node.count_publishers(STATUS_TOPIC) > 0:
+        time.sleep(0.05)
+    return err or ""
+
+
 def run_case(driver, kind, rate, args, map_path, mcap_dir, run_id):
     """One (target, rate) case in a fresh target process."""
-    proc = start_target(kind, args.domain_id, map_path, mcap_dir)
+    proc = start_target(kind, args.domain_id, map_path,
+                        [f"mcap_dir:={mcap_dir}"] if kind == "monitor+mcap" else [])
     r = None
     err = ""
     try:
@@ -288,15 +305,8 @@ def run_case(driver, kind, rate, args, map_path, mcap_dir, run_id):
         r["cpu"] = (cpu_seconds(proc.pid) - cpu0) / (time.monotonic() - w0)
         r.update(kind=kind, rate=rate)
     finally:
-        proc.send_signal(signal.SIGINT)
-        try:
-            _, err = proc.communicate(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
-        while driver.node.count_publishers(STATUS_TOPIC) > 0:   # gone before the next case
-            time.sleep(0.05)
-    match = re.search(r"(\d+) inputs received|inputs received: (\d+)", err or "")
+        err = stop_target(proc, driver)
+    match = re.search(r"(\d+) inputs received|inputs received: (\d+)", err)
     if r is not None and match:
         r["received"] = int(match.group(1) or match.group(2)) - 1   # minus the initial depth
     return r

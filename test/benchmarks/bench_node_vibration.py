@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import array
 import os
-import signal
 import subprocess
 import sys
 import threading
@@ -106,20 +105,12 @@ class VibrationPublisher:
 
 
 def start_target(kind: str, domain_id: int, map_path: Path) -> subprocess.Popen:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), PYTHONUNBUFFERED="1",
-               PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    if kind == "relay":
-        args = [sys.executable, str(HERE / "bench_node_latency.py"), "--relay"]
-    else:
-        args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
-                "-p", f"stability_map:={map_path}", "-p", "stale_timeout_s:=10.0",
-                "-p", "observed_points_file:=none"]
-        if kind == "monitor+vibration":
-            args += ["-p", f"vibration_sample_rate_hz:={FS}"]
-    # (cwd: ``python -m`` puts the working directory first on sys.path, before
-    # PYTHONPATH -- run from another checkout, the target imported that one's package)
-    return subprocess.Popen(args, env=env, cwd=str(ROOT), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True)
+    """``bench_node_latency``'s target, the node with the vibration input for
+    ``monitor+vibration`` (no observed-points file next to the map)."""
+    params = ["observed_points_file:=none"]
+    if kind == "monitor+vibration":
+        params.append(f"vibration_sample_rate_hz:={FS}")
+    return BL.start_target(kind, domain_id, map_path, params)
 
 
 def run_case(driver, vib, kind, rate, seconds, map_path, domain_id, run_id):
@@ -151,16 +142,7 @@ def run_case(driver, vib, kind, rate, seconds, map_path, domain_id, run_id):
     return r
 
 
-def stop_target(proc: subprocess.Popen, driver: BL.Driver) -> None:
-    """SIGINT the target (killed after 15 s) and wait until its status publisher is gone."""
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.communicate(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-    while driver.node.count_publishers(BL.STATUS_TOPIC) > 0:
-        time.sleep(0.05)
+stop_target = BL.stop_target     # SIGINT the target, wait until it has left the graph
 
 
 def main(argv=None) -> int:
