@@ -184,6 +184,19 @@ def test_detect_cli_wav_and_csv(tmp_path):
     assert r.returncode == 0 and r.stdout.startswith("no chatter")
 
 
+def test_detect_cli_reads_the_speed_in_rpm_when_told(tmp_path):
+    """--speed-unit rpm: the same decision as the speed in rad/s (3000 rad/s = 28647.9 rpm)."""
+    wav = write_wav(tmp_path / "cut.wav", _tone_signal(), 20000.0)
+    outs = []
+    for speed in (["--speed", "3000"], ["--speed", "28647.89", "--speed-unit", "rpm"]):
+        r = _cli("detect", str(wav), "--sample-rate-hz", "20000", "--teeth", "4", "--json", *speed)
+        assert r.returncode == 0, r.stderr
+        outs.append(json.loads(r.stdout))
+    assert outs[1]["speed_rad_s"] == pytest.approx(3000.0, rel=1e-6)
+    assert outs[0]["chatter"] and outs[0]["onset_s"] == outs[1]["onset_s"]
+    assert outs[0]["chatter_frequency_hz"] == pytest.approx(outs[1]["chatter_frequency_hz"], rel=1e-6)
+
+
 def test_detect_cli_text_says_why_the_final_indicator_is_missing(tmp_path):
     """Chatter, then the forced lines step up 4x in the last 40 ms: the last analysis
     waits for steady cutting (no indicator), and the text line says so instead of
@@ -207,6 +220,9 @@ def test_detect_cli_text_says_why_the_final_indicator_is_missing(tmp_path):
     (["TWO"], "one column"),
     (["WAV", "--speed", "-3"], "--speed"),
     (["WAV", "--threshold-db", "0.5"], "--threshold-db"),
+    (["WAV", "--speed", "28648"], "the speed looks typed in rpm: add --speed-unit rpm"),
+    (["WAV", "--speed-unit", "rpm"], "the speed looks typed in rad/s: drop --speed-unit rpm"),
+    (["WAV", "--speed", "0", "--speed-unit", "rpm"], "--speed: must be a positive number of rpm"),
 ])
 def test_detect_cli_errors(tmp_path, args, key):
     wav = write_wav(tmp_path / "s.wav", _tone_signal(duration=0.2, onset=None), 20000.0)

@@ -2,9 +2,15 @@
 
 SIGNAL is a ``.wav`` (mono, or the first channel) or a one-column ``.csv`` of
 an accelerometer or microphone at ``--sample-rate-hz``, cut at a constant
-spindle speed ``--speed`` (rad/s) with a ``--teeth``-tooth cutter.  With
-``--map`` the detector listens around the map's predicted chatter
-frequencies at that speed; without, over the whole band.
+spindle speed ``--speed`` (rad/s, or rpm with ``--speed-unit rpm``) with a
+``--teeth``-tooth cutter.  With ``--map`` the detector listens around the map's
+predicted chatter frequencies at that speed; without, over the whole band.
+
+A speed in the wrong unit would put the spindle harmonics 9.55 times off and make
+the cut's own tooth-passing lines read as chatter; when the signal's strong lines
+are the harmonics of the same number in the other unit, and not of the speed given,
+the command refuses (exit 2) and says which flag to change
+(:mod:`chatter_monitor.detection.speed_check`).
 
 ``--json`` prints ``chatter`` (bool: a chatter decision was made),
 ``onset_s`` (time of the first chatter decision from the start of the
@@ -22,16 +28,22 @@ import sys
 
 from chatter_monitor.cli.common import print_json
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.units import SPEED_SYMBOLS, SPEED_UNITS
 from chatter_monitor.detection.detector import PERIOD_DOUBLING, DetectorSettings, detect_signal
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.detection.signalfile import read_signal
+from chatter_monitor.detection.speed_check import unit_slip
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("signal", metavar="SIGNAL", help="signal file: .wav or one-column .csv")
     parser.add_argument("--sample-rate-hz", type=float, required=True,
                         help="sample rate of SIGNAL, Hz (a WAV's own rate must agree)")
-    parser.add_argument("--speed", type=float, required=True, help="spindle speed, rad/s")
+    parser.add_argument("--speed", type=float, required=True,
+                        help="spindle speed, in --speed-unit (rad/s by default)")
+    parser.add_argument("--speed-unit", choices=tuple(SPEED_UNITS), default="rad_s",
+                        help="unit of --speed; default rad_s (the project's convention: a "
+                             "number typed without a unit flag is SI)")
     parser.add_argument("--teeth", type=int, required=True, help="number of teeth of the cutter")
     parser.add_argument("--map", metavar="MAP",
                         help="stability map: listen around its predicted chatter frequencies")
@@ -48,13 +60,18 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.sample_rate_hz) and args.sample_rate_hz > 0):
         raise ConfigError(f"--sample-rate-hz: must be a positive number of Hz, got {args.sample_rate_hz}")
     if not (math.isfinite(args.speed) and args.speed > 0):
-        raise ConfigError(f"--speed: must be a positive number of rad/s, got {args.speed}")
+        raise ConfigError(f"--speed: must be a positive number of {SPEED_SYMBOLS[args.speed_unit]}, "
+                          f"got {args.speed}")
+    speed = args.speed * SPEED_UNITS[args.speed_unit]        # rad/s from here on
     if args.teeth < 1:
         raise ConfigError(f"--teeth: must be a positive integer, got {args.teeth}")
     x, file_rate = read_signal(args.signal)
     if file_rate is not None and abs(file_rate - args.sample_rate_hz) > 0.5:
         raise ConfigError(f"--sample-rate-hz: {args.sample_rate_hz:g} Hz, but {args.signal} says "
                           f"{file_rate:g} Hz")
+    slip = unit_slip(x, args.sample_rate_hz, speed, args.speed_unit)
+    if slip:
+        raise ConfigError(f"--speed: {slip}")
     try:
         settings = DetectorSettings(sample_rate_hz=args.sample_rate_hz, teeth=args.teeth,
                                     threshold_db=args.threshold_db, release_db=args.release_db)
@@ -65,10 +82,10 @@ def run(args: argparse.Namespace) -> int:
     if args.map:
         from chatter_monitor.stability.stability_map import StabilityMap
         freqs = ChatterFrequencies(StabilityMap.load(args.map))
-    det = detect_signal(x, settings, args.speed, freqs)
+    det = detect_signal(x, settings, speed, freqs)
     first = det.first_onset()
     st = det.state
-    need = settings.needed_samples(args.speed)
+    need = settings.needed_samples(speed)
     result = {
         "chatter": first is not None,
         "onset_s": None if first is None else first.t_s,
@@ -85,8 +102,9 @@ def run(args: argparse.Namespace) -> int:
         "samples": int(x.size),
         "needed_samples": need,
         "needed_s": need / settings.sample_rate_hz,
-        "predicted_chatter_frequencies_hz": (freqs.at(args.speed).tolist() if freqs else []),
-        "tooth_passing_frequency_hz": args.teeth * args.speed / (2 * math.pi),
+        "predicted_chatter_frequencies_hz": (freqs.at(speed).tolist() if freqs else []),
+        "speed_rad_s": speed,
+        "tooth_passing_frequency_hz": args.teeth * speed / (2 * math.pi),
         "status": st.status,
         "reason": st.reason,
     }
@@ -95,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if x.size < need:
         print(f"too little signal: {x.size} samples ({result['duration_s'] * 1e3:.0f} ms), a decision "
-              f"at {args.speed:.0f} rad/s needs {need} ({result['needed_s'] * 1e3:.0f} ms)")
+              f"at {args.speed:g} {SPEED_SYMBOLS[args.speed_unit]} needs {need} ({result['needed_s'] * 1e3:.0f} ms)")
         return 0
     if first is None:
         final = "none" if st.indicator_db is None else f"{st.indicator_db:.1f} dB"
