@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import threading
 import time
 from pathlib import Path
@@ -511,6 +512,47 @@ def test_clean_signal_deep_in_a_lobe_is_a_model_mismatch(context, map_file):
         assert st.values["mismatch"] == "clean_signal_inside_predicted_lobe"
         assert st.verdict == "chatter" and st.values["model_verdict"] == "chatter"
         wait_for(lambda: any("model mismatch" in w for w in h.warnings), what="mismatch warning")
+    finally:
+        h.close()
+
+
+def test_a_speed_topic_in_rpm_is_told_by_the_signal_not_decided_as_chatter(context, map_file):
+    """The chatter bag with its speeds published in rpm to a node reading rad/s, on a map
+    without spindle limits (the range check cannot tell: 23 176 "rad/s" is on the map).
+    The signal's lines are the harmonics of 2427 rad/s: the stability status is
+    invalid_input naming speed_unit, the vibration status says why, and neither the
+    cut's tooth-passing lines nor the bag's real chatter become chatter_detected or an
+    observed point at the wrong speed."""
+    meta, items = _bag("vibration_chatter")
+    truth = float(meta["chatter_monitor.ground_truth_onset_s"])
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0, vibration_gap_tolerance_s=10.0)
+    try:
+        observed = _observed_points(h)
+        f = Feeder(h)
+        t0 = items[0][0]
+        for t, topic, data in items:
+            if (t - t0) / 1e9 > truth + 0.5:          # into the bag's chatter
+                break
+            if topic == V.VIBRATION_TOPIC:
+                f.chunk(decode_multi_array(data))
+            elif topic == V.SPEED_TOPIC:
+                f.value(h.pub_speed, rosbag2.decode_float64(data) * 60.0 / (2 * np.pi))
+            else:
+                f.value(h.pub_depth, rosbag2.decode_float64(data))
+        st = wait_for(lambda: next((s for s in reversed(h.stability)
+                                    if s.verdict == "invalid_input"), None),
+                      what="invalid_input on ~/status")
+        assert st.level == 2
+        true = re.search(r"the vibration signal's lines are the harmonics of (\d+) rad/s", st.message)
+        assert true and int(true.group(1)) == pytest.approx(2427, abs=5), st.message
+        assert "speed_unit is probably wrong (set to rad_s; the topic looks like rpm)" in st.message
+        assert h.stability[-1].verdict == "invalid_input"
+        assert not any(s.verdict == "chatter_detected" for s in h.stability)
+        vib = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                                and s.values.get("state") == "speed_unit_suspect"],
+                       what="vibration status")[-1]
+        assert vib.level == 2 and float(vib.values["speed_slip_factor"]) == pytest.approx(2 * np.pi / 60)
+        assert h.monitor.vibration.detector.events == [] and observed == []
     finally:
         h.close()
 

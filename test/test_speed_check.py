@@ -114,3 +114,69 @@ def test_the_bundled_vibration_bags(name):
         part = x[int(3.5 * FS):int(4.5 * FS)]
         assert unit_slip(part, FS, *right) is None
         assert unit_slip(part, FS, *rpm_as_rad_s) is not None
+
+
+def _bag_signal(name):
+    info = rosbag2.open_bag(ROOT / "bags" / name)
+    items = [(m.log_time_ns, m.topic, m.data) for m in rosbag2.BagReader(info).messages()]
+    return info.custom_data, items
+
+
+def _rescaled(items, factor):
+    """The bag's messages with every speed reading multiplied by ``factor``."""
+    return [(t, topic, rosbag2.float64_cdr(rosbag2.decode_float64(d) * factor) if topic == V.SPEED_TOPIC else d)
+            for t, topic, d in items]
+
+
+@pytest.mark.parametrize("factor", [1.0 / RAD_S_PER_RPM, RAD_S_PER_RPM])
+def test_the_detector_waits_on_a_speed_in_the_wrong_unit(factor):
+    """The chatter bag's readings 9.55 times off either way: the detector decides nothing
+    -- not the tooth-passing lines, not the bag's real chatter at the wrong speed -- and
+    says why; the same readings in the right unit decide the bag's chatter."""
+    from chatter_monitor.detection.detector import WAITING, ChatterDetector, DetectorSettings
+    meta, items = _bag_signal("vibration_chatter")
+    truth = float(meta["chatter_monitor.ground_truth_onset_s"])
+    results = {}
+    for f in (1.0, factor):
+        det = ChatterDetector(DetectorSettings(FS, 8), keep_spectrum=False)
+        for t_ns, topic, data in _rescaled(items, f):
+            t = (t_ns - V.EPOCH_NS) / 1e9
+            if topic == V.SPEED_TOPIC:
+                det.set_speed(rosbag2.decode_float64(data), t)
+            elif topic == V.VIBRATION_TOPIC:
+                det.add_chunk(decode_multi_array(data, FLOAT32_MULTI_ARRAY), t_end_s=t)
+        results[f] = det
+    right, wrong = results[1.0], results[factor]
+    assert right.first_onset() is not None and right.first_onset().t_s > truth
+    assert right.state.speed_slip_factor is None
+    assert wrong.events == [] and wrong.analyses == 0
+    st = wrong.state
+    assert st.status == WAITING and not st.chatter
+    assert st.speed_slip_factor == pytest.approx(1.0 / factor)
+    assert "is the speed in the wrong unit?" in st.reason
+
+
+@pytest.mark.parametrize("factor, looks_like", [(1.0 / RAD_S_PER_RPM, "rpm")])
+def test_the_fusion_calls_a_speed_in_the_wrong_unit_invalid_input(factor, looks_like):
+    """Offline fusion of the chatter bag (the node's, without ROS) with its readings in rpm
+    to an evaluator reading rad/s: invalid_input naming speed_unit from the first analysis
+    on, never chatter_detected; in the right unit the bag's own verdicts, chatter_detected
+    among them."""
+    from chatter_monitor.bags.vibration import replay_offline
+    m = StabilityMap.load(ROOT / "bags" / "stability_map.json.gz")
+    meta, items = _bag_signal("vibration_chatter")
+    right, _ = replay_offline(m, items)
+    assert any(s.verdict == "chatter_detected" for s in right)
+    assert not any(s.verdict == "invalid_input" for s in right)
+    wrong, det = replay_offline(m, _rescaled(items, factor))
+    verdicts = [s.verdict for s in wrong]
+    first = verdicts.index("invalid_input")
+    assert wrong[first].t_s < 0.2                        # the first analysis (62 ms of signal)
+    assert set(verdicts[first:]) == {"invalid_input"}
+    assert "chatter_detected" not in verdicts and det.events == []
+    from chatter_monitor.monitor.evaluator import Evaluator
+    from chatter_monitor.monitor.fusion import Fusion
+    fu = Fusion(Evaluator(m, input_units=("rad_s", "m")), 8)
+    ev = fu.fuse(Evaluator(m).evaluate(23176.0, 2e-5, 0), det.state, 0.0).evaluation
+    assert ev.verdict == "invalid_input" and ev.level == 2
+    assert f"speed_unit is probably wrong (set to rad_s; the topic looks like {looks_like})" in ev.message

@@ -269,6 +269,7 @@ from chatter_monitor.detection.decay import decay_rate
 from chatter_monitor.detection.harmonics import (remove_harmonics, residual_spectrum,
                                                  spindle_frequency_hz)
 from chatter_monitor.detection.listening import ChatterFrequencies, listening_mask
+from chatter_monitor.detection.speed_check import slip_factor
 from chatter_monitor.detection.spectrum import (chatter_family_hz, forced_shape, forced_step_db,
                                                 half_tooth_levels, harmonic_comb, lobe_sums,
                                                 kaiser_window, modulation_mask,
@@ -345,6 +346,10 @@ MIN_FREE_BINS = 16
 #: and the half-tooth watch; the harmonic removal listens through a stronger ripple (0.3 %
 #: at 40 Hz spreads the readings over 0.6 %, 3 tolerances), ``REMOVAL_STEADY_SPREAD``
 STEADY_SPREAD = 2.5
+#: the speed readings' unit is checked against the signal's own lines (``speed_check``)
+#: this often (signal s) while the speed holds still, over this much signal (or the
+#: window a decision needs, if longer)
+UNIT_CHECK_S = 0.25
 REMOVAL_STEADY_SPREAD = 4.0
 
 
@@ -465,6 +470,10 @@ class Detection:
     gaps: int = 0
     flip_rise_db: float | None = None
     kind: str = "line"
+    #: the signal's lines are the harmonics of the speed reading x this factor (60 / 2 pi
+    #: or its inverse), not of the reading: a speed in the wrong unit; the detector waits
+    #: (None: the lines fit the reading, or cannot tell)
+    speed_slip_factor: float | None = None
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -665,6 +674,8 @@ class ChatterDetector:
         self._step_while_ramp = False            # the latest step noted while the speed changed
         self._episode_kind = LINE
         self._forced_looks: list[tuple[float, float]] = []   # (t, forced total dB), half segments
+        self._slip: float | None = None          # the speed readings' unit slip factor (speed_check)
+        self._unit_checked: tuple[float, float] | None = None   # (signal s, rad/s) of its latest check
         self.state = Detection(t_s=0.0, status=WAITING, chatter=False, indicator_db=None,
                                threshold_db=settings.threshold_db, release_db=settings.release_db,
                                chatter_frequency_hz=None, onset_s=None, spindle_speed_rad_s=None,
@@ -835,8 +846,26 @@ class ChatterDetector:
         self.state = replace(self.state, t_s=t, status=WAITING, indicator_db=None,
                              chatter_frequency_hz=self.state.chatter_frequency_hz if self.chatter
                              else None, spindle_speed_rad_s=speed, reason=reason,
-                             gaps=self.clock.gaps, chatter=self.chatter, onset_s=self.onset_s)
+                             gaps=self.clock.gaps, chatter=self.chatter, onset_s=self.onset_s,
+                             speed_slip_factor=self._slip)
         return self.state
+
+    def _speed_slipped(self, t: float, speed: float, need: int) -> bool:
+        """Are the speed readings in the wrong unit?  Checked every ``UNIT_CHECK_S`` of
+        steady speed (and at once on a new speed) against the lines of the latest
+        max(``UNIT_CHECK_S``, ``need`` samples) of signal (:func:`.speed_check.slip_factor`);
+        the verdict holds between checks and while the speed changes.  A slip moves every
+        spindle harmonic 9.55 times off, and the cut's own tooth-passing lines would be
+        decided as chatter: the detector waits instead (``Detection.speed_slip_factor``)."""
+        last = self._unit_checked
+        fs = self.settings.sample_rate_hz
+        if last is None or t - last[0] >= UNIT_CHECK_S - 0.5 / fs \
+                or abs(speed - last[1]) > self.settings.speed_tolerance * last[1]:
+            n = min(len(self.ring), max(need, int(round(UNIT_CHECK_S * fs))))
+            if self._steady(t - n / fs, t):
+                self._slip = slip_factor(self.ring.last(n), fs, speed)
+                self._unit_checked = (t, speed)
+        return self._slip is not None
 
     def _analyse(self, t: float) -> Detection:
         s = self.settings
@@ -854,6 +883,11 @@ class ChatterDetector:
             return self._wait(t, speed, f"collecting {need / fs * 1e3:.0f} ms of signal "
                                         f"({s.window_revolutions():g} revolutions at "
                                         f"{speed:.0f} rad/s): {len(self.ring) / fs * 1e3:.0f} ms so far")
+        if self._speed_slipped(t, speed, need):
+            f = self._slip
+            return self._wait(t, speed, f"the signal's lines are the harmonics of {f * speed:.0f} "
+                                        f"rad/s, not of the spindle speed reading {speed:.0f} rad/s "
+                                        f"({f:.3g} times it): is the speed in the wrong unit?")
         predicted = self.frequencies.at(speed)
         self.analyses += 1
         short = self._line(t, speed, seg, predicted, s.segments, keep=self.keep_spectrum)

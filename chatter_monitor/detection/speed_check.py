@@ -10,8 +10,10 @@ with no range, but with its own evidence: a cut forces lines at every harmonic o
 spindle frequency (the tooth passing, and runout at the others), so the strong lines of
 its spectrum lie on the harmonics of the true speed.
 
-:func:`unit_slip` compares the given speed with the same number read in the other unit:
-the share of the signal's strongest lines on each one's harmonics.  Only a clear
+:func:`slip_factor` compares the given speed with the same number read in the other
+unit: the share of the signal's strongest lines on each one's harmonics (the detector
+runs it on its own window and waits while it fails, :class:`SpeedUnitWatch`;
+:func:`unit_slip` words it for a command line).  Only a clear
 reversal is reported -- the other unit explains most of the lines and the given one
 few -- because chatter adds strong lines of its own (the chatter frequency and its
 tooth-passing sidebands), which lie on neither.
@@ -37,7 +39,7 @@ MIN_LINES = 4
 #: a line is on a harmonic of f within max(2 bins, this fraction of its frequency)
 #: (the speed's ripple and the reading's error)
 RELATIVE_TOLERANCE = 1e-3
-#: :func:`unit_slip`'s rule (shares of the lines)
+#: :func:`slip_factor`'s rule (shares of the lines)
 OTHER_AT_LEAST = 0.6
 OVER_CHANCE = 0.4
 GIVEN_OVER_CHANCE = 0.15
@@ -81,32 +83,55 @@ def harmonic_share(lines_hz: np.ndarray, spindle_hz: float, bin_hz: float) -> tu
     return share, chance
 
 
+#: the factors a unit slip multiplies a speed by: a number in rad/s read as rpm, and the
+#: other way round
+SLIP_FACTORS = (RAD_S_PER_RPM, 1.0 / RAD_S_PER_RPM)
+
+
+def slip_factor(x: np.ndarray, sample_rate_hz: float, speed_rad_s: float) -> float | None:
+    """The factor f of :data:`SLIP_FACTORS` when the signal's strong lines are the harmonics
+    of ``speed_rad_s`` x f and not of ``speed_rad_s`` -- the speed is in the wrong unit;
+    None when they fit the speed, or cannot tell (fewer than ``MIN_LINES`` strong lines).
+
+    f fits when its harmonics hold ``OTHER_AT_LEAST`` of the lines and ``OVER_CHANCE``
+    more than chance gives them, and the speed's own hold no more than
+    ``GIVEN_OVER_CHANCE`` over chance.  (The chance correction is what keeps a right
+    speed right: the harmonics of a tenth of it lie so close that they catch any line.)"""
+    x = np.asarray(x, dtype=float)
+    lines = strong_lines_hz(x, sample_rate_hz)
+    if lines.size < MIN_LINES or not speed_rad_s > 0:
+        return None
+    n = min(int(2 ** math.ceil(math.log2(sample_rate_hz / RESOLUTION_HZ))), x.size)
+    bin_hz = sample_rate_hz / n
+    given, given_chance = harmonic_share(lines, speed_rad_s / (2 * math.pi), bin_hz)
+    if given - given_chance > GIVEN_OVER_CHANCE:
+        return None
+    for f in SLIP_FACTORS:
+        other, other_chance = harmonic_share(lines, f * speed_rad_s / (2 * math.pi), bin_hz)
+        if other >= OTHER_AT_LEAST and other - other_chance >= OVER_CHANCE:
+            return f
+    return None
+
+
 def unit_slip(x: np.ndarray, sample_rate_hz: float, speed_rad_s: float,
               speed_unit: str = "rad_s") -> str | None:
-    """A message if the signal's lines say that ``speed_rad_s`` (typed in
-    ``speed_unit``, 'rad_s' or 'rpm') was typed in the other unit; None if they agree
-    with it, or cannot tell (fewer than ``MIN_LINES`` strong lines).
-
-    Reported when the other unit's harmonics hold ``OTHER_AT_LEAST`` of the lines and
-    ``OVER_CHANCE`` more than chance would give them, and the given speed's no more than
-    ``GIVEN_OVER_CHANCE`` over chance."""
-    lines = strong_lines_hz(x, sample_rate_hz)
-    if lines.size < MIN_LINES:
-        return None
-    n = min(int(2 ** math.ceil(math.log2(sample_rate_hz / RESOLUTION_HZ))), np.asarray(x).size)
-    bin_hz = sample_rate_hz / n
-    typed = speed_rad_s / (RAD_S_PER_RPM if speed_unit == "rpm" else 1.0)
-    other_unit = "rad_s" if speed_unit == "rpm" else "rpm"
-    other_rad_s = typed * (RAD_S_PER_RPM if other_unit == "rpm" else 1.0)
-    given, given_chance = harmonic_share(lines, speed_rad_s / (2 * math.pi), bin_hz)
-    other, other_chance = harmonic_share(lines, other_rad_s / (2 * math.pi), bin_hz)
-    if not (other >= OTHER_AT_LEAST and other - other_chance >= OVER_CHANCE
-            and given - given_chance <= GIVEN_OVER_CHANCE):
+    """For a speed typed on a command line: a message naming the flag to change if the
+    signal's lines say that ``speed_rad_s`` (typed in ``speed_unit``, 'rad_s' or 'rpm') is
+    in the wrong unit (:func:`slip_factor`); None if they fit it or cannot tell."""
+    f = slip_factor(x, sample_rate_hz, speed_rad_s)
+    if f is None:
         return None
     symbol = {"rad_s": "rad/s", "rpm": "rpm"}
+    typed = speed_rad_s / (RAD_S_PER_RPM if speed_unit == "rpm" else 1.0)
+    true_rad_s = f * speed_rad_s
+    other_unit = "rpm" if speed_unit == "rad_s" else "rad_s"
+    if (speed_unit == "rad_s") != (f < 1.0):
+        # 9.55 times off, but not as the other unit would make it
+        return (f"{typed:g} {symbol[speed_unit]} does not fit the signal: its strongest lines "
+                f"are the harmonics of {true_rad_s:.0f} rad/s, {f:.3g} times the speed given; "
+                f"check --speed and --speed-unit")
     fix = "add --speed-unit rpm" if other_unit == "rpm" else "drop --speed-unit rpm (rad/s is the default)"
-    same = f" ({other_rad_s:.0f} rad/s)" if other_unit == "rpm" else ""
-    return (f"{typed:g} {symbol[speed_unit]} does not fit the signal: {other:.0%} of its "
-            f"{lines.size} strongest lines are harmonics of {typed:g} {symbol[other_unit]}{same}, "
-            f"not of {typed:g} {symbol[speed_unit]}; the speed looks typed in "
-            f"{symbol[other_unit]}: {fix}")
+    same = f" ({true_rad_s:.0f} rad/s)" if other_unit == "rpm" else ""
+    return (f"{typed:g} {symbol[speed_unit]} does not fit the signal: its strongest lines are "
+            f"harmonics of {typed:g} {symbol[other_unit]}{same}, not of {typed:g} "
+            f"{symbol[speed_unit]}; the speed looks typed in {symbol[other_unit]}: {fix}")

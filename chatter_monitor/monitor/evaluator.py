@@ -279,6 +279,12 @@ class Evaluator:
                 f"so the map cannot judge this cut; recompute the map up to this speed "
                 f"(map.speed_max_rad_s) or cut at {self._v(hi)} or slower")
 
+    def invalid(self, speed, depth, stamp_ns, why: str, recommend: bool = True) -> Evaluation:
+        """The ``invalid_input`` (ERROR) evaluation of (speed rad/s, depth m) for the reason
+        ``why`` (a sentence naming what to check); ``recommend``: with a stable speed for
+        the depth."""
+        return self._invalid(speed, depth, stamp_ns, why, recommend)
+
     def _invalid(self, speed, depth, stamp_ns, why: str, recommend: bool = True) -> Evaluation:
         ok_speed = speed is not None and math.isfinite(speed)
         ok_depth = depth is not None and math.isfinite(depth)

@@ -9,6 +9,12 @@ vibration signal shows.  :class:`Fusion` combines them:
     the signal shows chatter -- whatever the model says.  The published
     evaluation becomes this verdict, with a one-sentence message: what was
     measured, at which frequency, what the model said, what to do.
+``invalid_input`` (ERROR)
+    the signal's lines are the harmonics of 9.55 times the speed reading or of a
+    9.55th of it, not of the reading (``Detection.speed_slip_factor``): the speed
+    topic is in the other unit than ``speed_unit`` says, so the map's verdict at
+    that speed means nothing; the message names the setting
+    (:meth:`~chatter_monitor.monitor.plausibility.UnitCheck.signal_slip`).
 ``model_mismatch`` (a flag, with its kind)
     ``chatter_measured_where_map_stable``: measured chatter where the map
     says stable (``stable`` / ``near_limit`` / ``near_threshold``), at once
@@ -40,8 +46,9 @@ from chatter_monitor.detection.detector import CLEAN as DET_CLEAN
 from chatter_monitor.detection.detector import PERIOD_DOUBLING, Detection
 from chatter_monitor.detection.listening import ChatterFrequencies
 from chatter_monitor.monitor.evaluation import (ABOVE_THRESHOLD, CHATTER, CHATTER_DETECTED, ERROR,
-                                                MISMATCH_NOT_MEASURED, MISMATCH_UNPREDICTED,
-                                                NEAR_LIMIT, NEAR_THRESHOLD, STABLE, Evaluation)
+                                                INVALID_INPUT, MISMATCH_NOT_MEASURED,
+                                                MISMATCH_UNPREDICTED, NEAR_LIMIT, NEAR_THRESHOLD,
+                                                STABLE, STALE_INPUT, Evaluation)
 from chatter_monitor.monitor.evaluator import Evaluator
 
 MODEL_STABLE = (STABLE, NEAR_LIMIT, NEAR_THRESHOLD)
@@ -148,6 +155,18 @@ class Fusion:
         if det is None:
             self._clean_in_lobe_since = None
             st = FusedStatus(model, model, None, None, "model")
+            self.last = st
+            return st
+        if det.speed_slip_factor is not None and model.verdict not in (STALE_INPUT, INVALID_INPUT) \
+                and model.spindle_speed_rad_s is not None:
+            # the signal's lines say the speed reading is in the wrong unit: neither the map's
+            # verdict at that speed nor the detector's comb can be believed
+            self._clean_in_lobe_since = None
+            why = self.evaluator.plausibility.signal_slip(model.spindle_speed_rad_s,
+                                                          det.speed_slip_factor)
+            ev = self.evaluator.invalid(model.spindle_speed_rad_s, model.depth_of_cut_m,
+                                        model.stamp_ns, why, recommend=False)
+            st = FusedStatus(ev, model, det, None, "none")
             self.last = st
             return st
         deep = (model.verdict == CHATTER and model.depth_margin is not None

@@ -18,7 +18,12 @@ Rules (SI values after the unit conversion; a depth of exactly 0 is "not cutting
   evaluator as off the map) -- ``depth_unit`` probably wrong;
 * a speed more than :data:`SPINDLE_FACTOR` times the spindle's maximum, or, while
   cutting, below its minimum divided by that factor (the spindle cannot run
-  there; the rpm/rad/s factor is 9.55) -- ``speed_unit`` probably wrong.
+  there; the rpm/rad/s factor is 9.55) -- ``speed_unit`` probably wrong;
+* with a vibration input, a speed whose harmonics the signal's lines are not on, while
+  they are on those of 9.55 times it or a 9.55th (:meth:`UnitCheck.signal_slip`, from
+  the detector's :mod:`~chatter_monitor.detection.speed_check`; used by
+  :mod:`~chatter_monitor.monitor.fusion`) -- ``speed_unit`` probably wrong, with no
+  spindle range needed.
 """
 
 from __future__ import annotations
@@ -85,6 +90,20 @@ class UnitCheck:
             return (f"depth of cut {depth:.4g} m is beyond any tool's reach ({reach * 1e3:.0f} mm): "
                     f"{self._setting('depth_unit', self.depth_unit, other)}")
         return None
+
+    def signal_slip(self, speed: float, factor: float) -> str:
+        """Why ``speed`` (rad/s) is implausible when the vibration signal's lines are the
+        harmonics of ``factor`` x it (``Detection.speed_slip_factor``: 60 / 2 pi or its
+        inverse), naming the unit setting to check."""
+        rpm = speed * 60.0 / (2.0 * math.pi)
+        if factor < 1.0:      # the speed reads 9.55 times too high: rpm read as rad/s
+            other = "rpm" if self.speed_unit in (None, "rad_s") else "other units"
+        else:
+            other = "rad/s" if self.speed_unit in (None, "rpm") else "other units"
+        true = factor * speed
+        return (f"spindle speed {speed:.0f} rad/s ({rpm:.0f} rpm): the vibration signal's lines "
+                f"are the harmonics of {true:.0f} rad/s ({true * 60.0 / (2.0 * math.pi):.0f} rpm), "
+                f"{factor:.3g} times it: {self._setting('speed_unit', self.speed_unit, other)}")
 
     def _speed(self, speed: float, depth: float) -> str | None:
         hi, lo = self.spindle_max_rad_s, self.spindle_min_rad_s

@@ -680,6 +680,11 @@ class VibrationInput:
                    f"{'ever' if self.last_chunk_mono is None else f'{now - self.last_chunk_mono:.1f} s'}"
                    f"; chatter is judged from the model alone")
             state = "stale"
+        elif det.speed_slip_factor is not None:
+            level = ERROR
+            msg = (f"vibration: no decision: {det.reason} (check speed_unit; the stability "
+                   f"status is invalid_input meanwhile)")
+            state = "speed_unit_suspect"
         elif det.chatter:
             level = ERROR
             if det.kind == PERIOD_DOUBLING and det.flip_rise_db is not None:
@@ -723,6 +728,7 @@ class VibrationInput:
             ("predicted_chatter_frequencies_hz", " ".join(f"{p:.0f}" for p in pred) or "none"),
             ("tooth_passing_frequency_hz", fmt(None if not speed else s.teeth * speed / (2 * math.pi))),
             ("spindle_speed_rad_s", fmt(speed)),
+            ("speed_slip_factor", fmt(det.speed_slip_factor)),
             ("needed_s", fmt(need_s)),
             ("sample_rate_hz", fmt(s.sample_rate_hz)),
             ("chunks", str(self.chunks)), ("samples", str(self.samples)),
