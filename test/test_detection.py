@@ -1137,6 +1137,38 @@ def test_a_late_chunk_then_a_lost_one_is_one_gap_the_loss():
     assert clock.gaps == 1                                        # and it stays one gap
 
 
+@pytest.mark.parametrize("value", [0.0, 2.5])
+def test_a_dead_sensor_is_not_a_clean_signal(value):
+    """A signal that holds one value (a dead, disconnected or muted sensor: a real one
+    always has noise) waits, saying so -- before, it was "clean" with a NaN indicator and
+    numpy's warnings; noise after it is analysed as usual, without a warning."""
+    import warnings
+    d = ChatterDetector(DetectorSettings(FS, 4))
+    d.set_speed(2000.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        st = feed_signal(d, np.full(int(FS), value), 2000.0).state
+        assert st.status == WAITING and st.signal_flat and not st.chatter
+        assert "dead, disconnected or muted sensor" in st.reason and st.indicator_db is None
+        assert d.analyses == 0
+        st = feed_signal(d, np.random.default_rng(1).standard_normal(int(FS)), 2000.0).state
+    assert st.status == CLEAN and not st.signal_flat and np.isfinite(st.indicator_db)
+
+
+def test_a_stopping_spindle_does_not_grow_the_window():
+    """Readings of a spindle running down (0.5, 0.01 rad/s: under min_spindle_hz) need no
+    window of their revolutions: the sample ring stays small (before: 48 million samples,
+    386 MB, at 0.5 rad/s, and a MemoryError further down)."""
+    d = ChatterDetector(DetectorSettings(FS, 4))
+    noise = np.random.default_rng(0).standard_normal(1024)
+    for speed in (2000.0, 0.5, 0.01, 1e-6):
+        d.set_speed(speed)
+        for _ in range(3):
+            st = d.add_chunk(noise)
+            assert d.ring.capacity <= 1 << 17
+    assert st.status == WAITING and "spindle stopped" in st.reason
+
+
 def test_detector_restarts_after_gap():
     settings = DetectorSettings(FS, 8)
     speed = 3000.0

@@ -223,12 +223,31 @@ def test_detect_cli_text_says_why_the_final_indicator_is_missing(tmp_path):
     (["WAV", "--speed", "28648"], "the speed looks typed in rpm: add --speed-unit rpm"),
     (["WAV", "--speed-unit", "rpm"], "the speed looks typed in rad/s: drop --speed-unit rpm"),
     (["WAV", "--speed", "0", "--speed-unit", "rpm"], "--speed: must be a positive number of rpm"),
+    (["NANWAV"], "sample 51 is not a finite number (nan; 79 such samples)"),
+    (["FLAT"], "every sample is 0: a dead, disconnected or muted sensor?"),
+    (["PCM64"], "64-bit PCM is not read"),
+    (["DIR"], "not a regular file"),
 ])
 def test_detect_cli_errors(tmp_path, args, key):
-    wav = write_wav(tmp_path / "s.wav", _tone_signal(duration=0.2, onset=None), 20000.0)
+    from scipy.io import wavfile
+    x = _tone_signal(duration=0.2, onset=None)
+    wav = write_wav(tmp_path / "s.wav", x, 20000.0)
     two = tmp_path / "two.csv"
     two.write_text("1,2\n3,4\n")
-    argv = [str(wav) if a == "WAV" else str(two) if a == "TWO" else a for a in args]
+    files = {"WAV": wav, "TWO": two, "DIR": tmp_path}
+    y = x.astype(np.float32)
+    y[50::50] = np.nan                                  # a float WAV with holes
+    wavfile.write(tmp_path / "nan.wav", 20000, y)
+    files["NANWAV"] = tmp_path / "nan.wav"
+    wavfile.write(tmp_path / "flat.wav", 20000, np.zeros(4000, np.int16))
+    files["FLAT"] = tmp_path / "flat.wav"
+    # a 64-bit PCM header (fmt 1, 8 bytes a sample) over 32-bit data
+    raw = bytearray(wav.read_bytes())
+    raw[32:36] = (8).to_bytes(2, "little") + (64).to_bytes(2, "little")      # block align, bits
+    raw[28:32] = (20000 * 8).to_bytes(4, "little")                          # byte rate
+    (tmp_path / "pcm64.wav").write_bytes(bytes(raw))
+    files["PCM64"] = tmp_path / "pcm64.wav"
+    argv = [str(files[a]) if a in files else a for a in args]
     base = {"--sample-rate-hz": "20000", "--speed": "3000", "--teeth": "4"}
     for k, v in base.items():
         if k not in argv:

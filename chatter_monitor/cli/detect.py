@@ -69,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
     if file_rate is not None and abs(file_rate - args.sample_rate_hz) > 0.5:
         raise ConfigError(f"--sample-rate-hz: {args.sample_rate_hz:g} Hz, but {args.signal} says "
                           f"{file_rate:g} Hz")
+    if x.size and not x.max() > x.min():
+        raise ConfigError(f"{args.signal}: every sample is {x[0]:.6g}: a dead, disconnected or "
+                          f"muted sensor? (a real one always has noise)")
     slip = unit_slip(x, args.sample_rate_hz, speed, args.speed_unit)
     if slip:
         raise ConfigError(f"--speed: {slip}")

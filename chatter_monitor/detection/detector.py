@@ -474,6 +474,9 @@ class Detection:
     #: or its inverse), not of the reading: a speed in the wrong unit; the detector waits
     #: (None: the lines fit the reading, or cannot tell)
     speed_slip_factor: float | None = None
+    #: the window a decision needs holds one value only: a dead, disconnected or muted
+    #: sensor (a real one always has noise); the detector waits
+    signal_flat: bool = False
 
     def to_dict(self) -> dict:
         from dataclasses import asdict
@@ -830,24 +833,27 @@ class ChatterDetector:
 
     def _hop(self, speed: float | None) -> int:
         s = self.settings
-        if speed is None or speed <= 0:
+        if speed is None or speed / (2 * math.pi) < s.min_spindle_hz:   # (stopped: say so soon)
             return 1024
         return max(64, s.segment(speed) // 4)
 
     def _append(self, x: np.ndarray, speed: float | None) -> None:
-        need = self.settings.needed_samples(speed) if speed and speed > 0 else 8192
+        # (a spindle stopping -- readings of 1, 0.5, 0.01 rad/s -- needs no window: a window
+        # of its revolutions would be gigabytes)
+        stopped = not (speed and speed / (2 * math.pi) >= self.settings.min_spindle_hz)
+        need = 8192 if stopped else self.settings.needed_samples(speed)
         cap = max(4096, 2 * need * max(1, self.settings.long_factor))
         if cap > self.ring.capacity or cap < self.ring.capacity // 4:
             self.ring.resize(cap)
         self.ring.append(x)
 
     # ------------------------------------------------------------------ analysis
-    def _wait(self, t: float, speed, reason: str) -> Detection:
+    def _wait(self, t: float, speed, reason: str, flat: bool = False) -> Detection:
         self.state = replace(self.state, t_s=t, status=WAITING, indicator_db=None,
                              chatter_frequency_hz=self.state.chatter_frequency_hz if self.chatter
                              else None, spindle_speed_rad_s=speed, reason=reason,
                              gaps=self.clock.gaps, chatter=self.chatter, onset_s=self.onset_s,
-                             speed_slip_factor=self._slip)
+                             speed_slip_factor=self._slip, signal_flat=flat)
         return self.state
 
     def _speed_slipped(self, t: float, speed: float, need: int) -> bool:
@@ -883,6 +889,12 @@ class ChatterDetector:
             return self._wait(t, speed, f"collecting {need / fs * 1e3:.0f} ms of signal "
                                         f"({s.window_revolutions():g} revolutions at "
                                         f"{speed:.0f} rad/s): {len(self.ring) / fs * 1e3:.0f} ms so far")
+        window = self.ring.last(need)
+        if not window.max() > window.min():       # (a non-finite sample never gets here)
+            self._pending_run = 0
+            return self._wait(t, speed, f"the signal has been constant ({window[-1]:.6g}) for "
+                                        f"{need / fs * 1e3:.0f} ms: a dead, disconnected or muted "
+                                        f"sensor?", flat=True)
         if self._speed_slipped(t, speed, need):
             f = self._slip
             return self._wait(t, speed, f"the signal's lines are the harmonics of {f * speed:.0f} "

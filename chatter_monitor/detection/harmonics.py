@@ -100,7 +100,10 @@ def spindle_frequency_hz(frame: np.ndarray, sample_rate_hz: float, f0_hz: float,
     med = float(median(est))
     off = np.abs(est - med)
     agree = off <= max(AGREE * med, float(off.min()) + 1e-12 * med)
-    f_hat = float(np.sum(est[agree] * weight[agree]) / np.sum(weight[agree]))
+    total = np.sum(weight[agree])
+    if not total > 0:                 # no power at any harmonic (a silent stretch)
+        return float(f0_hz)
+    f_hat = float(np.sum(est[agree] * weight[agree]) / total)
     return float(np.clip(f_hat, f0_hz * (1 - tolerance), f0_hz * (1 + tolerance)))
 
 

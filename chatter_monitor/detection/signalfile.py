@@ -21,14 +21,22 @@ from chatter_monitor.core.errors import ConfigError
 def read_signal(path: str | Path) -> tuple[np.ndarray, float | None]:
     """(samples float64, the file's sample rate in Hz or None for CSV)."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise ConfigError(f"SIGNAL: {p}: no such file")
+    if not p.is_file():
+        raise ConfigError(f"SIGNAL: {p}: not a regular file")
     suffix = p.suffix.lower()
     if suffix == ".wav":
-        return _read_wav(p)
-    if suffix in (".csv", ".txt"):
-        return _read_csv(p), None
-    raise ConfigError(f"SIGNAL: {p}: expected a .wav or a one-column .csv file")
+        x, rate = _read_wav(p)
+    elif suffix in (".csv", ".txt"):
+        x, rate = _read_csv(p), None
+    else:
+        raise ConfigError(f"SIGNAL: {p}: expected a .wav or a one-column .csv file")
+    bad = np.flatnonzero(~np.isfinite(x))
+    if bad.size:
+        raise ConfigError(f"SIGNAL: {p}: sample {bad[0] + 1} is not a finite number ({x[bad[0]]}; "
+                          f"{bad.size} such samples)")
+    return x, rate
 
 
 def _read_wav(p: Path) -> tuple[np.ndarray, float]:
@@ -44,8 +52,11 @@ def _read_wav(p: Path) -> tuple[np.ndarray, float]:
             b = np.frombuffer(raw, dtype=np.uint8).reshape(-1, 3).astype(np.int32)
             v = b[:, 0] | (b[:, 1] << 8) | (b[:, 2] << 16)
             x = np.where(v >= 1 << 23, v - (1 << 24), v).astype(float)
-        else:
+        elif width == 4:
             x = np.frombuffer(raw, dtype="<i4").astype(float)
+        else:
+            raise ConfigError(f"SIGNAL: {p}: {8 * width}-bit PCM is not read (8, 16, 24 or 32-bit "
+                              f"PCM, or IEEE float)")
         x = x.reshape(-1, ch)[:, 0]
     except wave.Error:   # not PCM (e.g. IEEE float): scipy reads it
         try:

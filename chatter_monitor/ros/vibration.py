@@ -685,6 +685,10 @@ class VibrationInput:
             msg = (f"vibration: no decision: {det.reason} (check speed_unit; the stability "
                    f"status is invalid_input meanwhile)")
             state = "speed_unit_suspect"
+        elif det.signal_flat:
+            level = WARN
+            msg = f"vibration: no decision: {det.reason}; chatter is judged from the model alone"
+            state = "flat"
         elif det.chatter:
             level = ERROR
             if det.kind == PERIOD_DOUBLING and det.flip_rise_db is not None:
