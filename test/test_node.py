@@ -12,9 +12,11 @@ threshold 1800 rad/s, unstable [1, 5] mm except the 1000-1200 rad/s pocket
 from __future__ import annotations
 
 import math
+import time
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
@@ -206,6 +208,27 @@ def test_stale_and_idle_heartbeat(harness_factory):
 def test_recording_status_without_recording(harness):
     st = wait_for(lambda: harness.recording, what="recording status")[-1]
     assert st.level == 0 and "MCAP off" in st.message and "Rerun off" in st.message
+
+
+def test_the_recording_status_keeps_its_period_while_inputs_flow(harness):
+    """Inputs every 0.1 s for 5 s: each is answered by a stability status, and the
+    recording status still goes out every diagnostics_period_s (1 s) -- before, only the
+    idle heartbeat sent it, which inputs every evaluation pre-empted: 3 in 12 s, and an
+    aggregator's 5 s timeout called the recorder stale."""
+    h = harness
+    h.send(speed=500.0, depth=0.3 * MM)
+    time.sleep(0.2)
+    start = time.monotonic()
+    with h._lock:
+        n = len(h.recording)
+    while time.monotonic() - start < 5.0:
+        h.send(speed=500.0, depth=0.3 * MM)
+        time.sleep(0.1)
+    with h._lock:
+        beats = [s for s in h.recording[n:] if s.name.endswith(": recording")]
+    assert len(beats) >= 4, [b.stamp_ns for b in beats]
+    gaps = np.diff([b.stamp_ns for b in beats]) / 1e9
+    assert gaps.max() < 1.9, gaps
 
 
 def test_unwritable_mcap_dir_is_an_error_and_monitoring_goes_on(harness_factory, tmp_path):

@@ -237,6 +237,7 @@ class MonitorCore:
         self.outputs.hardware_id = self._hardware_id
         self.inputs.set_timeout(s["stale_timeout_s"])
         self.schedule.set(s["diagnostics_period_s"], s["stale_timeout_s"])
+        self.recording_schedule.set(s["diagnostics_period_s"], s["stale_timeout_s"])
         self._pairing_ns = int(s["pairing_window_s"] * 1e9)
         if getattr(self, "_merge", None) is not None:   # two clocks that disagree: as received
             self._merge.max_skew_s = s["stale_timeout_s"]
@@ -311,6 +312,11 @@ class MonitorCore:
         self._extras_head: list[tuple[str, str]] = []
         self.schedule = DiagnosticsSchedule(self.time, s["diagnostics_period_s"],
                                             s["stale_timeout_s"])
+        # the recording status's own period: the stability status goes out with every
+        # evaluation while inputs flow, so the heartbeat that also sends this one never came
+        # (an aggregator's 5 s timeout called the recorder STALE, a full disk said it twice)
+        self.recording_schedule = DiagnosticsSchedule(self.time, s["diagnostics_period_s"],
+                                                      s["stale_timeout_s"])
         self._recording_signature: tuple | None = None
         self._next_graph_check_ns = 0
 
@@ -730,6 +736,14 @@ class MonitorCore:
                 self._heartbeat()
             self.recorders.flush()
             if self.recorders.state() != self._recording_signature:
+                status = self.recorders.status()
+                # (a disk filled mid-run: said now, not at stop; one call per severity)
+                if status["level"] == ERROR:
+                    self._log.error(f"recording: {status['message']}")
+                elif status["level"] == WARN:
+                    self._log.warning(f"recording: {status['message']}")
+                self._publish_recording_status()
+            elif self.recording_schedule.period_elapsed():
                 self._publish_recording_status()
         except Exception as exc:
             self._callback_failed("housekeeping timer", exc)
@@ -803,6 +817,7 @@ class MonitorCore:
         stamp_ns = self._stamp_ns()
         out = self.outputs.recording_status(self.recording_status(), stamp_ns)
         self.output_publishers.publish(out)
+        self.recording_schedule.published(0, "")
         self._record(*out, stamp_ns)
 
     # ================================================================ progress
