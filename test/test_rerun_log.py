@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import re
 import socket
+import subprocess
+import sys
+import textwrap
 import time
 import uuid
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +23,8 @@ from chatter_monitor.stability.stability_map import LobeCurve, StabilityMap
 
 rr = pytest.importorskip("rerun")
 from rerun.chunk import RrdReader  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
 
 T0 = 1_750_000_000_000_000_000
 MS = 1_000_000
@@ -167,6 +173,39 @@ def test_connect_to_nowhere_does_not_raise_and_close_is_bounded():
     started = time.monotonic()
     rec.close()
     assert time.monotonic() - started < 10.0
+
+
+def test_a_peer_that_accepts_and_never_reads_is_unhealthy_and_does_not_hold_the_exit(tmp_path):
+    """A port that accepts the TCP connection and never reads (a hung viewer): the status
+    says the data does not arrive, close() is bounded, and the process exits at once after
+    it -- rerun's own atexit flush, which has no timeout, held it until the peer went away
+    (a node after SIGINT: killed 90 s later)."""
+    script = tmp_path / "client.py"
+    script.write_text(textwrap.dedent(f"""
+        import socket, sys, threading, time
+        sys.path.insert(0, {str(ROOT)!r})
+        srv = socket.socket(); srv.bind(("127.0.0.1", 0)); srv.listen(8)
+        held = []
+        threading.Thread(target=lambda: [held.append(srv.accept()) for _ in range(8)],
+                         daemon=True).start()
+        from chatter_monitor.recording.rerun_log import RerunRecorder
+        from chatter_monitor.stability.stability_map import StabilityMap
+        url = f"rerun+http://127.0.0.1:{{srv.getsockname()[1]}}/proxy"
+        smap = StabilityMap.load({str(ROOT / "bags" / "stability_map.json.gz")!r})
+        rec = RerunRecorder("connect", url=url, stability_map=smap, close_timeout_s=1.0)
+        deadline = time.monotonic() + 20
+        while rec.healthy and time.monotonic() < deadline:
+            time.sleep(0.05)
+        print("STATUS", rec.status, flush=True)
+        rec.close()
+        print("CLOSED", flush=True)
+    """))
+    started = time.monotonic()
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - started
+    assert "accepts the connection but does not take the data" in r.stdout, r.stdout + r.stderr
+    assert "CLOSED" in r.stdout and r.returncode == 0
+    assert took < 40, took
 
 
 def test_connect_streams_to_a_live_grpc_proxy():

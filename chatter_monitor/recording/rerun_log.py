@@ -121,6 +121,10 @@ def _find_viewer() -> str | None:
     return str(beside) if beside.exists() else None
 
 
+#: how long the connection watch waits for a flush to reach the viewer, s
+FLUSH_PROBE_S = 3.0
+
+
 class RerunRecorder:
     """Log evaluations to Rerun through a dedicated ``rr.RecordingStream`` (never the global one).
 
@@ -363,6 +367,15 @@ class RerunRecorder:
         if worker.is_alive():
             self._set_error(f"rerun: viewer at {self.url} did not take the last data within "
                             f"{self.close_timeout_s * 2:.0f} s; it was dropped")
+            # rerun's own atexit handler would flush again, without a timeout: a peer that
+            # accepts the connection and never reads (a hung viewer, a wrong port behind a
+            # proxy) then held the process after SIGINT until the peer went away (a
+            # blackhole peer: killed 90 s later); the data is dropped already
+            try:
+                import rerun as rr
+                rr.unregister_shutdown()
+            except Exception:
+                pass
         if self._thread is not None:
             self._thread.join(0.5)
 
@@ -462,8 +475,17 @@ class RerunRecorder:
                     self._connected = True
                     self._set_ok(f"rerun: streaming to {self.url}")
             elif reason is None:
-                if not self._healthy:
-                    self._set_ok(f"rerun: streaming to {self.url}")
+                # the port answers, but does the viewer take the data?  A peer that accepts
+                # the connection and never reads (a hung viewer) passes the probe
+                try:
+                    self.rec.flush(timeout_sec=FLUSH_PROBE_S)
+                except Exception:
+                    self._set_error(f"rerun: viewer at {self.url} accepts the connection but does "
+                                    f"not take the data (a flush waited {FLUSH_PROBE_S:g} s); data "
+                                    f"may be dropped")
+                else:
+                    if not self._healthy:
+                        self._set_ok(f"rerun: streaming to {self.url}")
             elif not self._connected:
                 self._set_error(f"rerun: no viewer at {self.url} ({reason}); dropping data until one is reachable")
             elif not reported or self._healthy:
