@@ -178,7 +178,10 @@ def test_node_process_end_to_end(listener, tmp_path, stop):
     assert summary.statistics.message_count == len(decoded)
     inputs = [m.data for t, m in decoded if t in ("/spindle_speed", "/depth_of_cut")]
     assert len(inputs) == len(sent)                    # every input recorded, as received (rpm, mm)
-    assert inputs[:3] == [pytest.approx(500.0 * 60 / (2 * math.pi)), 0.3, 2.0]
+    # (speed and depth were published back to back on two topics, whose order of arrival
+    # DDS does not define: the first two in either order; the third came after "stable")
+    assert sorted(inputs[:2]) == [0.3, pytest.approx(500.0 * 60 / (2 * math.pi))]
+    assert inputs[2] == 2.0
     verdicts = [dict((kv.key, kv.value) for kv in m.status[0].values).get("verdict")
                 for t, m in decoded if t == "/diagnostics"
                 and m.status[0].name == "chatter_monitor: cutting stability"]

@@ -451,7 +451,7 @@ def write_readme(out: Path, results: list[dict], stability_map: StabilityMap, ma
     lines = [
         "# Scenario bags",
         "",
-        "rosbag2 bags (ROS 2 Jazzy, metadata version 9, MCAP storage, CDR, `ros2msg` schemas,",
+        "rosbag2 bags (written with `rosbags` for ROS 2 Jazzy -- `ros_distro: rosbags` in `metadata.yaml` --, metadata version 9, MCAP storage, CDR, `ros2msg` schemas,",
         "`offered_qos_profiles` per topic): `/spindle_speed` (`std_msgs/msg/Float64`, rad/s,",
         "~100 Hz, noise, S-curve ramps) and `/depth_of_cut` (`std_msgs/msg/Float64`, m, ~10 Hz).",
         "They open with `ros2 bag play`, Foxglove, Rerun and the `rosbags` library.",
