@@ -413,6 +413,20 @@ def test_duplicate_yaml_keys_are_errors():
     assert yamlio.loads("base: &b {x: 1}\nd:\n  <<: *b\n  x: 2\n")["d"] == {"x": 2}   # merge keys
 
 
+@pytest.mark.parametrize("text, fragment", [
+    ("bar: {length: 1:30}\n", "'1:30' is a base-60 number in YAML 1.1 (it would load as 90)"),
+    ("a: -2:00.5\n", "'-2:00.5' is a base-60 number in YAML 1.1 (it would load as -120.5)"),
+    ("a: 0x" + "f" * 300 + "\n", "integer with 302 digits"),
+])
+def test_yaml_numbers_that_would_load_as_other_numbers_are_errors(text, fragment):
+    """YAML 1.1 reads 1:30 as 90 (an exit angle "1:30" loaded as 90 degrees), and a hex
+    integer's digits were not counted (0xfff... overflowed a float later); a quoted
+    "1:30" stays a string."""
+    one_line_error(lambda: yamlio.loads(text), ConfigError, fragment)
+    assert yamlio.loads('a: "1:30"\n') == {"a": "1:30"}
+    assert yamlio.loads("a: 0x1f\n") == {"a": 31}
+
+
 def test_bag_metadata_errors_are_bag_errors(tmp_path):
     from chatter_monitor.bags.rosbag2 import open_bag
     bag = _bag_copy(tmp_path)

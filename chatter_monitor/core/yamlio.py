@@ -110,17 +110,43 @@ class EngineeringLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
     def construct_yaml_int(self, node):
-        digits = sum(c.isdigit() for c in str(node.value))
+        self._not_base_60(node)
+        # (hex and octal digits too: 0xfff... of 300 digits overflowed a float later)
+        digits = sum(c.isalnum() for c in str(node.value))
         if digits > MAX_INT_DIGITS:
             raise yaml.constructor.ConstructorError(
                 None, None, f"integer with {digits} digits (at most {MAX_INT_DIGITS})", node.start_mark)
         return super().construct_yaml_int(node)
+
+    def construct_yaml_float(self, node):
+        self._not_base_60(node)
+        return super().construct_yaml_float(node)
+
+    @staticmethod
+    def _not_base_60(node) -> None:
+        """YAML 1.1 reads ``1:30`` as the base-60 number 90 (and ``1:30.5`` as 90.5): an
+        angle or a time written that way would load as another number, silently."""
+        value = str(node.value)
+        if ":" in value:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"{value[:40]!r} is a base-60 number in YAML 1.1 (it would load as "
+                            f"{_base_60(value):g}): write the number itself, or quote it",
+                node.start_mark)
+
+
+def _base_60(text: str) -> float:
+    sign = -1.0 if text.startswith("-") else 1.0
+    total = 0.0
+    for part in text.lstrip("+-").replace("_", "").split(":"):
+        total = total * 60.0 + float(part or 0)
+    return sign * total
 
 
 EngineeringLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float", _FLOAT_12, list("-+0123456789.")
 )
 EngineeringLoader.add_constructor("tag:yaml.org,2002:int", EngineeringLoader.construct_yaml_int)
+EngineeringLoader.add_constructor("tag:yaml.org,2002:float", EngineeringLoader.construct_yaml_float)
 
 
 def loads(text: str, source: str = "<string>", error: type[Exception] = ConfigError) -> Any:
