@@ -141,6 +141,17 @@ def test_reindex_command(tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert cli.main(["reindex", str(tmp_path / "empty")]) == 2
     assert "no .mcap files" in capsys.readouterr().err
+    # a file that is no MCAP (junk, or empty) is refused and left alone (before: renamed
+    # to .truncated and replaced by an empty bag, exit 0)
+    for name, content in (("junk", bytes(range(256)) * 20), ("zero", b"")):
+        d = tmp_path / name
+        d.mkdir()
+        (d / "a.mcap").write_bytes(content)
+        assert cli.main(["reindex", str(d)]) == 2
+        err = capsys.readouterr().err
+        assert "not an MCAP file" in err and "nothing was changed" in err
+        assert sorted(p.name for p in d.iterdir()) == ["a.mcap"]
+        assert (d / "a.mcap").read_bytes() == content
 
 
 # --------------------------------------------------------------------------- paths

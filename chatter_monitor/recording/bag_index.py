@@ -139,6 +139,15 @@ def reindex(directory: str | os.PathLike, *, all_runs: bool = False) -> Path:
     files = sorted(directory.glob("*.mcap")) if all_runs else latest_run(directory)
     if not files:
         raise BagError(f"{directory}: no .mcap files to index")
+    for path in files:          # before anything is renamed or written
+        try:
+            with open(path, "rb") as fh:
+                head = fh.read(8)
+        except OSError as exc:
+            raise BagError(f"{path}: cannot read: {exc.strerror}") from None
+        if head != b"\x89MCAP0\r\n":
+            raise BagError(f"{path}: not an MCAP file ({'empty' if not head else 'bad magic'}); "
+                           f"nothing was changed")
     return index_run(directory, files, repair_files=True)
 
 
