@@ -451,3 +451,46 @@ def test_settings_bound_strings_and_numbers():
     assert len(msg) < 200
     one_line_error(lambda: validate_value("warn_margin", 10 ** 400), ConfigError, "warn_margin: must be in")
     assert validate_value("hardware_id", "spindle-1") == "spindle-1"
+
+
+# --------------------------------------------------------------------------- outputs over inputs
+def test_a_command_never_writes_over_what_it_reads(tmp_path):
+    """lobes -o CONFIG turned the configuration into a map, analyze --campbell CONFIG into
+    CSV, evaluate-bag --mcap BAG/x.mcap replaced the bag's own recording: each is refused
+    and the input is left as it was."""
+    import shutil
+    cfg = tmp_path / "bar.yaml"
+    shutil.copy(BAR, cfg)
+    before = cfg.read_bytes()
+    assert_refused(["lobes", cfg, "-o", cfg], "-o/--output", "a map is written as .json")
+    assert_refused(["lobes", cfg, "-o", tmp_path / "map.png"], "a map is written as .json or .json.gz")
+    copy = tmp_path / "bar.json"
+    shutil.copy(BAR, copy)
+    assert_refused(["lobes", copy, "-o", copy], "would write over the input")
+    assert_refused(["analyze", cfg, "--campbell", cfg], "--campbell", "would write over the input")
+    assert cfg.read_bytes() == before
+    bag = _bag_copy(tmp_path)
+    files = {p.name: p.read_bytes() for p in bag.iterdir()}
+    map_path = BAGS / "stability_map.json.gz"
+    assert_refused(["evaluate-bag", bag, "--map", map_path, "--mcap", bag / "depth_step.mcap"],
+                   "--mcap", "would write")
+    assert_refused(["evaluate-bag", bag, "--map", map_path, "--mcap", bag / "other.mcap"],
+                   "would write into the input directory")
+    assert_refused(["evaluate-bag", bag, "--map", map_path, "--speed-topic", "/depth_of_cut"],
+                   "--speed-topic / --depth-topic: both are /depth_of_cut")
+    assert {p.name: p.read_bytes() for p in bag.iterdir()} == files
+
+
+def test_a_bag_with_nothing_readable_is_an_error(tmp_path):
+    """A recording truncated inside its first record: exit 2 naming the file (before: a
+    warning, "0 evaluations" and exit 0); one truncated later is evaluated as far as it
+    can be read, with a warning."""
+    bag = _bag_copy(tmp_path)
+    mcap = bag / "depth_step.mcap"
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[:100])
+    assert_refused(["evaluate-bag", bag, "--map", BAGS / "stability_map.json.gz"],
+                   "depth_step.mcap", "nothing could be evaluated")
+    mcap.write_bytes(data[:len(data) // 2])
+    r = run_cli(["evaluate-bag", bag, "--map", BAGS / "stability_map.json.gz"])
+    assert r.rc == 0 and "evaluated what was readable" in r.stderr

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from chatter_monitor.core.errors import ChatterMonitorError
+from chatter_monitor.core.errors import BagError, ChatterMonitorError, ConfigError
+from chatter_monitor.core.overwrite import refuse_overwrite
 from chatter_monitor.core.jsonio import clean_json
 from chatter_monitor.monitor.evaluation import STALE_INPUT, Evaluation
 from chatter_monitor.monitor.inputs import DEPTH, SPEED, InputState
@@ -168,6 +169,11 @@ def run(args: argparse.Namespace) -> int:
 
     for name in ("warn_margin", "threshold_warn_fraction", "hysteresis", "stale_timeout_s"):
         setattr(args, name, validate_value(name, getattr(args, name)))
+    if args.speed_topic == args.depth_topic:
+        raise ConfigError(f"--speed-topic / --depth-topic: both are {args.speed_topic}")
+    for flag in ("mcap", "rrd"):
+        if getattr(args, flag):
+            refuse_overwrite(getattr(args, flag), [args.bag, args.map], f"--{flag}")
     info, reader, inputs = bag_inputs(args.bag, speed_topic=args.speed_topic,
                                       depth_topic=args.depth_topic)
     stability_map = StabilityMap.load(args.map)
@@ -225,6 +231,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{_fmt(e.spindle_speed_rad_s, sv, '.0f'):>12}{_fmt(e.depth_of_cut_m, dv, dspec):>12}"
                   f"{_fmt(e.limit_depth_m, dv, dspec):>12}"
                   f"{_fmt(e.recommended_spindle_speed_rad_s, sv, '.0f'):>19}")
+    if stopped and count == 0:
+        raise BagError(f"{stopped}: nothing could be evaluated")
     if stopped:
         print(f"chatter-monitor: warning: {stopped}; evaluated what was readable", file=sys.stderr)
     if sink.error:

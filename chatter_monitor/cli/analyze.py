@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.overwrite import refuse_overwrite
 from chatter_monitor.model.rotor import RotorModel
 from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments, display_units, fmt_opt,
                                         load_config, print_json)
@@ -39,6 +40,8 @@ def analysis_summary(model: RotorModel) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.campbell:
+        refuse_overwrite(args.campbell, [args.config], "--campbell")
     cfg = load_config(args)
     if cfg.bar is None:
         raise ConfigError(f"{args.config}: 'analyze' needs a 'bar:' section (rotor model)")

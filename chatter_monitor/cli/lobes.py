@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from chatter_monitor.core.errors import ConfigError, MapFileError
+from chatter_monitor.core.overwrite import refuse_overwrite
 from chatter_monitor.stability.lobes import compute_map
 from chatter_monitor.core.progress import ProgressPrinter
 from chatter_monitor.cli.common import (add_config_arguments, add_unit_arguments, display_units, fmt_opt,
@@ -78,6 +79,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("CONFIG: a cutter configuration is required (or --tools TOOLS_YAML)")
     if not args.output:
         raise ConfigError("-o/--output: the map file to write is required")
+    if not str(args.output).lower().endswith((".json", ".json.gz")):
+        raise ConfigError(f"-o/--output {args.output}: a map is written as .json or .json.gz")
+    refuse_overwrite(args.output, [args.config], "-o/--output")
     cfg = load_config(args)
     progress = None if args.quiet else ProgressPrinter()
     smap = compute_map(cfg, progress=progress)
