@@ -1169,6 +1169,16 @@ def test_a_stopping_spindle_does_not_grow_the_window():
     assert st.status == WAITING and "spindle stopped" in st.reason
 
 
+@pytest.mark.parametrize("speed", [7e4, 1e50])
+def test_a_spindle_faster_than_half_the_sample_rate_waits(speed):
+    """A spindle frequency at or above fs / 2 (a wrong reading, a low sample rate) leaves no
+    harmonic to tell chatter from: the detector waits and says so (before: an IndexError
+    at 1e50 rad/s, and "speed changing too fast" at 7e4)."""
+    d = ChatterDetector(DetectorSettings(FS, 4))
+    st = feed_signal(d, np.random.default_rng(0).standard_normal(int(0.3 * FS)), speed).state
+    assert st.status == WAITING and "above half the sample rate" in st.reason and d.analyses == 0
+
+
 def test_detector_restarts_after_gap():
     settings = DetectorSettings(FS, 8)
     speed = 3000.0

@@ -223,6 +223,8 @@ def test_detect_cli_text_says_why_the_final_indicator_is_missing(tmp_path):
     (["WAV", "--speed", "28648"], "the speed looks typed in rpm: add --speed-unit rpm"),
     (["WAV", "--speed-unit", "rpm"], "the speed looks typed in rad/s: drop --speed-unit rpm"),
     (["WAV", "--speed", "0", "--speed-unit", "rpm"], "--speed: must be a positive number of rpm"),
+    (["WAV", "--speed", "1e50"], "above half the sample rate (10000 Hz)"),
+    (["WAV", "--speed", "1e-4"], "is a spindle at rest"),
     (["NANWAV"], "sample 51 is not a finite number (nan; 79 such samples)"),
     (["FLAT"], "every sample is 0: a dead, disconnected or muted sensor?"),
     (["PCM64"], "64-bit PCM is not read"),

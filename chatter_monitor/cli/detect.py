@@ -63,6 +63,15 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--speed: must be a positive number of {SPEED_SYMBOLS[args.speed_unit]}, "
                           f"got {args.speed}")
     speed = args.speed * SPEED_UNITS[args.speed_unit]        # rad/s from here on
+    f_spin = speed / (2 * math.pi)
+    unit = SPEED_SYMBOLS[args.speed_unit]
+    if f_spin < DetectorSettings.min_spindle_hz:
+        raise ConfigError(f"--speed: {args.speed:g} {unit} is a spindle at rest (under "
+                          f"{DetectorSettings.min_spindle_hz:g} revolution a second): nothing to detect")
+    if f_spin >= 0.5 * args.sample_rate_hz:
+        raise ConfigError(f"--speed: {args.speed:.4g} {unit} turns {f_spin:.4g} times a second, above "
+                          f"half the sample rate ({0.5 * args.sample_rate_hz:g} Hz): no spindle "
+                          f"harmonic can be told from chatter")
     if args.teeth < 1:
         raise ConfigError(f"--teeth: must be a positive integer, got {args.teeth}")
     x, file_rate = read_signal(args.signal)

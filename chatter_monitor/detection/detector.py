@@ -882,6 +882,10 @@ class ChatterDetector:
         f_spin = speed / (2 * math.pi)
         if f_spin < s.min_spindle_hz:
             return self._wait(t, speed, f"spindle stopped ({speed:.1f} rad/s)")
+        if f_spin >= 0.5 * fs:
+            return self._wait(t, speed, f"the spindle frequency {f_spin:.4g} Hz is above half the "
+                                        f"sample rate ({0.5 * fs:g} Hz): no spindle harmonic can be "
+                                        f"told from chatter; sample faster")
         seg = s.segment(speed)
         need = window_samples(seg, s.segments)
         if len(self.ring) < need:
