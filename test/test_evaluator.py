@@ -406,3 +406,14 @@ def test_not_cutting_outside_the_map_range_is_not_an_error():
     assert ev.evaluate(100.0, 1e-4).verdict == "invalid_input"      # cutting off the map: error
     assert ev.evaluate(2000.0, 0.0).verdict == "above_threshold"     # whirl whatever the depth
     assert ev.evaluate(1700.0, 0.0).verdict == "near_threshold"
+
+
+@pytest.mark.parametrize("speed, depth", [(1000.0, 1e300), (1e300, 0.5e-3), (1e12, 0.5e-3),
+                                          (1000.0, 5e-324)])
+def test_a_hostile_number_is_written_short_in_the_message(speed, depth):
+    """1e300 m was written out in 304 digits into /diagnostics and ~/warning; a number
+    outside any machine's range now has an exponent, and the message stays short."""
+    from chatter_monitor.core.units import DisplayUnits
+    e = Evaluator(make_map(), units=DisplayUnits("rpm", "mm")).evaluate(speed, depth, 0)
+    assert e.verdict == INVALID_INPUT and len(e.message) < 300, e.message
+    assert "0000000000" not in e.message

@@ -58,6 +58,8 @@ def _sig(value: float, digits: int) -> str:
     """``value`` with ``digits`` significant digits, no exponent for ordinary magnitudes."""
     if value == 0 or not math.isfinite(value):
         return f"{value:g}"
+    if not 1e-6 <= abs(value) < 1e6:         # (a hostile input's 1e300 in 300 digits)
+        return f"{value:.{digits}g}"
     decimals = max(0, digits - 1 - int(math.floor(math.log10(abs(value)))))
     return f"{value:.{decimals}f}"
 
@@ -110,8 +112,10 @@ class DisplayUnits:
         return DEPTH_SYMBOLS[self.depth_unit]
 
     def speed_number(self, rad_s: float) -> str:
-        """A spindle speed as a machinist reads it: whole rpm (or rad/s)."""
-        return f"{self.speed(rad_s):.0f}"
+        """A spindle speed as a machinist reads it: whole rpm (or rad/s); no spindle turns
+        10 million rpm, so such a value (a hostile input) is written with an exponent."""
+        value = self.speed(rad_s)
+        return f"{value:.0f}" if abs(value) < 1e7 else f"{value:.3g}"
 
     def depth_number(self, m: float) -> str:
         """A depth with three significant digits (composite bars chatter at hundredths of a mm)."""
