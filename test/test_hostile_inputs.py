@@ -494,3 +494,19 @@ def test_a_bag_with_nothing_readable_is_an_error(tmp_path):
     mcap.write_bytes(data[:len(data) // 2])
     r = run_cli(["evaluate-bag", bag, "--map", BAGS / "stability_map.json.gz"])
     assert r.rc == 0 and "evaluated what was readable" in r.stderr
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    (["--margin", "2"], "--margin: must be in [0, 0.9], got 2"),
+    (["--threshold-fraction", "5"], "--threshold-fraction: must be in [0.1, 1], got 5"),
+    (["--spindle-min-rpm", "20000", "--spindle-max-rpm", "1000"],
+     "--spindle-max-rpm: must be above --spindle-min-rpm, got 1000 rpm <= 20000 rpm"),
+    (["--spindle-min-rpm", "1e300"], "--spindle-min-rpm: must be a speed in [0, 1e6] rpm, got 1e+300"),
+    (["--depth", "0.00001"], "--depth-unit is probably wrong (set to m"),
+])
+def test_check_names_its_own_flags(extra, fragment):
+    """check's errors name check's flags as typed (it said warn_margin, spindle_max_rpm in
+    rad/s, "the depth_unit setting (is the topic in m?)")."""
+    argv = ["check", BAGS / "stability_map.json.gz", "--speed", "1500", "--depth", "0.00003"]
+    line = assert_refused(argv + extra, fragment)
+    assert "warn_margin" not in line and "topic" not in line

@@ -61,12 +61,19 @@ def run(args: argparse.Namespace) -> int:
     limits = {}
     for name, value in (("spindle_min_rad_s", args.spindle_min_rpm), ("spindle_max_rad_s", args.spindle_max_rpm)):
         if value is not None:
-            if not (math.isfinite(value) and value >= 0):
+            if not (math.isfinite(value) and 0 <= value <= 1e6):
                 raise ConfigError(f"--{name.replace('_rad_s', '_rpm').replace('_', '-')}: must be a speed "
-                                  f">= 0 rpm, got {value:g}")
+                                  f"in [0, 1e6] rpm, got {value:g}")
             limits[name] = rpm_to_rad_s(value)
-    evaluator = Evaluator(smap, warn_margin=args.margin, threshold_warn_fraction=args.threshold_fraction,
-                          units=units, **limits)
+    if args.spindle_min_rpm is not None and args.spindle_max_rpm is not None \
+            and not args.spindle_min_rpm < args.spindle_max_rpm:
+        raise ConfigError(f"--spindle-max-rpm: must be above --spindle-min-rpm, got "
+                          f"{args.spindle_max_rpm:g} rpm <= {args.spindle_min_rpm:g} rpm")
+    try:
+        evaluator = Evaluator(smap, warn_margin=args.margin, threshold_warn_fraction=args.threshold_fraction,
+                              units=units, input_units=(args.speed_unit, args.depth_unit), **limits)
+    except ConfigError as exc:
+        raise ConfigError(_as_flags(str(exc))) from None
     ev = evaluator.evaluate(speed, depth)
     args.speed, args.depth = speed, depth          # SI from here on
     pockets = []
@@ -104,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                                                       else units.speed(ev.recommended_spindle_speed_rad_s)),
     }
     if ev.verdict == INVALID_INPUT:
-        raise ConfigError(f"--speed/--depth: {ev.message}")
+        raise ConfigError(f"--speed/--depth: {_as_flags(ev.message)}")
     status = 0 if result["stable"] and ev.verdict not in (CHATTER, ABOVE_THRESHOLD) else 1
     result["exit_status"] = status
     if args.json:
@@ -124,3 +131,17 @@ def run(args: argparse.Namespace) -> int:
                   f"{units.depth_text(p.max_stable_depth_m):>11} {units.depth_text(p.safe_depth_m):>11} "
                   f"{'-' if gain is None else f'x{gain:.2f}':>9}")
     return status
+
+
+#: the evaluator's setting names, as this command's flags
+_FLAGS = (("warn_margin", "--margin"), ("threshold_warn_fraction", "--threshold-fraction"),
+          ("speed_unit", "--speed-unit"), ("depth_unit", "--depth-unit"),
+          ("the topic looks like", "the value looks like"), ("is the topic in", "is the value in"))
+
+
+def _as_flags(text: str) -> str:
+    """The evaluator's message (written for the node's settings and topics) in this
+    command's terms: ``--margin`` for ``warn_margin``, the value for the topic."""
+    for name, flag in _FLAGS:
+        text = text.replace(name, flag)
+    return text
