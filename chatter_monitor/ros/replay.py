@@ -78,13 +78,17 @@ def positive_rate(text: str) -> float:
     return rate
 
 
+#: the longest wait an option may ask for, s (a day: time.sleep overflows near 1e300)
+MAX_SECONDS = 86400.0
+
+
 def non_negative(text: str, option: str = "--start-offset") -> float:
     try:
         value = float(text)
     except ValueError:
-        raise BagError(f"{option}: expected seconds, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise BagError(f"{option}: must be zero or more seconds, got {text}")
+        raise BagError(f"{option}: expected seconds, got {text[:40]!r}") from None
+    if not (math.isfinite(value) and 0 <= value <= MAX_SECONDS):
+        raise BagError(f"{option}: must be 0 to {MAX_SECONDS:g} seconds, got {value:.6g}")
     return value
 
 
