@@ -108,8 +108,9 @@
     # spindle_min_rpm). Range: [-1, 1e+06]. Default: -1.0. Start-up only.
     spindle_max_rpm: -1.0
     # Sample rate of the vibration topic (accelerometer or microphone chunks,
-    # std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration
-    # input (the model alone). Range: [0, 1e+06]. Default: 0.0. Start-up only.
+    # std_msgs/Float32MultiArray), Hz, typically 5000-50000 (100 to 1e6); 0:
+    # no vibration input (the model alone). Range: [0, 1e+06]. Default: 0.0.
+    # Start-up only.
     vibration_sample_rate_hz: 0.0
     # Message type of the vibration topic: float32
     # (std_msgs/Float32MultiArray) or float64 (Float64MultiArray). One of:

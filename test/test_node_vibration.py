@@ -557,6 +557,35 @@ def test_a_speed_topic_in_rpm_is_told_by_the_signal_not_decided_as_chatter(conte
         h.close()
 
 
+def test_a_vibration_publisher_of_another_type_is_named(context, map_file):
+    """A DAQ driver publishing Float64MultiArray to a node reading Float32MultiArray: DDS
+    never matches them, and the vibration status named no one ("no signal for ever")."""
+    h = Harness(context, map_file, vibration_sample_rate_hz=20000.0)
+    other = rclpy.Context()                 # another participant: one type per topic in each
+    rclpy.init(context=other)
+    try:
+        daq = rclpy.create_node("daq_driver", context=other)
+        daq.create_publisher(Float64MultiArray, "/vibration", 10)
+        st = wait_for(lambda: [s for s in h.recording if s.name.endswith(": vibration")
+                               and "/daq_driver (" in s.message], timeout=10,
+                      what="wrong-type publisher on the vibration status")[-1]
+        assert st.values["state"] == "stale"
+        assert "/daq_driver (std_msgs/msg/Float64MultiArray)" in st.message
+        assert "expected std_msgs/msg/Float32MultiArray" in st.message
+        daq.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=other)
+        h.close()
+
+
+@pytest.mark.parametrize("rate", [1.0, 2e6])
+def test_a_vibration_sample_rate_out_of_range_names_the_parameter(context, map_file, rate):
+    from chatter_monitor.core.errors import ConfigError
+    with pytest.raises(ConfigError, match=r"vibration_sample_rate_hz: must be 0 \(off\) or a number "
+                                          r"in \[100, 1e\+06\]|vibration_sample_rate_hz.*1e\+06"):
+        Harness(context, map_file, vibration_sample_rate_hz=rate)
+
+
 def _observation(path, speed, depth):
     from chatter_monitor.monitor.observed import ObservedPoint, append_point
     append_point(path, ObservedPoint(stamp_ns=time.time_ns(), spindle_speed_rad_s=speed,

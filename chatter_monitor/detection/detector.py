@@ -381,7 +381,7 @@ class DetectorSettings:
     min_spindle_hz: float = 1.0           # below: spindle stopped, no decision
 
     def __post_init__(self):
-        checks = (("sample_rate_hz", self.sample_rate_hz, 100.0, 1e7),
+        checks = (("sample_rate_hz", self.sample_rate_hz, 100.0, 1e6),
                   ("threshold_db", self.threshold_db, 3.0, 60.0),
                   ("release_db", self.release_db, 0.0, 60.0),
                   ("min_duration_s", self.min_duration_s, 0.0, 10.0),

@@ -163,8 +163,8 @@ SETTINGS: tuple[Setting, ...] = (
     # ---- issue 9: the vibration input (chatter_monitor/ros/vibration.py)
     Setting("vibration_sample_rate_hz", 0.0, "double",
             "Sample rate of the vibration topic (accelerometer or microphone chunks, "
-            "std_msgs/Float32MultiArray), Hz, typically 5000-50000; 0: no vibration input "
-            "(the model alone).", lo=0.0, hi=1e6, read_only=True),
+            "std_msgs/Float32MultiArray), Hz, typically 5000-50000 (100 to 1e6); 0: no vibration "
+            "input (the model alone).", lo=0.0, hi=1e6, read_only=True),
     Setting("vibration_message_type", "float32", "string",
             "Message type of the vibration topic: float32 (std_msgs/Float32MultiArray) or "
             "float64 (Float64MultiArray).", choices=("float32", "float64"), read_only=True),

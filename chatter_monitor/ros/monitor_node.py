@@ -357,6 +357,8 @@ class MonitorCore:
         self._record = self.recorders.record
         from chatter_monitor.ros.vibration import VibrationInput      # issue 9
         self.vibration = VibrationInput.create(self)
+        if self.vibration is not None:      # (its publishers' types are checked with the others')
+            self._input_topics["vibration"] = (self.vibration.topic, self.vibration.type_name)
 
         from chatter_monitor.ros.services import MonitorServices
         self.monitor_services = MonitorServices(self)

@@ -116,7 +116,10 @@ def settings_of(node) -> DetectorSettings:
                                 min_duration_s=s["vibration_min_duration_s"],
                                 gap_tolerance_s=s["vibration_gap_tolerance_s"])
     except ConfigError as exc:
-        raise ConfigError(f"vibration_{exc}") from None
+        text = str(exc)
+        if text.startswith("sample_rate_hz:"):       # (0 is the parameter's "off")
+            text = text.replace("must be a number in", "must be 0 (off) or a number in", 1)
+        raise ConfigError(f"vibration_{text}") from None
 
 
 def _teeth(stability_map) -> int:
@@ -679,6 +682,9 @@ class VibrationInput:
             msg = (f"vibration: no signal on {self.topic} for "
                    f"{'ever' if self.last_chunk_mono is None else f'{now - self.last_chunk_mono:.1f} s'}"
                    f"; chatter is judged from the model alone")
+            wrong = getattr(self.node, "_type_problems", {}).get("vibration")
+            if wrong:                  # (DDS never matches a publisher of another type)
+                msg += f"; {wrong}"
             state = "stale"
         elif det.speed_slip_factor is not None:
             level = ERROR
