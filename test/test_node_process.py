@@ -295,10 +295,13 @@ def test_params_file_keyed_for_every_node_applies_to_a_renamed_namespaced_node(l
     params.write_text(S.params_yaml({"base_dir": str(base), "stability_map": "maps/bar.json",
                                      "hardware_id": "from_file", "diagnostics_period_s": 0.2}))
     assert "/**" in yaml.safe_load(params.read_text())
+    wrong = tmp_path / "wrong.yaml"            # a section for another node only: rcl takes
+    wrong.write_text("wrong_node:\n  ros__parameters:\n    warn_margin: 0.5\n")   # nothing, silently
     cwd = tmp_path / "elsewhere"
     cwd.mkdir()
     args = [sys.executable, "-m", "chatter_monitor.cli", "node", "--ros-args",
-            "--params-file", str(params), "-r", "__ns:=/cell_b", "-r", "__node:=monitor_7"]
+            "--params-file", str(params), "--params-file", str(wrong),
+            "-r", "__ns:=/cell_b", "-r", "__node:=monitor_7"]
     proc = subprocess.Popen(args, cwd=cwd, env=node_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -313,6 +316,24 @@ def test_params_file_keyed_for_every_node_applies_to_a_renamed_namespaced_node(l
     assert proc.returncode == 0, err
     assert str(base / "maps" / "bar.json") in err             # resolved against base_dir
     assert "unknown parameter" not in err
+    assert (f"--params-file {wrong}: no section for this node /cell_b/monitor_7 (the file has "
+            f"wrong_node), so none of its parameters were taken") in err
+    assert f"--params-file {params}:" not in err               # its /** section matched
+
+
+@pytest.mark.parametrize("key, fqn, matches", [
+    ("/**", "/chatter_monitor", True), ("chatter_monitor", "/chatter_monitor", True),
+    ("/cell/chatter_monitor", "/cell/chatter_monitor", True),
+    ("/**/chatter_monitor", "/cell/chatter_monitor", True), ("/cell/*", "/cell/chatter_monitor", True),
+    ("wrong_node", "/chatter_monitor", False), ("chatter_monitor", "/cell/chatter_monitor", False),
+    ("/*", "/cell/chatter_monitor", False),
+])
+def test_params_file_sections_are_matched_as_rcl_does(key, fqn, matches, tmp_path):
+    from chatter_monitor.ros.params import params_file_problems
+    f = tmp_path / "p.yaml"
+    f.write_text(f"{key}:\n  ros__parameters:\n    warn_margin: 0.5\n")
+    problems = params_file_problems(["--params-file", str(f)], fqn)
+    assert (problems == []) == matches, problems
 
 
 def test_managed_node_process_waits_unconfigured_and_stops_cleanly(listener, tmp_path):

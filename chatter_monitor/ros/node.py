@@ -112,6 +112,9 @@ def run_node(ros_argv: list[str], managed: bool = False) -> int:
         # node looks at new objects only (measured: 20-48 ms before, and a 1 kHz input
         # stream waited that long in the queue).  Frozen objects are still freed by
         # reference counting (a map replaced by ~/reload_map holds no cycles).
+        from chatter_monitor.ros.params import params_file_problems
+        for problem in params_file_problems(ros_argv, node.get_fully_qualified_name()):
+            node.get_logger().warning(problem)
         gc.collect()
         gc.freeze()
         executor = SingleThreadedExecutor()

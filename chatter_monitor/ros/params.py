@@ -94,6 +94,43 @@ def declare_all(node) -> dict[str, Any]:
     return checked
 
 
+def _name_matches(pattern: str, fqn: str) -> bool:
+    """Does a params file's node key match the node's fully qualified name?  rcl's rules:
+    ``/**`` any, ``*`` one name token, ``**`` any number of them; a key without a leading
+    slash is relative to the root."""
+    import re
+    pattern = pattern if pattern.startswith("/") else "/" + pattern
+    parts = []
+    for token in pattern.strip("/").split("/"):
+        parts.append("(?:/[^/]+)*" if token == "**" else
+                     "/[^/]+" if token == "*" else "/" + re.escape(token))
+    return re.fullmatch("".join(parts) or "/", fqn) is not None
+
+
+def params_file_problems(ros_argv: list[str], fqn: str) -> list[str]:
+    """For every ``--params-file`` of ``ros_argv`` with no section for the node ``fqn``
+    (rcl then takes nothing from it, silently): a sentence naming the file and the node
+    names it has.  A file that cannot be read here is left to rcl."""
+    from chatter_monitor.core.yamlio import loads, read_text
+    problems = []
+    for flag, path in zip(ros_argv, ros_argv[1:]):
+        if flag != "--params-file":
+            continue
+        try:
+            doc = loads(read_text(path), source=path)
+        except Exception:
+            continue
+        if not isinstance(doc, dict) or not doc:
+            continue
+        keys = [str(k) for k in doc]
+        if not any(_name_matches(k, fqn) for k in keys):
+            shown = ", ".join(keys[:5]) + (", ..." if len(keys) > 5 else "")
+            problems.append(f"--params-file {path}: no section for this node {fqn} (the file has "
+                            f"{shown}), so none of its parameters were taken; key them under "
+                            f"{fqn.rsplit('/', 1)[-1]}: or /**:")
+    return problems
+
+
 def integers_as_floats(parameters: list[Parameter]) -> list[Parameter]:
     """Pre-set callback: integers for floating-point parameters become floats
     (``ros2 param set /chatter_monitor stale_timeout_s 2``)."""
