@@ -417,3 +417,9 @@ def test_a_hostile_number_is_written_short_in_the_message(speed, depth):
     e = Evaluator(make_map(), units=DisplayUnits("rpm", "mm")).evaluate(speed, depth, 0)
     assert e.verdict == INVALID_INPUT and len(e.message) < 300, e.message
     assert "0000000000" not in e.message
+
+
+def test_a_missing_cutter_config_is_named_as_the_setting(tmp_path):
+    """The node's cutter_config:=/nowhere.yaml said only "/nowhere.yaml: no such file"."""
+    with pytest.raises(ConfigError, match=r"^cutter_config: .*nowhere\.yaml: no such file"):
+        mapcache.load_or_compute(tmp_path / "map.json", tmp_path / "nowhere.yaml")

@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Callable
 
 from chatter_monitor.model import config as config_module
-from chatter_monitor.core.errors import MapFileError
+from chatter_monitor.core.errors import ConfigError, MapFileError
 from chatter_monitor.stability.stability_map import StabilityMap
 
 Progress = Callable[[float, str], None]
@@ -96,7 +96,10 @@ def load_or_compute(map_path: str | os.PathLike | None, cutter_config: str | os.
         except MapFileError as exc:
             raise MapFileError(f"{exc}; set cutter_config to compute the map") from None
 
-    cfg = config_module.load(cutter_config)
+    try:
+        cfg = config_module.load(cutter_config)
+    except ConfigError as exc:     # (the file's own errors name the file; say which setting)
+        raise ConfigError(f"cutter_config: {exc}") from None
     wanted = cfg.hash()
     if map_path is not None:
         try:
