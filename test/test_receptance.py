@@ -66,10 +66,27 @@ def test_frf_interpolation(tmp_path):
     (HEADER + "100,1,0,0,0,0,0,1\n", "expected 9 columns"),
     (HEADER + "100,x,0,0,0,0,0,1,0\n", "not a number"),
     (HEADER + "100,1,0,0,0,0,0,1,0\n", "at least 4"),
+    (HEADER + "".join(f"{f},1e300,1e300,1e300,1e300,1e300,1e300,1e300,1e300\n" for f in range(10, 50, 5)),
+     r"line 2: \|yy\| = 1.41e\+300 m/N, more than any tool's compliance"),
+    (HEADER + "".join(f"{f},{0.5 * f},-2,0,0,0,0,2,0\n" for f in range(10, 50, 5)),
+     r"are the values in um/N or mm/N"),
+    (HEADER + "".join(f"{f},0,0,0,0,0,0,0,0\n" for f in range(10, 50, 5)), "zero at every frequency"),
+    (HEADER + "# measured 2026-12-01\n#\n100,1e-6,0,0,0,0,0,1e-6,0\n200,1e-6,0,0,0,0,0,1e-6,0\n"
+     "150,1e-6,0,0,0,0,0,1e-6,0\n400,1e-6,0,0,0,0,0,1e-6,0\n", r"strictly increasing \(line 6\)"),
+    (HEADER + "-5,1e-6,0,0,0,0,0,1e-6,0\n" + "".join(f"{f},1e-6,0,0,0,0,0,1e-6,0\n" for f in (1, 2, 3)),
+     r"non-negative \(line 2\)"),
 ])
 def test_frf_malformed(tmp_path, body, needle):
     with pytest.raises(ConfigError, match=needle):
         FrfStructure(_write(tmp_path, body))
+
+
+def test_frf_with_excels_byte_order_mark_reads(tmp_path):
+    rows = "".join(f"{f},{1e-6 * f},{-1e-6},0,0,0,0,{2e-6},0\n" for f in (100, 200, 300, 400))
+    p = tmp_path / "frf.csv"
+    p.write_text("\ufeff" + HEADER + rows, encoding="utf-8")
+    st = FrfStructure(p)
+    assert st.receptance(np.array([2 * np.pi * 150]), np.array([100.0])).yy == pytest.approx(1.5e-4 - 1e-6j)
 
 
 def test_frf_config_resolves_relative_path(tmp_path):

@@ -173,6 +173,9 @@ class LumpedStructure(Structure):
 
 #: Largest FRF file read, bytes (a 100 000-line measurement is about 15 MB).
 MAX_FRF_BYTES = 32 << 20
+#: the largest tip compliance an FRF may have, m/N (a slender bar is 1e-6..1e-4; values in
+#: um/N or mm/N read as m/N land above it)
+MAX_COMPLIANCE_M_PER_N = 1e-2
 
 
 def _is_float(text: str) -> bool:
@@ -198,18 +201,22 @@ class FrfStructure(Structure):
         except ConfigError as exc:
             raise ConfigError(f"frf_csv: {exc}") from None
         try:
-            rows = list(csv.reader(io.StringIO(text, newline="")))
+            reader = csv.reader(io.StringIO(text.lstrip("\ufeff"), newline=""))   # (Excel's BOM)
+            numbered = [(reader.line_num, r) for r in reader]
         except csv.Error:
             raise ConfigError(f"frf_csv: {p}: not a CSV file") from None
-        rows = [r for r in rows if r and not r[0].lstrip().startswith("#")]
-        if not rows:
+        # (each row keeps its own line number: comments no longer shift the ones reported)
+        numbered = [(n, r) for n, r in numbered if r and not r[0].lstrip().startswith("#")]
+        if not numbered:
             raise ConfigError(f"frf_csv: {p}: empty file")
+        lines = [n for n, _ in numbered]
+        rows = [r for _, r in numbered]
         header = tuple(h.strip() for h in rows[0])
         if header != FRF_COLUMNS:
             raise ConfigError(f"frf_csv: {p}: header must be {','.join(FRF_COLUMNS)} "
                               f"(the first line has {len(header)} other columns)")
         data = []
-        for i, r in enumerate(rows[1:], start=2):
+        for i, r in zip(lines[1:], rows[1:]):
             if len(r) != len(FRF_COLUMNS):
                 raise ConfigError(f"frf_csv: {p}: line {i}: expected {len(FRF_COLUMNS)} columns, got {len(r)}")
             try:
@@ -224,10 +231,21 @@ class FrfStructure(Structure):
         if len(data) < 4:
             raise ConfigError(f"frf_csv: {p}: needs at least 4 frequency rows, got {len(data)}")
         a = np.array(data)
-        if np.any(a[:, 0] < 0) or np.any(np.diff(a[:, 0]) <= 0):
-            bad = int(np.argmax(np.diff(a[:, 0]) <= 0)) + 3
-            raise ConfigError(f"frf_csv: {p}: frequency_hz must be non-negative and strictly "
-                              f"increasing (line {bad})")
+        if np.any(a[:, 0] < 0):
+            bad = lines[1 + int(np.argmax(a[:, 0] < 0))]
+            raise ConfigError(f"frf_csv: {p}: frequency_hz must be non-negative (line {bad})")
+        if np.any(np.diff(a[:, 0]) <= 0):
+            bad = lines[2 + int(np.argmax(np.diff(a[:, 0]) <= 0))]
+            raise ConfigError(f"frf_csv: {p}: frequency_hz must be strictly increasing (line {bad})")
+        mags = np.hypot(a[:, 1::2], a[:, 2::2])          # |H| of yy, yz, zy, zz, m/N
+        if not np.any(mags > 0):
+            raise ConfigError(f"frf_csv: {p}: the FRF is zero at every frequency (no structure)")
+        if mags.max() > MAX_COMPLIANCE_M_PER_N:
+            row, col = np.unravel_index(int(np.argmax(mags)), mags.shape)
+            raise ConfigError(f"frf_csv: {p}: line {lines[1 + row]}: |{('yy', 'yz', 'zy', 'zz')[col]}| "
+                              f"= {mags[row, col]:.3g} m/N, more than any tool's compliance "
+                              f"({MAX_COMPLIANCE_M_PER_N:g} m/N): the file is read in m/N "
+                              f"(are the values in um/N or mm/N?)")
         self.omega = 2 * np.pi * a[:, 0]
         self.values = {k: a[:, 1 + 2 * i] + 1j * a[:, 2 + 2 * i]
                        for i, k in enumerate(("yy", "yz", "zy", "zz"))}
