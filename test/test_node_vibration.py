@@ -341,6 +341,37 @@ def test_a_short_chunk_lost_on_the_way_is_a_gap(context, map_file):
         assert gap.at_s == pytest.approx(t0 + dt * 22, abs=1e-6)   # at chunk 21 (0-based)
 
 
+@pytest.mark.parametrize("layout, fragment", [
+    ({"data_offset": 12}, "a chunk with data_offset 12 (expected 0)"),
+    ({"dims": [("samples", 512), ("channels", 2)]}, "a chunk of 2 dimensions (samples:512 x channels:2)"),
+    ({"dims": [("samples", 999)]}, "a chunk whose layout says 999 samples but holds 1024"),
+])
+def test_a_chunk_that_is_not_one_channel_is_not_analysed(context, map_file, layout, fragment):
+    """The README's layout: one channel, dim empty or [samples N], data_offset 0.  A chunk
+    laid out otherwise (two interleaved channels, an offset) was analysed as one channel and
+    reported clean; now it is a hole in the signal (a gap), counted and named on the
+    vibration status, and recorded as received."""
+    from std_msgs.msg import MultiArrayDimension
+    with _node_not_spun(context, map_file, daq=False) as node:
+        vib = node.vibration
+        x = np.random.default_rng(3).normal(size=1024 * 6).astype(np.float32)
+        t0, dt = time.time(), 1024 / 20000.0
+        for k in range(6):
+            msg = Float32MultiArray(data=x[k * 1024:(k + 1) * 1024].tolist())
+            if k == 3:
+                msg.layout.data_offset = layout.get("data_offset", 0)
+                msg.layout.dim = [MultiArrayDimension(label=lbl, size=n, stride=n)
+                                  for lbl, n in layout.get("dims", [])]
+            vib._on_chunk(msg, {"source_timestamp": int((t0 + dt * (k + 1)) * 1e9),
+                                "received_timestamp": time.time_ns()})
+        wait_for(lambda: vib.processed >= 6, what="every chunk taken")
+        assert vib.bad_layout_chunks == 1 and fragment in vib.layout_problem
+        assert vib.detector.clock.gaps >= 1          # the hole, like a NaN chunk
+        level, message, values = vib.status()
+        assert level >= 1 and "1 chunk(s) not analysed: " + fragment in message
+        assert dict(values)["bad_layout_chunks"] == "1"
+
+
 def test_a_late_chunk_is_held_and_analysed_in_order_not_a_gap(context, map_file):
     """A chunk published 40 ms late (a DAQ driver or replay that stalled), its sequence
     number unbroken and the chunks after it on time: it was only late.  The node holds it

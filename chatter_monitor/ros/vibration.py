@@ -122,6 +122,21 @@ def settings_of(node) -> DetectorSettings:
         raise ConfigError(f"vibration_{text}") from None
 
 
+def layout_problem(layout, samples: int) -> str | None:
+    """Why a chunk's ``std_msgs/MultiArrayLayout`` is not one channel of ``samples``
+    consecutive samples (what a DAQ driver publishes: ``dim`` empty or one dimension of
+    that size, ``data_offset`` 0), or None."""
+    dims = list(layout.dim)
+    if layout.data_offset != 0:
+        return f"a chunk with data_offset {layout.data_offset} (expected 0)"
+    if len(dims) > 1:
+        shape = " x ".join(f"{d.label or '?'}:{d.size}" for d in dims[:4])
+        return f"a chunk of {len(dims)} dimensions ({shape}): publish one channel"
+    if dims and dims[0].size != samples:
+        return f"a chunk whose layout says {dims[0].size} samples but holds {samples}"
+    return None
+
+
 def _teeth(stability_map) -> int:
     cut = (stability_map.config or {}).get("cutting") or {}
     try:
@@ -174,6 +189,9 @@ class VibrationInput:
         self.processed = 0                      # chunks taken by the analysis thread
         self.max_backlog_s = float(s.get("vibration_max_backlog_s", 0.5))
         self.skipped = 0                        # chunks skipped to catch up (analysis thread)
+        self.bad_layout_chunks = 0              # chunks whose layout is not one channel
+        self.layout_problem: str | None = None  # ... the latest one's
+        self._last_layout_mono: float | None = None
         self._skipping = 0                      # ... since the last chunk analysed
         self._waiting: collections.deque = collections.deque()   # arrival (monotonic s) of the
         #                                         chunks given to the analysis and not done
@@ -444,6 +462,16 @@ class VibrationInput:
         try:
             stamp = node._stamp_ns()
             data = np.array(msg.data, dtype=float) if len(msg.data) else np.zeros(0)
+            odd = layout_problem(msg.layout, data.size)
+            if odd is not None:
+                # not one channel of consecutive samples: never analysed as if it were (two
+                # interleaved channels would read as a line at half the sample rate); a hole
+                # in the signal, like a NaN, and said so
+                self.bad_layout_chunks += 1
+                self.layout_problem = odd
+                self._last_layout_mono = time.monotonic()
+                node._log.warning(f"vibration: {odd}; the chunk is not analysed (a gap)",
+                                  throttle_duration_sec=5.0)
             self.chunks += 1
             self.samples += data.size
             self.last_chunk_mono = time.monotonic()
@@ -457,6 +485,8 @@ class VibrationInput:
             self._feed_speed()
             arrived = time.monotonic()
             self._waiting.append(arrived)
+            if odd is not None:
+                data = np.full(data.size or 1, np.nan)
             self._queue.put(("chunk", arrived, data, src if src is not None else time.time(),
                              stamp, self._lost_before(info)))
         except Exception as exc:
@@ -727,6 +757,9 @@ class VibrationInput:
         if self.observed_error:
             level = max(level, WARN)
             msg += f"; {self.observed_error}"
+        if self._last_layout_mono is not None and now - self._last_layout_mono < GAP_WARN_S:
+            level = max(level, WARN)
+            msg += f"; {self.bad_layout_chunks} chunk(s) not analysed: {self.layout_problem}"
         gap = self.detector.gap_log[-1] if self.detector.gap_log else None
         values = [
             ("state", state), ("chatter", fmt(bool(det.chatter))),
@@ -747,6 +780,7 @@ class VibrationInput:
             ("held_chunks", str(self.detector.clock.held)),
             ("missing_s", fmt(self.detector.clock.missing_s)),
             ("skipped_chunks", str(self.skipped)),
+            ("bad_layout_chunks", str(self.bad_layout_chunks)),
             ("analysis_behind_s", fmt(self.analysis_behind_s(now))),
             ("last_gap_s", fmt(None if gap is None else gap.missing_s)),
             ("model_verdict", "none" if fused is None else fused.model.verdict),
