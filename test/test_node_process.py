@@ -213,8 +213,13 @@ def test_startup_errors_exit_2_with_one_line(tmp_path):
         "stray argument": ((f"stability_map:={good}",), ("--speed-unit",),
                            "unexpected argument '--speed-unit'"),
     }
+    malformed = tmp_path / "malformed.yaml"
+    malformed.write_text("/**:\n  ros__parameters:\n    warn_margin: [0.2\n")
     procs = {name: _run_to_exit(tmp_path, *params, extra=extra)
              for name, (params, extra, _) in cases.items()}
+    procs["malformed params file"] = _run_to_exit(tmp_path, f"stability_map:={good}",
+                                                  extra=("--ros-args", "--params-file", str(malformed)))
+    cases["malformed params file"] = ((), (), f"--params-file {malformed}: line 4, column 1: invalid YAML")
     # the `monitor` console script (ros2 run chatter_monitor monitor) takes the same path
     procs["monitor entry point"] = _run_to_exit(
         tmp_path, f"stability_map:={good}", "cutter_config:=''", "depth_unit:=furlongs",

@@ -52,7 +52,8 @@ def _leading_args(ros_argv: list[str]) -> list[str]:
 
 
 def _check_params_files(ros_argv: list[str]) -> None:
-    """A missing --params-file is our one-line error (rcl would add a log line of its own)."""
+    """A missing, unreadable or malformed --params-file is our one-line error (rcl would
+    add a log line of its own)."""
     for flag, path in zip(ros_argv, ros_argv[1:]):
         if flag == "--params-file":
             p = Path(path)
@@ -63,6 +64,9 @@ def _check_params_files(ros_argv: list[str]) -> None:
                 p.open("rb").close()
             except OSError as exc:
                 raise ConfigError(f"--params-file {path}: cannot read: {exc.strerror}") from None
+            # malformed YAML: our one line, before rcl prints its own ERROR line and ours
+            from chatter_monitor.core.yamlio import loads, read_text
+            loads(read_text(p, what="a ROS parameters file"), source=f"--params-file {path}")
 
 
 def run_node(ros_argv: list[str], managed: bool = False) -> int:
