@@ -215,6 +215,22 @@ def test_invalid_yaml_and_missing_file(tmp_path):
         config.load(tmp_path / "nope.yaml")
 
 
+def test_errors_name_the_file_and_what_the_user_wrote(tmp_path):
+    """A list for a config, a ``._`` (a YAML 1.2 float pattern that took "." for a number:
+    "invalid YAML: ValueError"), a map minimum above the spindle's maximum (blamed on
+    map.speed_max_rad_s, a key the file did not have)."""
+    p = tmp_path / "list.yaml"
+    p.write_text("- a\n- b\n")
+    with pytest.raises(ConfigError, match=r"list\.yaml: config: must be a mapping"):
+        config.load(p)
+    assert yamlio.loads("a: ._\nb: .5\n") == {"a": "._", "b": 0.5}
+    root = Path(__file__).resolve().parents[1]
+    with pytest.raises(ConfigError, match=r"map\.speed_min_rad_s: must be below the map's highest "
+                                          r"speed, the spindle's maximum \(spindle\.max_rpm 24000 = "
+                                          r"2513\.27 rad/s\), got 3000"):
+        config.load(root / "config" / "cfrp_milling_bar_32mm.yaml", ["map.speed_min_rad_s=3000"])
+
+
 def test_total_ratio_below_laminate_damping_is_rejected_by_the_model():
     # [±90]_8: zeta_I = 4.22 % / (4 pi) = 0.00336 > 0.001
     cfg = config.from_dict(BASE, ["bar.layup=[±90]_8", "damping.total_ratio=0.001"])

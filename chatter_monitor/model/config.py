@@ -569,7 +569,19 @@ def _check_model(v: dict, path: str, raw: Mapping) -> None:
                     if given.get(k) is None}
         if defaults:
             grid = dataclasses.replace(v["map"], **defaults)
-            _check_map(dataclasses.asdict(grid), "map", given)
+            try:
+                _check_map(dataclasses.asdict(grid), "map", given)
+            except ConfigError:     # (name the value the user wrote, and where the other came from)
+                sp = v["spindle"]
+                if "speed_max_rad_s" in defaults:
+                    raise ConfigError(
+                        f"map.speed_min_rad_s: must be below the map's highest speed, the spindle's "
+                        f"maximum (spindle.max_rpm {sp.max_rpm:g} = {grid.speed_max_rad_s:.6g} rad/s), "
+                        f"got {grid.speed_min_rad_s:g}") from None
+                raise ConfigError(
+                    f"map.speed_max_rad_s: must be above the map's lowest speed, from the spindle "
+                    f"(spindle.min_rpm {sp.min_rpm:g}: {grid.speed_min_rad_s:.6g} rad/s), got "
+                    f"{grid.speed_max_rad_s:g}") from None
             v["map"] = grid
 
 
@@ -636,8 +648,8 @@ def load(path: str | Path, overrides: list[str] | None = None) -> ModelConfig:
     """Load, override and validate a configuration file."""
     p = Path(path)
     raw = yamlio.load_file(p)
-    raw = apply_overrides(raw, overrides or [])
     try:
+        raw = apply_overrides(raw, overrides or [])
         return validate(raw, source=str(p), base_dir=p.parent)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from None
