@@ -478,6 +478,8 @@ def test_a_command_never_writes_over_what_it_reads(tmp_path):
                    "would write into the input directory")
     assert_refused(["evaluate-bag", bag, "--map", map_path, "--speed-topic", "/depth_of_cut"],
                    "--speed-topic / --depth-topic: both are /depth_of_cut")
+    assert_refused(["evaluate-bag", bag, "--map", map_path, "--hardware-id", "x" * 300],
+                   "--hardware-id: longer than 256 characters")
     assert {p.name: p.read_bytes() for p in bag.iterdir()} == files
 
 

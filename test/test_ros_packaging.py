@@ -154,6 +154,27 @@ def test_reindex_command(tmp_path, capsys):
         assert (d / "a.mcap").read_bytes() == content
 
 
+def test_reindex_on_a_full_disk_leaves_nothing_half_written(tmp_path, capsys, monkeypatch):
+    """The repaired copy cannot be written (ENOSPC): exit 2 naming the file, no partial
+    .mcap.repair left behind, the crashed file untouched (before: "No space left on
+    device" naming no file, and a 245 KB .repair)."""
+    import errno
+    from chatter_monitor.recording import bag_index
+    crashed = _record(tmp_path / "rec", n=4, close=False)
+    before = crashed.paths[0].read_bytes()
+
+    def full(path, tmp):
+        tmp.write_bytes(b"\x89MCAP0\r\n partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+    monkeypatch.setattr(bag_index, "_copy_readable", full)
+    assert cli.main(["reindex", str(tmp_path / "rec")]) == 2
+    err = capsys.readouterr().err
+    assert crashed.paths[0].name in err and "No space left on device" in err
+    assert "the file is unchanged" in err
+    assert sorted(p.name for p in (tmp_path / "rec").iterdir()) == [crashed.paths[0].name]
+    assert crashed.paths[0].read_bytes() == before
+
+
 # --------------------------------------------------------------------------- paths
 def test_relative_paths_resolve_against_the_share_directory(tmp_path):
     from chatter_monitor.ros import paths

@@ -169,6 +169,10 @@ def run(args: argparse.Namespace) -> int:
 
     for name in ("warn_margin", "threshold_warn_fraction", "hysteresis", "stale_timeout_s"):
         setattr(args, name, validate_value(name, getattr(args, name)))
+    try:
+        args.hardware_id = validate_value("hardware_id", args.hardware_id)
+    except ConfigError as exc:
+        raise ConfigError(f"--hardware-id{str(exc)[len('hardware_id'):]}") from None
     if args.speed_topic == args.depth_topic:
         raise ConfigError(f"--speed-topic / --depth-topic: both are {args.speed_topic}")
     for flag in ("mcap", "rrd"):

@@ -85,13 +85,27 @@ def repair(path: Path) -> bool:
     with their QoS metadata, messages, attachments, metadata records) are copied, in order,
     into a complete MCAP that replaces it; the original is kept as ``<name>.truncated``.
     False when the file was complete already."""
-    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
-    from mcap.writer import CompressionType, Writer
-
-    from chatter_monitor.recording.mcap_read import read_summary, record_batches
+    from chatter_monitor.recording.mcap_read import read_summary
     if read_summary(path) is not None:
         return False
     tmp = path.with_name(path.name + ".repair")
+    try:
+        _copy_readable(path, tmp)
+    except OSError as exc:            # (a full disk: no half-written copy left behind)
+        tmp.unlink(missing_ok=True)
+        raise BagError(f"{path}: cannot write its repaired copy {tmp.name}: "
+                       f"{exc.strerror or type(exc).__name__}; the file is unchanged") from None
+    os.replace(path, path.with_name(path.name + ".truncated"))
+    os.replace(tmp, path)
+    return True
+
+
+def _copy_readable(path: Path, tmp: Path) -> None:
+    """The readable records of ``path``, in order, into a complete MCAP ``tmp``."""
+    from mcap.records import Attachment, Channel, Footer, Message, Metadata, Schema
+    from mcap.writer import CompressionType, Writer
+
+    from chatter_monitor.recording.mcap_read import record_batches
     with open(path, "rb") as src, open(tmp, "wb") as dst:
         writer = Writer(dst, compression=CompressionType.ZSTD)
         writer.start(profile="ros2", library="chatter_monitor reindex")
@@ -116,9 +130,6 @@ def repair(path: Path) -> bool:
                 elif isinstance(rec, Footer):
                     break
         writer.finish()
-    os.replace(path, path.with_name(path.name + ".truncated"))
-    os.replace(tmp, path)
-    return True
 
 
 def index_run(directory: str | os.PathLike, paths: list[Path], *, repair_files: bool = False) -> Path:
