@@ -346,11 +346,11 @@ MIN_FREE_BINS = 16
 #: and the half-tooth watch; the harmonic removal listens through a stronger ripple (0.3 %
 #: at 40 Hz spreads the readings over 0.6 %, 3 tolerances), ``REMOVAL_STEADY_SPREAD``
 STEADY_SPREAD = 2.5
+REMOVAL_STEADY_SPREAD = 4.0
 #: the speed readings' unit is checked against the signal's own lines (``speed_check``)
 #: this often (signal s) while the speed holds still, over this much signal (or the
 #: window a decision needs, if longer)
 UNIT_CHECK_S = 0.25
-REMOVAL_STEADY_SPREAD = 4.0
 
 
 @dataclass(frozen=True)

@@ -5,15 +5,16 @@ spindle harmonic by the factor 60 / 2 pi = 9.55.  The detector then takes the cu
 tooth-passing lines for lines that are not synchronous with the spindle -- chatter --
 and says so with confidence: a 2427 rad/s cut given as 23180 "rad/s" is "CHATTER at
 3090 Hz", the tooth-passing frequency.  The node catches such a unit against the
-spindle's range (:mod:`chatter_monitor.monitor.plausibility`); an offline signal comes
-with no range, but with its own evidence: a cut forces lines at every harmonic of the
-spindle frequency (the tooth passing, and runout at the others), so the strong lines of
-its spectrum lie on the harmonics of the true speed.
+spindle's range when it knows one (:mod:`chatter_monitor.monitor.plausibility`); the
+default map and an offline signal come with none, but the signal has its own evidence:
+a cut forces lines at every harmonic of the spindle frequency (the tooth passing, and
+runout at the others), so the strong lines of its spectrum lie on the harmonics of the
+true speed.
 
 :func:`slip_factor` compares the given speed with the same number read in the other
 unit: the share of the signal's strongest lines on each one's harmonics (the detector
-runs it on its own window and waits while it fails, :class:`SpeedUnitWatch`;
-:func:`unit_slip` words it for a command line).  Only a clear
+runs it on its own window every 0.25 s of steady speed and waits while it fails,
+``ChatterDetector._speed_slipped``; :func:`unit_slip` words it for a command line).  Only a clear
 reversal is reported -- the other unit explains most of the lines and the given one
 few -- because chatter adds strong lines of its own (the chatter frequency and its
 tooth-passing sidebands), which lie on neither.
