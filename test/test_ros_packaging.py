@@ -43,6 +43,11 @@ def test_bundled_tool_library_is_valid():
     ("default_tool: 9\ntools: {3: {stability_map: m.json}}", "default_tool: 9 is not in tools (3)"),
     ("tool: {}", "tool: unknown key"),
     ("tools: []", "tools: expected a mapping"),
+    ("tools: {-1: {stability_map: m.json}}", "tools.-1: tool numbers are 0 to 2147483647, got -1"),
+    ("tools: {" + "1" * 29 + ": {stability_map: m.json}}",
+     "tool numbers are 0 to 2147483647, got an integer of about 29 digits"),
+    ("tools: [&b [&a [x, x, x, x, x, x, x, x], *a, *a, *a, *a, *a, *a, *a], *b, *b, *b, *b, *b, *b, *b]",
+     "tools: expected a mapping"),
 ])
 def test_bad_tool_library_names_key_and_value(tmp_path, text, fragment):
     path = tmp_path / "tools.yaml"
@@ -50,6 +55,7 @@ def test_bad_tool_library_names_key_and_value(tmp_path, text, fragment):
     with pytest.raises(ConfigError) as info:
         T.load_library(path)
     assert fragment in str(info.value) and str(path) in str(info.value)
+    assert len(str(info.value)) < 400          # (an alias list was printed: 116 KB)
 
 
 def test_lobes_tools_builds_every_map_in_parallel_then_reuses_them(tmp_path, capsys):

@@ -34,8 +34,11 @@ from typing import Callable
 
 from chatter_monitor.core import yamlio
 from chatter_monitor.core.errors import ConfigError, MapFileError
+from chatter_monitor.core.text import short
 
 KNOWN_KEYS = {"default_tool", "tools"}
+#: tool numbers arrive on an Int32 topic: 0 to its largest value
+MAX_TOOL_NUMBER = 2**31 - 1
 ENTRY_KEYS = {"name", "cutter_config", "stability_map"}
 
 
@@ -68,7 +71,9 @@ def _tool_number(value, where: str) -> int:
                 return int(value)
         except ValueError:
             pass
-        raise ConfigError(f"{where}: tool numbers are integers, got {value!r}")
+        raise ConfigError(f"{where}: tool numbers are integers, got {short(value)}")
+    if not 0 <= value <= MAX_TOOL_NUMBER:
+        raise ConfigError(f"{where}: tool numbers are 0 to {MAX_TOOL_NUMBER}, got {short(value)}")
     return int(value)
 
 
@@ -76,7 +81,7 @@ def _path(value, base: Path, where: str) -> str:
     if value in (None, ""):
         return ""
     if not isinstance(value, str):
-        raise ConfigError(f"{where}: expected a file path, got {value!r}")
+        raise ConfigError(f"{where}: expected a file path, got {short(value)}")
     p = Path(os.path.expanduser(value))
     return str(p if p.is_absolute() else (base / p).resolve())
 
@@ -95,17 +100,17 @@ def load_library(path: str | os.PathLike) -> ToolLibrary:
         raise ConfigError(f"{src}: {unknown[0]}: unknown key (known: default_tool, tools)")
     raw = data.get("tools")
     if not isinstance(raw, dict) or not raw:
-        raise ConfigError(f"{src}: tools: expected a mapping of tool number -> entry, got {raw!r}")
+        raise ConfigError(f"{src}: tools: expected a mapping of tool number -> entry, got {short(raw)}")
     base = path.resolve().parent
     tools: dict[int, Tool] = {}
     for key, entry in raw.items():
-        number = _tool_number(key, f"{src}: tools.{key}")
+        number = _tool_number(key, f"{src}: tools.{str(key)[:40]}")
         where = f"{src}: tools.{number}"
         if number in tools:
             raise ConfigError(f"{where}: tool number listed twice")
         if not isinstance(entry, dict):
             raise ConfigError(f"{where}: expected a mapping with cutter_config and/or "
-                              f"stability_map, got {entry!r}")
+                              f"stability_map, got {short(entry)}")
         bad = sorted(set(map(str, entry)) - ENTRY_KEYS)
         if bad:
             raise ConfigError(f"{where}.{bad[0]}: unknown key (known: {', '.join(sorted(ENTRY_KEYS))})")
