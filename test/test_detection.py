@@ -1237,8 +1237,11 @@ def test_every_sample_rate_and_speed_analyses_without_error(fs):
     for speed in np.geomspace(300.0, 9000.0, 23):
         noise = rng.standard_normal(n)
         det = detect_signal(noise, DetectorSettings(fs, 4), float(speed))
-        assert det.analyses > 0 and not det.events, (fs, speed)
         f_spin = speed / (2 * math.pi)
+        if f_spin >= 0.5 * fs:              # no harmonic below fs / 2: it waits, saying so
+            assert det.analyses == 0 and "above half the sample rate" in det.state.reason
+            continue
+        assert det.analyses > 0 and not det.events, (fs, speed)
         # (below harmonic 40: above it the speed reading's 0.2 % tolerance widens the comb
         # over everything at low speed; above the listening floor 0.5 f_spin)
         f_tone = (min(math.floor(0.2 * fs / f_spin), 40) + 1.37) * f_spin

@@ -991,8 +991,10 @@ class ChatterDetector:
             else:
                 self._fine = None
         if best is None:
-            return self._wait(t, speed, "the harmonic comb covers every listening band "
-                                        "(speed changing too fast for a spectrum)")
+            why = ("speed changing too fast for a spectrum" if not self._steady(t - need / fs, t)
+                   else f"the spindle harmonics ({f_spin:.4g} Hz apart) leave no free bins below "
+                        f"{s.max_frequency_fraction * fs:g} Hz at this sample rate")
+            return self._wait(t, speed, f"the harmonic comb covers every listening band ({why})")
         indicator, peak, from_model, _, modulation_hz = best
         rise, flip_hz, _ = flip if flip is not None else (None, None, None)
         # (an analysis of the samples since a step alone decides nothing: the first with a
