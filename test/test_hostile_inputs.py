@@ -484,18 +484,23 @@ def test_a_command_never_writes_over_what_it_reads(tmp_path):
 
 
 def test_a_bag_with_nothing_readable_is_an_error(tmp_path):
-    """A recording truncated inside its first record: exit 2 naming the file (before: a
-    warning, "0 evaluations" and exit 0); one truncated later is evaluated as far as it
-    can be read, with a warning."""
+    """A recording truncated inside its first record: exit 2 naming the file, for
+    evaluate-bag and plot --bag (before: a warning, "0 evaluations" or "operating points 0",
+    and exit 0); one truncated later is evaluated and drawn as far as it can be read, with
+    a warning."""
     bag = _bag_copy(tmp_path)
     mcap = bag / "depth_step.mcap"
     data = mcap.read_bytes()
     mcap.write_bytes(data[:100])
     assert_refused(["evaluate-bag", bag, "--map", BAGS / "stability_map.json.gz"],
                    "depth_step.mcap", "nothing could be evaluated")
+    assert_refused(["plot", BAGS / "stability_map.json.gz", "-o", tmp_path / "p.png", "--bag", bag],
+                   "depth_step.mcap", "no operating point could be read")
     mcap.write_bytes(data[:len(data) // 2])
     r = run_cli(["evaluate-bag", bag, "--map", BAGS / "stability_map.json.gz"])
     assert r.rc == 0 and "evaluated what was readable" in r.stderr
+    r = run_cli(["plot", BAGS / "stability_map.json.gz", "-o", tmp_path / "p.png", "--bag", bag])
+    assert r.rc == 0 and "drew what was readable" in r.stderr and (tmp_path / "p.png").is_file()
 
 
 @pytest.mark.parametrize("extra, fragment", [

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 import numpy as np
 
 from chatter_monitor.cli.common import add_unit_arguments, display_units
-from chatter_monitor.core.errors import ConfigError
+from chatter_monitor.core.errors import BagError, ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +46,7 @@ def bag_points(bag, smap, *, speed_unit: str = "rad_s", depth_unit: str = "m"):
     from chatter_monitor.monitor.evaluator import Evaluator
     from chatter_monitor.recording.plots import OperatingPoints
 
-    _, _, inputs = bag_inputs(bag)
+    info, reader, inputs = bag_inputs(bag)
     speeds, depths, verdicts = [], [], []
     for ev in evaluate_messages(inputs, Evaluator(smap), speed_scale=SPEED_UNITS[speed_unit],
                                 depth_scale=DEPTH_UNITS[depth_unit]):
@@ -54,6 +55,11 @@ def bag_points(bag, smap, *, speed_unit: str = "rad_s", depth_unit: str = "m"):
         speeds.append(ev.spindle_speed_rad_s)
         depths.append(ev.depth_of_cut_m)
         verdicts.append(ev.verdict)
+    if reader.stopped:               # (a damaged bag: as evaluate-bag says it)
+        stopped = reader.stopped.describe(info)
+        if not speeds:
+            raise BagError(f"{stopped}: no operating point could be read")
+        print(f"chatter-monitor: warning: {stopped}; drew what was readable", file=sys.stderr)
     return OperatingPoints(np.asarray(speeds), np.asarray(depths), tuple(verdicts),
                            label=f"{getattr(bag, 'name', None) or bag}")
 
