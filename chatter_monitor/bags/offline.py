@@ -128,6 +128,16 @@ def bag_inputs(bag_path: str | Path, *, speed_topic: str = SPEED_TOPIC,
     return info, reader, gen()
 
 
+def report_damage(stopped: str | None, used: int, nothing: str, partial: str) -> None:
+    """A damaged bag (``stopped``: where its reading stopped, or None): BagError when none
+    of it was ``used`` (``nothing`` says what could not be done), else a warning that the
+    command did ``partial``."""
+    if stopped and used == 0:
+        raise BagError(f"{stopped}: {nothing}")
+    if stopped:
+        print(f"chatter-monitor: warning: {stopped}; {partial}", file=sys.stderr)
+
+
 # --------------------------------------------------------------------------- command line
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from chatter_monitor.monitor.settings import BY_NAME, DEPTH_UNITS, SPEED_UNITS
@@ -235,10 +245,7 @@ def run(args: argparse.Namespace) -> int:
                   f"{_fmt(e.spindle_speed_rad_s, sv, '.0f'):>12}{_fmt(e.depth_of_cut_m, dv, dspec):>12}"
                   f"{_fmt(e.limit_depth_m, dv, dspec):>12}"
                   f"{_fmt(e.recommended_spindle_speed_rad_s, sv, '.0f'):>19}")
-    if stopped and count == 0:
-        raise BagError(f"{stopped}: nothing could be evaluated")
-    if stopped:
-        print(f"chatter-monitor: warning: {stopped}; evaluated what was readable", file=sys.stderr)
+    report_damage(stopped, count, "nothing could be evaluated", "evaluated what was readable")
     if sink.error:
         raise ChatterMonitorError(sink.error)
     return 0

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 
 import numpy as np
 
 from chatter_monitor.cli.common import add_unit_arguments, display_units
-from chatter_monitor.core.errors import BagError, ConfigError
+from chatter_monitor.core.errors import ConfigError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def bag_points(bag, smap, *, speed_unit: str = "rad_s", depth_unit: str = "m"):
     """Operating points of a bag with the monitor's verdicts (as ``evaluate-bag`` gives them)."""
-    from chatter_monitor.bags.offline import bag_inputs, evaluate_messages
+    from chatter_monitor.bags.offline import bag_inputs, evaluate_messages, report_damage
     from chatter_monitor.core.units import DEPTH_UNITS, SPEED_UNITS
     from chatter_monitor.monitor.evaluator import Evaluator
     from chatter_monitor.recording.plots import OperatingPoints
@@ -55,11 +54,8 @@ def bag_points(bag, smap, *, speed_unit: str = "rad_s", depth_unit: str = "m"):
         speeds.append(ev.spindle_speed_rad_s)
         depths.append(ev.depth_of_cut_m)
         verdicts.append(ev.verdict)
-    if reader.stopped:               # (a damaged bag: as evaluate-bag says it)
-        stopped = reader.stopped.describe(info)
-        if not speeds:
-            raise BagError(f"{stopped}: no operating point could be read")
-        print(f"chatter-monitor: warning: {stopped}; drew what was readable", file=sys.stderr)
+    report_damage(reader.stopped.describe(info) if reader.stopped else None, len(speeds),
+                  "no operating point could be read", "drew what was readable")
     return OperatingPoints(np.asarray(speeds), np.asarray(depths), tuple(verdicts),
                            label=f"{getattr(bag, 'name', None) or bag}")
 

@@ -46,6 +46,11 @@ OVER_CHANCE = 0.4
 GIVEN_OVER_CHANCE = 0.15
 
 
+def _segment(samples: int, sample_rate_hz: float) -> int:
+    """Welch segment length: ~``RESOLUTION_HZ`` bins, at most the whole signal."""
+    return min(int(2 ** math.ceil(math.log2(sample_rate_hz / RESOLUTION_HZ))), samples)
+
+
 def strong_lines_hz(x: np.ndarray, sample_rate_hz: float) -> np.ndarray:
     """Frequencies (Hz) of the signal's strongest spectral lines, strongest first: local
     maxima ``LINE_DB`` or more over the median of a Welch spectrum (Hann, median of the
@@ -53,8 +58,7 @@ def strong_lines_hz(x: np.ndarray, sample_rate_hz: float) -> np.ndarray:
     from scipy.signal import find_peaks, welch
 
     x = np.asarray(x, dtype=float)
-    n = int(2 ** math.ceil(math.log2(sample_rate_hz / RESOLUTION_HZ)))
-    n = min(n, x.size)
+    n = _segment(x.size, sample_rate_hz)
     if n < 64:
         return np.empty(0)
     f, p = welch(x, fs=sample_rate_hz, window="hann", nperseg=n, detrend="constant",
@@ -102,8 +106,7 @@ def slip_factor(x: np.ndarray, sample_rate_hz: float, speed_rad_s: float) -> flo
     lines = strong_lines_hz(x, sample_rate_hz)
     if lines.size < MIN_LINES or not speed_rad_s > 0:
         return None
-    n = min(int(2 ** math.ceil(math.log2(sample_rate_hz / RESOLUTION_HZ))), x.size)
-    bin_hz = sample_rate_hz / n
+    bin_hz = sample_rate_hz / _segment(x.size, sample_rate_hz)
     given, given_chance = harmonic_share(lines, speed_rad_s / (2 * math.pi), bin_hz)
     if given - given_chance > GIVEN_OVER_CHANCE:
         return None
